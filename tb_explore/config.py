@@ -1,0 +1,275 @@
+"""Configuration: a tree of frozen dataclasses, defaults declared once, YAML parsed at the edge.
+
+Every constant of the simulation, the sensors, the contest rules, the mapper and the
+strategies lives here. ``load_config`` reads a YAML file whose nested keys mirror this tree
+(``limits: {max_linear: 0.2}``); an unknown key or a value of the wrong type or range raises
+``ConfigError`` naming the key and suggesting the closest valid one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tb_explore.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Physics and sensor rates."""
+
+    physics_hz: float = 240.0  # [Hz] physics step rate
+    control_hz: float = 10.0  # [Hz] controller tick (the contest node's loop rate)
+    scan_hz: float = 10.0  # [Hz] depth render + scan conversion
+    bumper_hz: float = 50.0  # [Hz] bumper sampling (events on change only)
+    cmd_timeout: float = 0.6  # [s] commands older than this are zeroed, as on the Kobuki
+    wheel_max_force: float = 5.0  # [N*m] motor torque limit for velocity control
+    solver_iterations: int = 50  # PyBullet constraint solver iterations
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Kinect depth camera (gazebo_ros_openni_kinect figures)."""
+
+    width: int = 640  # [px]
+    height: int = 480  # [px]
+    fx: float = 554.2563  # [px]
+    fy: float = 554.2563  # [px]
+    cx: float = 320.5  # [px]
+    cy: float = 240.5  # [px]
+    clip_near: float = 0.05  # [m] render near plane
+    clip_far: float = 8.0  # [m] render far plane
+    min_depth: float = 0.4  # [m] published depth is NaN at or below this
+    max_depth: float = 5.0  # [m] published depth is NaN at or above this
+
+
+@dataclass(frozen=True)
+class ScanConfig:
+    """depthimage_to_laserscan parameters (TurtleBot launch settings)."""
+
+    scan_height: int = 10  # [rows] around cy
+    range_min: float = 0.45  # [m]
+    range_max: float = 10.0  # [m]
+
+
+@dataclass(frozen=True)
+class BumperConfig:
+    """Kobuki bumper geometry."""
+
+    z_min: float = 0.01  # [m] lowest contact height above base_link that counts
+    z_max: float = 0.13  # [m] highest contact height above base_link that counts
+    center_half_angle_deg: float = 30.0  # [deg] CENTER covers [-this, +this]
+    side_max_angle_deg: float = 90.0  # [deg] LEFT/RIGHT end here; behind is ignored
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """The contest's speed caps, enforced by the governor on every command."""
+
+    max_linear: float = 0.25  # [m/s]
+    slow_linear: float = 0.1  # [m/s] near obstacles
+    max_angular: float = math.pi / 6  # [rad/s]
+    slow_down_distance: float = 0.3  # [m] from the robot's edge
+    robot_radius: float = 0.178  # [m] Kobuki base radius (the edge used above)
+
+
+@dataclass(frozen=True)
+class MapperConfig:
+    """Log-odds occupancy grid fed by the scan from the odometry pose."""
+
+    resolution: float = 0.05  # [m/cell]
+    size: float = 16.0  # [m] side of the square map, centred on the start pose
+    usable_range: float = 6.0  # [m] beams are cut here and then mark no endpoint
+    l_free: float = -0.4  # log-odds added to cells a beam passes through
+    l_occ: float = 0.85  # log-odds added to a beam's endpoint cell
+    l_bump: float = 3.0  # log-odds added where a bumper hit
+    l_min: float = -4.0  # clamp
+    l_max: float = 4.0  # clamp
+    occupied_threshold: float = 0.65  # probability above which a cell is occupied
+    free_threshold: float = 0.196  # probability below which a cell is free
+
+
+@dataclass(frozen=True)
+class RandomWalkConfig:
+    """The seed team's weighted random walk (their globals.h / explore.cpp constants)."""
+
+    explore_step: float = 0.75  # [m] longest forward step
+    wall_clearance: float = 0.1  # [m] kept from the nearest return
+    slow_down_dist: float = 0.3  # [m] below this remaining, explore slowly
+    fast_move: float = 0.25  # [m/s]
+    slow_move: float = 0.1  # [m/s]
+    fast_spin: float = math.pi / 6  # [rad/s]
+    scan_chance: float = 0.3  # probability of a 360 deg scan after a step
+    min_deflection_deg: float = 50.0  # [deg] smallest random turn when blocked
+    max_deflection_deg: float = 135.0  # [deg] largest random turn
+    deflection_weight: float = 3.0  # power that centres random turns towards the low end
+    scan_steps: int = 12  # stops in a full scan turn
+    laser_window_deg: float = 10.0  # [deg] half-width of the window for the nearest range
+    bumper_retreat_dist: float = 0.1  # [m]
+    bumper_retreat_speed: float = 0.25  # [m/s]
+    bumper_side_turn: float = math.pi / 4  # [rad] after a LEFT or RIGHT hit
+    bumper_center_turn: float = math.pi / 2  # [rad] after a CENTER hit
+
+
+@dataclass(frozen=True)
+class FrontierConfig:
+    """Frontier exploration."""
+
+    min_frontier_size: float = 0.3  # [m] frontiers shorter than this are dropped
+    replan_period: float = 1.0  # [s] frontier search and goal choice
+    distance_weight: float = 1.0  # cost per metre of path
+    gain_weight: float = 0.6  # reward per metre of frontier
+    turn_weight: float = 0.3  # cost per radian of initial turn
+    commit_ratio: float = 0.7  # switch goals only if the new cost is below this share
+    inflation_margin: float = 0.07  # [m] added to the robot radius in the costmap
+    goal_tolerance: float = 0.25  # [m]
+    no_progress_timeout: float = 20.0  # [s] a goal without progress is blacklisted
+    blacklist_radius: float = 0.5  # [m]
+    lookahead: float = 0.35  # [m] pure-pursuit lookahead
+    obstacle_memory: float = 1.0  # log-odds kept above which cells stay obstacles
+    stuck_timeout: float = 8.0  # [s] no motion while commanding motion
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The contest run."""
+
+    time_limit: float = 900.0  # [s] simulated
+    coverage_period: float = 5.0  # [s] between coverage samples
+    animate_period: float = 10.0  # [s] between animation frames
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything a run needs to know beyond the world, seed and start pose."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    scan: ScanConfig = field(default_factory=ScanConfig)
+    bumper: BumperConfig = field(default_factory=BumperConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+    mapper: MapperConfig = field(default_factory=MapperConfig)
+    random_walk: RandomWalkConfig = field(default_factory=RandomWalkConfig)
+    frontier: FrontierConfig = field(default_factory=FrontierConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+# Values that must be strictly positive; everything numeric else must only be finite.
+_NON_POSITIVE_OK = {"l_free", "l_min", "deflection_weight", "min_deflection_deg"}
+_PROBABILITIES = {"scan_chance", "occupied_threshold", "free_threshold", "commit_ratio"}
+
+
+def _suggest(key: str, valid: list[str]) -> str:
+    close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
+    return f"; did you mean '{close[0]}'?" if close else f"; valid keys: {', '.join(valid)}"
+
+
+def _coerce(path: str, name: str, value: Any, annotation: Any) -> Any:
+    """Check one leaf value against its declared type and range; return it converted."""
+    if annotation in (float, "float"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"config key '{path}': expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"config key '{path}': expected a finite number, got {value!r}")
+    elif annotation in (int, "int"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"config key '{path}': expected an integer, got {value!r}")
+    elif annotation in (str, "str"):
+        if not isinstance(value, str):
+            raise ConfigError(f"config key '{path}': expected a string, got {value!r}")
+        return value
+    elif annotation in (bool, "bool"):
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key '{path}': expected true or false, got {value!r}")
+        return value
+    if name in _PROBABILITIES and not 0.0 <= value <= 1.0:
+        raise ConfigError(f"config key '{path}': must be between 0 and 1, got {value!r}")
+    if name not in _NON_POSITIVE_OK and value <= 0:
+        raise ConfigError(f"config key '{path}': must be positive, got {value!r}")
+    return value
+
+
+def _build(cls: type, data: Any, prefix: str) -> Any:
+    if not isinstance(data, dict):
+        where = f"'{prefix}'" if prefix else "the top level"
+        raise ConfigError(f"config {where}: expected a mapping of keys, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        path = f"{prefix}.{key}" if prefix else str(key)
+        if key not in fields:
+            raise ConfigError(f"unknown config key '{path}'{_suggest(str(key), sorted(fields))}")
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint):
+            kwargs[key] = _build(hint, value, path)
+        else:
+            kwargs[key] = _coerce(path, key, value, hint)
+    return cls(**kwargs)
+
+
+def _check_consistency(cfg: Config) -> None:
+    if cfg.limits.slow_linear > cfg.limits.max_linear:
+        raise ConfigError("config key 'limits.slow_linear': must not exceed limits.max_linear")
+    if cfg.mapper.free_threshold >= cfg.mapper.occupied_threshold:
+        raise ConfigError("config key 'mapper.free_threshold': must be below occupied_threshold")
+    if cfg.mapper.l_min >= 0 or cfg.mapper.l_free >= 0:
+        raise ConfigError("config keys 'mapper.l_min' and 'mapper.l_free' must be negative")
+    if cfg.random_walk.min_deflection_deg >= cfg.random_walk.max_deflection_deg:
+        raise ConfigError(
+            "config key 'random_walk.min_deflection_deg': must be below max_deflection_deg"
+        )
+    if cfg.sim.physics_hz % cfg.sim.control_hz != 0:
+        raise ConfigError("config key 'sim.control_hz': must divide sim.physics_hz")
+
+
+def config_from_dict(data: dict[str, Any] | None) -> Config:
+    """Build a ``Config`` from nested dictionaries, validating every key and value."""
+    cfg = _build(Config, data or {}, "")
+    _check_consistency(cfg)
+    return cfg
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Read a YAML config file (``None`` gives the defaults)."""
+    if path is None:
+        return Config()
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file '{p}' not found")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"config file '{p}' is not valid YAML: {first}") from None
+    return config_from_dict(data)
+
+
+def config_to_dict(cfg: Any) -> dict[str, Any]:
+    """The config as plain nested dictionaries (for summaries and sweeps)."""
+    return dataclasses.asdict(cfg)
+
+
+def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
+    """A copy of ``cfg`` with dotted keys (``'limits.max_linear'``) replaced, validated."""
+    data = config_to_dict(cfg)
+    for dotted, value in overrides.items():
+        node = data
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            if part not in node or not isinstance(node[part], dict):
+                raise ConfigError(f"unknown config key '{dotted}'")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ConfigError(f"unknown config key '{dotted}'{_suggest(parts[-1], sorted(node))}")
+        node[parts[-1]] = value
+    return config_from_dict(data)
+

@@ -1,0 +1,1 @@
+"""Controllers: motion library, speed governor and exploration strategies (messages only)."""

@@ -1,0 +1,44 @@
+"""What every strategy sees each control tick and what it must provide.
+
+A strategy sees only what the contest's ROS node had: bumper events, the laser scan,
+odometry, plus the robot's own map. It never sees ground truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+from tb_explore.msgs import BumperEvent, LaserScan, OccupancyGrid, Odometry, Pose2D, Twist
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """One 10 Hz control tick's inputs."""
+
+    stamp: float  # [s] simulated time
+    scan: LaserScan | None  # the latest scan (None before the first one)
+    bumper_events: tuple[BumperEvent, ...]  # events since the previous tick, oldest first
+    odom: Odometry
+    grid: OccupancyGrid | None  # the robot's own map, world frame = odom frame at start
+    camera_offset: Pose2D = Pose2D(-0.118, 0.0, 0.0)  # static tf base_footprint -> camera
+
+
+class Strategy(Protocol):
+    """An exploration strategy, called once per control tick."""
+
+    name: str
+
+    def step(self, obs: Observation) -> Twist:
+        """The velocity command for this tick (the governor caps it afterwards)."""
+        ...
+
+    @property
+    def state(self) -> str:
+        """A short label of what the strategy is doing (recorded in the trajectory)."""
+        ...
+
+    @property
+    def done(self) -> bool:
+        """True once the strategy considers the world explored."""
+        ...

@@ -1,0 +1,1 @@
+"""The pure numeric core (numpy + stdlib only): never imports pybullet or matplotlib."""

@@ -1,0 +1,1 @@
+"""The contest run: wiring sim -> core -> control at fixed rates, metrics and outputs."""

@@ -1,0 +1,1 @@
+"""The PyBullet simulation: the only package that imports pybullet."""

@@ -1,0 +1,1 @@
+"""Worlds: SDF loading, the plain-data world model and its ground truth."""
