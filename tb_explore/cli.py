@@ -1,0 +1,197 @@
+"""Command line: ``python -m tb_explore --world maze.sdf`` runs one contest trial.
+
+Bad input (a missing or malformed world, a bad config key or value, a start pose inside an
+obstacle) is one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from tb_explore.errors import TbExploreError
+
+log = logging.getLogger("tb_explore")
+
+PROG = "tb-explore"
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line (and exit code 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
+        raise SystemExit(2)
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a finite number")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must be positive")
+    return value
+
+
+def build_run_parser() -> argparse.ArgumentParser:
+    """The parser of the main job."""
+    from tb_explore.run.loop import STRATEGIES
+
+    p = _OneLineParser(
+        prog=PROG,
+        description="Explore and map an unknown world with a simulated TurtleBot 2 "
+        "(MIE443 Contest 1 rules). Other commands: bench, worlds, sweep.",
+    )
+    p.add_argument("--world", required=True, help="SDF/.world file or bundled world name")
+    p.add_argument("--strategy", choices=STRATEGIES, default="frontier")
+    p.add_argument("--time-limit", type=_positive, default=None, metavar="S",
+                   help="simulated seconds (default 900, the contest's 15 minutes)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--start", type=_finite, nargs=3, metavar=("X", "Y", "YAW"),
+                   help="start pose [m, m, rad] (default: the world's saved robot pose or 0 0 0)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default runs/...)")
+    p.add_argument("--config", type=Path, default=None, help="YAML file overriding constants")
+    p.add_argument("--gui", action="store_true", help="open PyBullet's window, real time")
+    p.add_argument("--animate", action="store_true", help="also write map.gif")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
+    p.add_argument("--verbose", action="store_true", help="debug logs and PyBullet's own output")
+    return p
+
+
+def setup_logging(quiet: bool, verbose: bool) -> None:
+    """Warnings (or debug with --verbose) on stderr in a compact one-line form."""
+    level = logging.DEBUG if verbose else logging.ERROR if quiet else logging.WARNING
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(level)
+    for noisy in ("matplotlib", "PIL", "trimesh", "yourdfpy"):
+        logging.getLogger(noisy).setLevel(max(level, logging.WARNING))
+
+
+class ProgressBar:
+    """A one-line progress bar over simulated time on stderr (a terminal only)."""
+
+    def __init__(self, total: float, label: str, enabled: bool) -> None:
+        self.total = total
+        self.label = label
+        self.enabled = enabled and sys.stderr.isatty()
+        self._wall0 = time.perf_counter()
+
+    def __call__(self, t: float, coverage: float, state: str) -> None:
+        if not self.enabled:
+            return
+        frac = min(1.0, t / self.total) if self.total else 1.0
+        width = 28
+        filled = int(frac * width)
+        rate = t / max(1e-9, time.perf_counter() - self._wall0)
+        sys.stderr.write(
+            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {t:5.0f}/{self.total:.0f} s"
+            f"  coverage {100 * coverage:5.1f}%  {state:<10.10} {rate:5.1f}x  "
+        )
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        """End the bar's line."""
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def default_out_dir(world: str, strategy: str, seed: int) -> Path:
+    """A new folder under runs/ named after the run (the wall clock only names it)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{world}_{strategy}_seed{seed}_{stamp}"
+    out, n = base, 1
+    while out.exists():
+        out = base.with_name(f"{base.name}_{n}")
+        n += 1
+    return out
+
+
+def run_main(args: argparse.Namespace) -> int:
+    """The main job: one contest trial and its outputs."""
+    from tb_explore.config import load_config
+    from tb_explore.msgs import Pose2D
+    from tb_explore.run.loop import run_contest
+    from tb_explore.run.outputs import summary_dict, write_outputs
+    from tb_explore.sim.simulation import Simulation
+    from tb_explore.world.sdf import load_world
+
+    cfg = load_config(args.config)
+    world = load_world(args.world)
+    time_limit = args.time_limit if args.time_limit is not None else cfg.run.time_limit
+    start = Pose2D(*args.start) if args.start else (world.start or Pose2D())
+    out_dir = args.out or default_out_dir(world.name, args.strategy, args.seed)
+    bar = ProgressBar(time_limit, f"{world.name}/{args.strategy}", not args.quiet)
+    with Simulation(world, cfg, start=start, gui=args.gui, verbose=args.verbose) as sim:
+        record = run_contest(
+            sim, world, cfg, args.strategy, args.seed, start, time_limit,
+            animate=args.animate, progress=bar, realtime=args.gui,
+        )
+    bar.close()
+    write_outputs(record, cfg, out_dir, animate=args.animate)
+    s = summary_dict(record)
+    done = (
+        f"explored at {s['explored_time_s']:.0f} s" if s["explored_time_s"] is not None
+        else s["stop_reason"]
+    )
+    print(
+        f"{world.name} | {args.strategy} seed {args.seed} | coverage {100 * s['coverage']:.1f}% "
+        f"| key obstacles {s['key_obstacles_found']}/{s['key_obstacles_total']} "
+        f"| low {s['low_obstacles_found']}/{s['low_obstacles_total']} | bumps {s['bumper_events']} "
+        f"| {done} | {s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.1f} s "
+        f"| outputs in {out_dir}"
+    )
+    return 130 if record.stop_reason == "interrupted" else 0
+
+
+SUBCOMMANDS = {
+    "bench": "tb_explore.bench:main",
+    "worlds": "tb_explore.worldgen.cli:main",
+    "sweep": "tb_explore.sweep.cli:main",
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        if argv and argv[0] in SUBCOMMANDS:
+            module_name, func = SUBCOMMANDS[argv[0]].split(":")
+            try:
+                import importlib
+
+                module = importlib.import_module(module_name)
+            except ModuleNotFoundError:
+                sys.stderr.write(f"{PROG}: error: command '{argv[0]}' is not available yet\n")
+                return 2
+            return int(getattr(module, func)(argv[1:]))
+        args = build_run_parser().parse_args(argv)
+        setup_logging(args.quiet, args.verbose)
+        return run_main(args)
+    except TbExploreError as exc:
+        sys.stderr.write(f"{PROG}: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"\n{PROG}: interrupted\n")
+        return 130
+
+
+def entry_point() -> None:
+    """Console script ``tb-explore``."""
+    sys.exit(main())

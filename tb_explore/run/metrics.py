@@ -1,0 +1,120 @@
+"""Scores of a map against the world's ground truth (the contest's marks, made measurable).
+
+- coverage: known-free map cells that are truly free, over the truly free cells of the region
+  connected to the start;
+- key obstacles: obstacles (each model of the world) with a mapped occupied cell within
+  ``found_distance`` of their footprint;
+- false-free: mapped-free cells inside the footprint of an obstacle tall enough for the scan,
+  as a share of all mapped-free cells;
+- low obstacles found: obstacles under the scan plane found the same way (only bumpers can).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tb_explore.world.truth import GroundTruth, reachable_free
+
+
+@dataclass(frozen=True)
+class Scores:
+    """One evaluation of a map."""
+
+    coverage: float  # share of the reachable free region mapped free, 0..1
+    key_obstacles_found: int
+    key_obstacles_total: int
+    low_obstacles_found: int
+    low_obstacles_total: int
+    false_free: float  # share of mapped-free cells lying inside tall obstacles, 0..1
+    found_obstacles: tuple[str, ...]  # names of the obstacles found
+
+
+def _dilate(mask: np.ndarray, cells: int) -> np.ndarray:
+    """Square-free disc dilation of a boolean mask by ``cells`` cells."""
+    out = mask.copy()
+    h, w = mask.shape
+    for dr in range(-cells, cells + 1):
+        for dc in range(-cells, cells + 1):
+            if dr * dr + dc * dc > cells * cells or (dr == 0 and dc == 0):
+                continue
+            src = mask[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
+            out[max(0, dr) : h - max(0, -dr), max(0, dc) : w - max(0, -dc)] |= src
+    return out
+
+
+class Scorer:
+    """Scores maps of one run: the truth-to-map cell lookup is computed once.
+
+    ``map_origin`` is the world (x, y) [m] of the map's lower-left corner and ``map_shape``
+    its (rows, cols); the map and the truth may have different extents but the map is in
+    the world frame.
+    """
+
+    def __init__(
+        self,
+        truth: GroundTruth,
+        start_xy: tuple[float, float],
+        map_origin: tuple[float, float],
+        map_resolution: float,
+        map_shape: tuple[int, int],
+        found_distance: float = 0.1,
+    ) -> None:
+        self.truth = truth
+        self.region = reachable_free(truth, start_xy[0], start_xy[1])
+        rows, cols = np.indices(truth.occupied.shape)
+        xs = truth.origin[0] + (cols + 0.5) * truth.resolution
+        ys = truth.origin[1] + (rows + 0.5) * truth.resolution
+        mc = np.floor((xs - map_origin[0]) / map_resolution).astype(np.int64)
+        mr = np.floor((ys - map_origin[1]) / map_resolution).astype(np.int64)
+        inside = (mr >= 0) & (mr < map_shape[0]) & (mc >= 0) & (mc < map_shape[1])
+        # flat map index of each truth cell, -1 where the truth cell is outside the map
+        self._lookup = np.where(inside, mr * map_shape[1] + mc, -1)
+        self._region_idx = self._lookup[self.region]
+        self._region_total = int(self.region.sum())
+        cells = max(1, int(round(found_distance / truth.resolution)))
+        self._near = [(o, _dilate(o.mask, cells)) for o in truth.obstacles]
+        tall_any = np.zeros_like(truth.occupied)
+        for o in truth.obstacles:
+            if o.tall:
+                tall_any |= o.mask
+        self._tall_idx = self._lookup[tall_any]
+
+    @staticmethod
+    def _at(flat_mask: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Values of a flattened map mask at lookup indices (False outside the map)."""
+        safe = np.where(idx >= 0, idx, 0)
+        return flat_mask[safe] & (idx >= 0)
+
+    def coverage(self, free: np.ndarray) -> float:
+        """Share [0..1] of the reachable free region that the map marks free."""
+        if self._region_total == 0:
+            return 0.0
+        return float(self._at(free.ravel(), self._region_idx).sum()) / self._region_total
+
+    def score(self, free: np.ndarray, occupied: np.ndarray) -> Scores:
+        """All scores of a map given its free and occupied masks (map shape)."""
+        free_flat, occ_flat = free.ravel(), occupied.ravel()
+        found: list[str] = []
+        key_found = low_found = low_total = 0
+        for obstacle, near in self._near:
+            hit = bool(self._at(occ_flat, self._lookup[near]).any())
+            if obstacle.tall:
+                key_found += hit
+            else:
+                low_total += 1
+                low_found += hit
+            if hit:
+                found.append(obstacle.name)
+        n_free = int(free_flat.sum())
+        false_free = float(self._at(free_flat, self._tall_idx).sum()) / n_free if n_free else 0.0
+        return Scores(
+            coverage=self.coverage(free),
+            key_obstacles_found=key_found,
+            key_obstacles_total=sum(1 for o, _ in self._near if o.tall),
+            low_obstacles_found=low_found,
+            low_obstacles_total=low_total,
+            false_free=false_free,
+            found_obstacles=tuple(found),
+        )

@@ -1,0 +1,121 @@
+"""What a run leaves behind in its output folder: map_server map, CSVs, summary and pictures."""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tb_explore.config import Config, config_to_dict
+from tb_explore.core.mapserver import write_map
+from tb_explore.run.loop import RunRecord
+
+log = logging.getLogger(__name__)
+
+TRAJECTORY_COLUMNS = (
+    "t",
+    "true_x",
+    "true_y",
+    "true_yaw",
+    "odom_x",
+    "odom_y",
+    "odom_yaw",
+    "cmd_v",
+    "cmd_w",
+    "state",
+)
+COVERAGE_MARKS = (60.0, 180.0, 300.0, 900.0)  # [s] coverage reported at these times
+
+
+def coverage_at(series: list[tuple[float, float]], t: float) -> float | None:
+    """Coverage at time t [s] (the last sample at or before t); None if the run ended before."""
+    if not series or series[-1][0] < t - 1e-9:
+        return None
+    best = None
+    for ts, cov in series:
+        if ts <= t + 1e-9:
+            best = cov
+    return best
+
+
+def time_to(series: list[tuple[float, float]], level: float) -> float | None:
+    """First sampled time [s] at which coverage reached ``level``; None if never."""
+    for ts, cov in series:
+        if cov >= level:
+            return ts
+    return None
+
+
+def summary_dict(record: RunRecord) -> dict[str, Any]:
+    """The fields of summary.json."""
+    s = record.scores
+    assert s is not None
+    out: dict[str, Any] = {
+        "world": record.world.name,
+        "world_file": record.world.source,
+        "strategy": record.strategy,
+        "seed": record.seed,
+        "start": [record.start.x, record.start.y, record.start.theta],
+        "time_limit_s": record.time_limit,
+        "sim_time_s": round(record.sim_time, 3),
+        "wall_time_s": round(record.wall_time, 3),
+        "real_time_factor": round(record.sim_time / record.wall_time, 2) if record.wall_time else None,
+        "stop_reason": record.stop_reason,
+        "explored_time_s": record.explored_time,
+        "coverage": round(s.coverage, 4),
+        "key_obstacles_found": s.key_obstacles_found,
+        "key_obstacles_total": s.key_obstacles_total,
+        "low_obstacles_found": s.low_obstacles_found,
+        "low_obstacles_total": s.low_obstacles_total,
+        "false_free": round(s.false_free, 5),
+        "distance_m": round(record.distance, 3),
+        "bumper_events": record.bumper_events,
+        "max_true_linear_speed": round(record.max_v, 4),
+        "max_true_angular_speed": round(record.max_w, 4),
+        "time_to_90_s": time_to(record.coverage, 0.90),
+        "time_to_95_s": time_to(record.coverage, 0.95),
+    }
+    for mark in COVERAGE_MARKS:
+        cov = coverage_at(record.coverage, mark)
+        out[f"coverage_{int(mark)}s"] = None if cov is None else round(cov, 4)
+    out["found_obstacles"] = list(s.found_obstacles)
+    out["world_warnings"] = list(record.world.warnings)
+    return out
+
+
+def write_outputs(record: RunRecord, cfg: Config, out_dir: Path, animate: bool = False) -> Path:
+    """Write every output of a run into ``out_dir`` and return the summary path.
+
+    Data files are written first (they cannot fail on a picture); pictures after.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    assert record.mapper is not None
+    write_map(out_dir / "map", record.mapper.to_msg(record.sim_time))
+    with open(out_dir / "trajectory.csv", "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(TRAJECTORY_COLUMNS)
+        for row in record.rows:
+            writer.writerow([f"{v:.4f}" if isinstance(v, float) else v for v in row])
+    with open(out_dir / "coverage.csv", "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(("t", "coverage"))
+        for t, cov in record.coverage:
+            writer.writerow((f"{t:.2f}", f"{cov:.4f}"))
+    (out_dir / "config.yaml").write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
+    summary = summary_dict(record)
+    summary_path = out_dir / "summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+
+    from tb_explore.viz.plots import save_coverage_png, save_map_png
+
+    save_map_png(record, out_dir / "map.png")
+    save_coverage_png(record, out_dir / "coverage.png")
+    if animate and record.frames:
+        from tb_explore.viz.animate import save_map_gif
+
+        save_map_gif(record, out_dir / "map.gif")
+    return summary_path
