@@ -57,11 +57,21 @@ def build_run_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--world", required=True, help="SDF/.world file or bundled world name")
     p.add_argument("--strategy", choices=STRATEGIES, default="frontier")
-    p.add_argument("--time-limit", type=_positive, default=None, metavar="S",
-                   help="simulated seconds (default 900, the contest's 15 minutes)")
+    p.add_argument(
+        "--time-limit",
+        type=_positive,
+        default=None,
+        metavar="S",
+        help="simulated seconds (default 900, the contest's 15 minutes)",
+    )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--start", type=_finite, nargs=3, metavar=("X", "Y", "YAW"),
-                   help="start pose [m, m, rad] (default: the world's saved robot pose or 0 0 0)")
+    p.add_argument(
+        "--start",
+        type=_finite,
+        nargs=3,
+        metavar=("X", "Y", "YAW"),
+        help="start pose [m, m, rad] (default: the world's saved robot pose or 0 0 0)",
+    )
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/...)")
     p.add_argument("--config", type=Path, default=None, help="YAML file overriding constants")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window, real time")
@@ -125,39 +135,38 @@ def default_out_dir(world: str, strategy: str, seed: int) -> Path:
 
 def run_main(args: argparse.Namespace) -> int:
     """The main job: one contest trial and its outputs."""
-    from tb_explore.config import load_config
-    from tb_explore.msgs import Pose2D
-    from tb_explore.run.loop import run_contest
-    from tb_explore.run.outputs import summary_dict, write_outputs
-    from tb_explore.sim.simulation import Simulation
-    from tb_explore.world.sdf import load_world
+    from tb_explore.run.job import JobOptions, JobSpec, run_job
 
-    cfg = load_config(args.config)
-    world = load_world(args.world)
-    time_limit = args.time_limit if args.time_limit is not None else cfg.run.time_limit
-    start = Pose2D(*args.start) if args.start else (world.start or Pose2D())
-    out_dir = args.out or default_out_dir(world.name, args.strategy, args.seed)
-    bar = ProgressBar(time_limit, f"{world.name}/{args.strategy}", not args.quiet)
-    with Simulation(world, cfg, start=start, gui=args.gui, verbose=args.verbose) as sim:
-        record = run_contest(
-            sim, world, cfg, args.strategy, args.seed, start, time_limit,
-            animate=args.animate, progress=bar, realtime=args.gui,
-        )
-    bar.close()
-    write_outputs(record, cfg, out_dir, animate=args.animate)
-    s = summary_dict(record)
+    spec = JobSpec(
+        world=args.world,
+        strategy=args.strategy,
+        seed=args.seed,
+        time_limit=args.time_limit,
+        start=tuple(args.start) if args.start else None,
+        config_file=str(args.config) if args.config else None,
+    )
+    world_label = Path(args.world).stem
+    out_dir = args.out or default_out_dir(world_label, args.strategy, args.seed)
+    options = JobOptions(gui=args.gui, animate=args.animate, verbose=args.verbose)
+    s = run_job(
+        spec,
+        out_dir,
+        options,
+        progress_factory=lambda label, total: ProgressBar(total, label, not args.quiet),
+    )
     done = (
-        f"explored at {s['explored_time_s']:.0f} s" if s["explored_time_s"] is not None
+        f"explored at {s['explored_time_s']:.0f} s"
+        if s["explored_time_s"] is not None
         else s["stop_reason"]
     )
     print(
-        f"{world.name} | {args.strategy} seed {args.seed} | coverage {100 * s['coverage']:.1f}% "
+        f"{s['world']} | {args.strategy} seed {args.seed} | coverage {100 * s['coverage']:.1f}% "
         f"| key obstacles {s['key_obstacles_found']}/{s['key_obstacles_total']} "
         f"| low {s['low_obstacles_found']}/{s['low_obstacles_total']} | bumps {s['bumper_events']} "
         f"| {done} | {s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.1f} s "
         f"| outputs in {out_dir}"
     )
-    return 130 if record.stop_reason == "interrupted" else 0
+    return 130 if s["stop_reason"] == "interrupted" else 0
 
 
 SUBCOMMANDS = {

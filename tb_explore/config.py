@@ -94,6 +94,8 @@ class MapperConfig:
     l_max: float = 4.0  # clamp
     occupied_threshold: float = 0.65  # probability above which a cell is occupied
     free_threshold: float = 0.196  # probability below which a cell is free
+    bump_halfwidth: float = 0.05  # [m] a bump marks this far either side along the edge
+    bump_sticky: bool = True  # beams never clear cells a bumper hit (low obstacles)
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,11 @@ class RandomWalkConfig:
     bumper_retreat_speed: float = 0.25  # [m/s]
     bumper_side_turn: float = math.pi / 4  # [rad] after a LEFT or RIGHT hit
     bumper_center_turn: float = math.pi / 2  # [rad] after a CENTER hit
+    laser_dead_zone: float = 0.46  # [m] a nearest range below this counts as a contact
+    laser_far_border: float = 4.5  # [m] a NaN run whose valid neighbours are all this far is free
+    far_range: float = 5.0  # [m] distance scored for a window with nothing in range
+    range_from_front: bool = True  # measure free distance from the front edge (seed: camera)
+    bumper_repeat_while_held: bool = True  # redo the bumper move if still pressed after it
 
 
 @dataclass(frozen=True)
@@ -272,4 +279,3 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
             raise ConfigError(f"unknown config key '{dotted}'{_suggest(parts[-1], sorted(node))}")
         node[parts[-1]] = value
     return config_from_dict(data)
-

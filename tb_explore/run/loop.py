@@ -152,7 +152,9 @@ def run_contest(
             if tick % cov_every == 0:
                 record.coverage.append((stamp, scorer.coverage(mapper.free_mask())))
             if animate and tick % anim_every == 0:
-                record.frames.append(Frame(stamp, grid_msg.data.copy(), true_pose, len(record.rows)))
+                record.frames.append(
+                    Frame(stamp, grid_msg.data.copy(), true_pose, len(record.rows))
+                )
             if tick == n_ticks:
                 record.stop_reason = "time_limit"
                 cmd = Twist()
@@ -200,14 +202,21 @@ def run_contest(
         record.coverage.append((record.sim_time, final_cov))
     if animate:
         record.frames.append(
-            Frame(record.sim_time, mapper.to_msg(record.sim_time).data, sim.true_pose(), len(record.rows))
+            Frame(
+                record.sim_time,
+                mapper.to_msg(record.sim_time).data,
+                sim.true_pose(),
+                len(record.rows),
+            )
         )
     record.scores = scorer.score(mapper.free_mask(), mapper.occupied_mask())
     _ = tick
     return record
 
 
-def _bump_point(pose: Pose2D, contact: tuple[float, float] | None, radius: float) -> tuple[float, float]:
+def _bump_point(
+    pose: Pose2D, contact: tuple[float, float] | None, radius: float
+) -> tuple[float, float]:
     """World (x, y) [m] of a bumper contact (the robot's front edge when unknown)."""
     cx, cy = contact if contact is not None else (radius, 0.0)
     c, s = math.cos(pose.theta), math.sin(pose.theta)

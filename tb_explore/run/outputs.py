@@ -63,7 +63,9 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         "time_limit_s": record.time_limit,
         "sim_time_s": round(record.sim_time, 3),
         "wall_time_s": round(record.wall_time, 3),
-        "real_time_factor": round(record.sim_time / record.wall_time, 2) if record.wall_time else None,
+        "real_time_factor": round(record.sim_time / record.wall_time, 2)
+        if record.wall_time
+        else None,
         "stop_reason": record.stop_reason,
         "explored_time_s": record.explored_time,
         "coverage": round(s.coverage, 4),

@@ -42,16 +42,24 @@ def draw_map(
     """Draw an occupancy map in world coordinates with the true obstacle outlines over it."""
     h, w = data.shape
     extent = (origin[0], origin[0] + w * resolution, origin[1], origin[1] + h * resolution)
-    ax.imshow(map_image(data), cmap="gray", vmin=0, vmax=1, origin="lower", extent=extent,
-              interpolation="nearest")
+    ax.imshow(
+        map_image(data),
+        cmap="gray",
+        vmin=0,
+        vmax=1,
+        origin="lower",
+        extent=extent,
+        interpolation="nearest",
+    )
     th, tw = truth.occupied.shape
     xs = truth.origin[0] + (np.arange(tw) + 0.5) * truth.resolution
     ys = truth.origin[1] + (np.arange(th) + 0.5) * truth.resolution
     for obstacle in truth.obstacles:
         if obstacle.mask.any():
             color = "tab:blue" if obstacle.tall else "tab:orange"
-            ax.contour(xs, ys, obstacle.mask.astype(float), levels=[0.5], colors=color,
-                       linewidths=0.8)
+            ax.contour(
+                xs, ys, obstacle.mask.astype(float), levels=[0.5], colors=color, linewidths=0.8
+            )
     xmin, xmax, ymin, ymax = truth_extent(truth)
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
@@ -77,8 +85,9 @@ def map_figure(record: RunRecord) -> Figure:
     draw_map(ax, grid.data, record.mapper.origin, record.mapper.resolution, record.truth)
     if record.rows:
         traj = np.array([(r[1], r[2]) for r in record.rows])
-        ax.plot(traj[:, 0], traj[:, 1], color="tab:red", linewidth=0.8, alpha=0.8,
-                label="true path")
+        ax.plot(
+            traj[:, 0], traj[:, 1], color="tab:red", linewidth=0.8, alpha=0.8, label="true path"
+        )
         last = record.rows[-1]
         draw_robot(ax, last[1], last[2], last[3])
         ax.plot(last[1], last[2], "s", color="tab:red", markersize=6, label="end")

@@ -1,0 +1,1 @@
+"""Random world generation for sweeps."""
