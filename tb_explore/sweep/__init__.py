@@ -1,0 +1,1 @@
+"""Batch experiments: sweeps over worlds, seeds, strategies and parameters."""
