@@ -1,0 +1,209 @@
+"""PyBullet bodies from a loaded World (never ``loadSDF``; see REFERENCE.md).
+
+One body per link: a compound of its collision shapes and a compound of its visual shapes,
+placed at the link's world pose. Static models get mass 0. Planes become ``GEOM_PLANE``
+bodies (TinyRenderer draws their collision shape; PyBullet has no plane visual). A shape
+PyBullet rejects is skipped with a warning; building never raises for one bad shape.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tb_explore.sim.quiet import pybullet
+from tb_explore.world.model import Geometry, Link, Model, Transform, World
+
+log = logging.getLogger(__name__)
+
+FAR_AWAY = 1.0e4  # [m] links farther than this from the origin are skipped (flown away)
+
+
+@dataclass(frozen=True)
+class BuiltWorld:
+    """The bodies made for a world."""
+
+    bodies: tuple[int, ...]  # every body id created
+    floor: frozenset[int]  # bodies of the ground (planes): bumpers ignore them
+    names: dict[int, str]  # body id -> "model/link"
+    warnings: tuple[str, ...]  # shapes that were skipped, one line each
+
+
+def _relative(parent: Transform, child: Transform) -> tuple[list[float], list[float]]:
+    """``child`` in ``parent``'s frame (position, quaternion)."""
+    inv_p, inv_q = pybullet.invertTransform(parent.position, parent.quaternion)
+    pos, quat = pybullet.multiplyTransforms(inv_p, inv_q, child.position, child.quaternion)
+    return list(pos), list(quat)
+
+
+def _check(g: Geometry) -> str | None:
+    """Why a geometry cannot be built, or None."""
+    if not all(math.isfinite(v) for v in (*g.pose.position, *g.pose.quaternion, *g.size)):
+        return "non-finite pose or size"
+    if g.kind == "mesh":
+        if not g.mesh_path or not Path(g.mesh_path).is_file():
+            return f"mesh file '{g.mesh_path}' not found"
+        if len(g.size) != 3:
+            return "mesh scale needs 3 numbers"
+        return None
+    need = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 3}.get(g.kind)
+    if need is None:
+        return f"unknown geometry kind '{g.kind}'"
+    if len(g.size) < need:
+        return f"{g.kind} needs {need} size numbers"
+    if g.kind != "plane" and min(g.size[:need]) <= 0:
+        return f"{g.kind} size must be positive"
+    return None
+
+
+def _shape_kwargs(g: Geometry, visual: bool, static: bool) -> dict:
+    """Keyword arguments of createCollisionShape / createVisualShape for one geometry."""
+    if g.kind == "box":
+        return {"shapeType": pybullet.GEOM_BOX, "halfExtents": [s / 2.0 for s in g.size[:3]]}
+    if g.kind == "sphere":
+        return {"shapeType": pybullet.GEOM_SPHERE, "radius": g.size[0]}
+    if g.kind == "cylinder":
+        key = "length" if visual else "height"  # PyBullet's own inconsistency
+        return {"shapeType": pybullet.GEOM_CYLINDER, "radius": g.size[0], key: g.size[1]}
+    if g.kind == "plane":
+        return {"shapeType": pybullet.GEOM_PLANE, "planeNormal": list(g.size[:3])}
+    kwargs = {"shapeType": pybullet.GEOM_MESH, "fileName": g.mesh_path, "meshScale": list(g.size)}
+    if static and not visual:
+        kwargs["flags"] = pybullet.GEOM_FORCE_CONCAVE_TRIMESH
+    return kwargs
+
+
+class _Builder:
+    def __init__(self, client: int) -> None:
+        self.client = client
+        self.bodies: list[int] = []
+        self.floor: set[int] = set()
+        self.names: dict[int, str] = {}
+        self.warnings: list[str] = []
+
+    def warn(self, msg: str) -> None:
+        self.warnings.append(msg)
+        log.warning("%s", msg)
+
+    def shape(self, g: Geometry, link: Link, visual: bool, static: bool, where: str) -> int:
+        """Create one shape in the link's frame; -1 (with a warning) when it fails."""
+        why = _check(g)
+        if why is not None:
+            self.warn(f"{where}: skipped {g.kind} ({why})")
+            return -1
+        pos, quat = _relative(link.pose, g.pose)
+        kwargs = _shape_kwargs(g, visual, static)
+        try:
+            if visual:
+                rgba = [*g.rgba[:3], 1.0]  # alpha forced to 1: TinyRenderer hides alpha 0
+                sid = pybullet.createVisualShape(
+                    rgbaColor=rgba,
+                    visualFramePosition=pos,
+                    visualFrameOrientation=quat,
+                    physicsClientId=self.client,
+                    **kwargs,
+                )
+            else:
+                sid = pybullet.createCollisionShape(
+                    collisionFramePosition=pos,
+                    collisionFrameOrientation=quat,
+                    physicsClientId=self.client,
+                    **kwargs,
+                )
+        except pybullet.error as exc:
+            self.warn(f"{where}: skipped {g.kind} (pybullet: {exc})")
+            return -1
+        if sid < 0:
+            self.warn(f"{where}: skipped {g.kind} (pybullet refused it)")
+        return sid
+
+    def body(self, mass: float, col: int, vis: int, link: Link, name: str) -> int:
+        try:
+            bid = pybullet.createMultiBody(
+                baseMass=mass,
+                baseCollisionShapeIndex=col,
+                baseVisualShapeIndex=vis,
+                basePosition=list(link.pose.position),
+                baseOrientation=list(link.pose.quaternion),
+                physicsClientId=self.client,
+            )
+        except pybullet.error as exc:
+            self.warn(f"{name}: body not created (pybullet: {exc})")
+            return -1
+        self.bodies.append(bid)
+        self.names[bid] = name
+        return bid
+
+    def link(self, model: Model, link: Link) -> None:
+        name = f"{model.name}/{link.name}"
+        if not all(math.isfinite(v) for v in link.pose.position) or (
+            float(np.linalg.norm(link.pose.position)) > FAR_AWAY
+        ):
+            self.warn(f"{name}: skipped (pose {link.pose.position} is out of the world)")
+            return
+        static = model.static
+        mass = 0.0 if static else max(float(link.mass), 1e-3)
+        planes = [g for g in link.collisions if g.kind == "plane"]
+        solids = [g for g in link.collisions if g.kind != "plane"]
+        for g in planes:
+            sid = self.shape(g, link, visual=False, static=True, where=name)
+            if sid >= 0:
+                bid = self.body(0.0, sid, -1, link, name)
+                if bid >= 0:
+                    self.floor.add(bid)
+        cols = [s for g in solids if (s := self.shape(g, link, False, static, name)) >= 0]
+        viss = [
+            s
+            for g in link.visuals
+            if g.kind != "plane" and (s := self.shape(g, link, True, static, name)) >= 0
+        ]
+        if not cols and not viss:
+            return
+        if len(cols) <= 1 and len(viss) <= 1:
+            self.body(mass, cols[0] if cols else -1, viss[0] if viss else -1, link, name)
+            return
+        # Several shapes: base carries the first of each, fixed child links carry the rest
+        # (a dynamic link's mass is shared out: zero-mass children upset the solver).
+        n = max(len(cols), len(viss))
+        share = mass / n
+        cols += [-1] * (n - len(cols))
+        viss += [-1] * (n - len(viss))
+        try:
+            bid = pybullet.createMultiBody(
+                baseMass=share,
+                baseCollisionShapeIndex=cols[0],
+                baseVisualShapeIndex=viss[0],
+                basePosition=list(link.pose.position),
+                baseOrientation=list(link.pose.quaternion),
+                linkMasses=[share] * (n - 1),
+                linkCollisionShapeIndices=cols[1:],
+                linkVisualShapeIndices=viss[1:],
+                linkPositions=[[0.0, 0.0, 0.0]] * (n - 1),
+                linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * (n - 1),
+                linkInertialFramePositions=[[0.0, 0.0, 0.0]] * (n - 1),
+                linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * (n - 1),
+                linkParentIndices=[0] * (n - 1),
+                linkJointTypes=[pybullet.JOINT_FIXED] * (n - 1),
+                linkJointAxis=[[0.0, 0.0, 1.0]] * (n - 1),
+                physicsClientId=self.client,
+            )
+        except pybullet.error as exc:
+            self.warn(f"{name}: body not created (pybullet: {exc})")
+            return
+        self.bodies.append(bid)
+        self.names[bid] = name
+
+
+def build_world(world: World, client: int) -> BuiltWorld:
+    """Create the bodies of every model of ``world`` on ``client``."""
+    b = _Builder(client)
+    for model in world.models:
+        for link in model.links:
+            b.link(model, link)
+        if model.is_ground:
+            b.floor.update(bid for bid, n in b.names.items() if n.startswith(f"{model.name}/"))
+    return BuiltWorld(tuple(b.bodies), frozenset(b.floor), dict(b.names), tuple(b.warnings))

@@ -1,0 +1,459 @@
+"""The simulated TurtleBot 2: one PyBullet client, the world, the robot and its sensors.
+
+Rates run on the simulated clock, counted in physics steps (240 Hz by default): bumpers and
+odometry are sampled at ``bumper_hz`` (50 Hz), the depth band is rendered and converted to a
+LaserScan at ``scan_hz`` (10 Hz), and nothing but ``stepSimulation`` runs between samples.
+Wheel motors are set once per command (and once more when a command times out).
+
+Ground truth (``true_pose``, ``true_twist``) is for metrics only; a controller sees
+``sense()``: scans, bumper events and wheel/gyro odometry, as the contest's ROS node did.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from tb_explore.config import Config
+from tb_explore.core.depth import depth_to_scan
+from tb_explore.errors import StartPoseError
+from tb_explore.msgs import (
+    Bumper,
+    BumperEvent,
+    BumperState,
+    DepthImage,
+    Header,
+    LaserScan,
+    Odometry,
+    Point,
+    Pose,
+    Pose2D,
+    Quaternion,
+    Twist,
+    Vector3,
+)
+from tb_explore.sim.bodies import BuiltWorld, build_world
+from tb_explore.sim.camera import DepthCamera, mount_rotation
+from tb_explore.sim.quiet import captured, pybullet
+from tb_explore.sim.robot_model import RobotGeometry, read_robot_geometry
+from tb_explore.world.model import World
+
+log = logging.getLogger(__name__)
+
+GRAVITY = 9.81  # [m/s^2]
+OVERLAP_TOLERANCE = 1e-4  # [m] penetration at the start pose that still counts as touching
+FLOOR_FRICTION = 1.0  # lateral friction of the floor (Bullet multiplies the two bodies')
+
+
+@dataclass(frozen=True, eq=False)
+class SensorFrame:
+    """What the robot's sensors produced since the previous ``sense()``."""
+
+    stamp: float  # [s] simulated time of this frame
+    scan: LaserScan | None  # the newest scan if one was produced since the last sense()
+    latest_scan: LaserScan  # always the newest scan
+    depth: DepthImage | None  # the depth band behind ``scan`` (None with it)
+    bumper_events: tuple[BumperEvent, ...]  # state changes since the last sense(), oldest first
+    odom: Odometry  # wheel encoders + gyro, starting at (0, 0, 0) at the start pose
+
+
+def _wrap(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _yaw_of(quat: tuple[float, float, float, float]) -> float:
+    """Heading [rad] of a frame's x axis projected on the floor."""
+    x, y, z, w = quat
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class Simulation:
+    """One simulated TurtleBot 2 in one world, on its own PyBullet client.
+
+    Use as a context manager (or call ``close()``): the client is always disconnected.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        config: Config,
+        start: Pose2D | None = None,
+        gui: bool = False,
+        urdf_path: Path | None = None,
+        verbose: bool = False,
+    ) -> None:
+        self.config = config
+        self.world = world
+        self.robot: RobotGeometry = read_robot_geometry(urdf_path)
+        self.verbose = verbose
+        self.start = start if start is not None else (world.start or Pose2D())
+        if not all(math.isfinite(v) for v in (self.start.x, self.start.y, self.start.theta)):
+            raise StartPoseError(f"start pose {self.start} has non-finite numbers")
+        sim = config.sim
+        self._hz = float(sim.physics_hz)
+        self._bumper_period = Fraction(sim.physics_hz).limit_denominator(10**6) / Fraction(
+            sim.bumper_hz
+        ).limit_denominator(10**6)  # [steps] between bumper / odometry samples
+        self._scan_period = Fraction(sim.physics_hz).limit_denominator(10**6) / Fraction(
+            sim.scan_hz
+        ).limit_denominator(10**6)  # [steps] between scans
+        self._timeout_steps = int(round(sim.cmd_timeout * self._hz))
+        self._client = -1
+        with captured(verbose):
+            self._client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("cannot connect to PyBullet")
+        try:
+            with captured(verbose):
+                self._setup(world)
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ setup
+    def _setup(self, world: World) -> None:
+        c = self._client
+        p = pybullet
+        cfg = self.config
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=c)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=1.0 / self._hz,
+            numSolverIterations=cfg.sim.solver_iterations,
+            numSubSteps=0,
+            deterministicOverlappingPairs=1,
+            physicsClientId=c,
+        )
+        self.built: BuiltWorld = build_world(world, c)
+        for bid in self.built.floor:
+            p.changeDynamics(bid, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=c)
+        flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS
+        self.body = p.loadURDF(
+            self.robot.urdf_path, [0.0, 0.0, 0.0], flags=flags, physicsClientId=c
+        )
+        joints = {
+            p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j
+            for j in range(p.getNumJoints(self.body, physicsClientId=c))
+        }
+        try:
+            self._wheels = [joints[name] for name in self.robot.wheel_joints]
+        except KeyError as exc:
+            raise RuntimeError(f"URDF has no wheel joint {exc}") from None
+        # Wheels grip (sphere contacts), everything else on the base (casters) slides.
+        for j in self._wheels:
+            p.changeDynamics(
+                self.body,
+                j,
+                lateralFriction=1.0,
+                rollingFriction=0.0,
+                spinningFriction=0.0,
+                physicsClientId=c,
+            )
+        p.changeDynamics(
+            self.body,
+            -1,
+            lateralFriction=0.0,
+            rollingFriction=0.0,
+            spinningFriction=0.0,
+            physicsClientId=c,
+        )
+        info = p.getDynamicsInfo(self.body, -1, physicsClientId=c)
+        self._inertial = (tuple(info[3]), tuple(info[4]))  # base_footprint -> CoM frame
+        self._inertial_inv = p.invertTransform(*self._inertial)
+        self._camera = DepthCamera(c, cfg.camera, cfg.scan)
+        self._cam_pos = np.array([self.robot.camera_x, self.robot.camera_y, self.robot.camera_z])
+        self._cam_rot = mount_rotation(self.robot.camera_yaw, self.robot.camera_pitch)
+        self._place(self.start)
+        self._check_start()
+        # State on the simulated clock.
+        self._step = 0
+        self._wheel_cmd = (0.0, 0.0)
+        self._set_wheels(0.0, 0.0, force=True)
+        self._cmd_step = 0
+        self._cmd_active = False
+        self._bumper_n = 0
+        self._scan_n = 0
+        self._pressed = [False, False, False]
+        self._events: list[BumperEvent] = []
+        self._odom_init()
+        self._new_scan: tuple[LaserScan, DepthImage] | None = None
+        self._latest_scan: LaserScan | None = None
+        self._sample_bumpers()
+        self._take_scan()
+        self._bumper_n = 1
+        self._scan_n = 1
+
+    def _place(self, pose: Pose2D) -> None:
+        """Put base_footprint on the floor at ``pose``, at rest."""
+        p = pybullet
+        quat = p.getQuaternionFromEuler([0.0, 0.0, pose.theta])
+        pos, orn = p.multiplyTransforms([pose.x, pose.y, 0.0], quat, *self._inertial)
+        p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=self._client)
+        p.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=self._client)
+
+    def _check_start(self) -> None:
+        """Raise StartPoseError when the robot at its start overlaps a non-floor body."""
+        p = pybullet
+        c = self._client
+        p.performCollisionDetection(physicsClientId=c)
+        for bid in self.built.bodies:
+            if bid in self.built.floor:
+                continue
+            pts = p.getClosestPoints(self.body, bid, 0.0, physicsClientId=c)
+            if any(pt[8] < -OVERLAP_TOLERANCE for pt in pts):
+                s = self.start
+                name = self.built.names.get(bid, str(bid))
+                raise StartPoseError(
+                    f"start pose ({s.x:.3f}, {s.y:.3f}, {s.theta:.3f}) puts the robot inside "
+                    f"'{name}'"
+                )
+
+    # ------------------------------------------------------------------ lifecycle
+    def close(self) -> None:
+        """Disconnect the PyBullet client (safe to call twice)."""
+        if self._client >= 0:
+            try:
+                with captured(self.verbose):
+                    pybullet.disconnect(physicsClientId=self._client)
+            except pybullet.error:
+                pass
+            self._client = -1
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # last resort; close() is the contract
+        with contextlib.suppress(Exception):
+            self.close()
+
+    @property
+    def client(self) -> int:
+        """The PyBullet client id (for tools and tests)."""
+        return self._client
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] since the start."""
+        return self._step / self._hz
+
+    # ------------------------------------------------------------------ commands
+    def apply(self, cmd: Twist) -> None:
+        """Command a velocity (v [m/s], w [rad/s]); it lapses after ``cmd_timeout``."""
+        v, w = float(cmd.v), float(cmd.w)
+        if not (math.isfinite(v) and math.isfinite(w)):
+            raise ValueError(f"velocity command must be finite, got v={v}, w={w}")
+        self._cmd_step = self._step
+        self._cmd_active = True
+        self._set_wheels(v, w)
+
+    def _set_wheels(self, v: float, w: float, force: bool = False) -> None:
+        half = w * self.robot.wheel_separation / 2.0
+        target = ((v - half) / self.robot.wheel_radius, (v + half) / self.robot.wheel_radius)
+        if target == self._wheel_cmd and not force:
+            return
+        self._wheel_cmd = target
+        f = self.config.sim.wheel_max_force
+        pybullet.setJointMotorControlArray(
+            self.body,
+            self._wheels,
+            pybullet.VELOCITY_CONTROL,
+            targetVelocities=list(target),
+            forces=[f, f],
+            physicsClientId=self._client,
+        )
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, duration: float) -> None:
+        """Run the simulation for ``duration`` [s] (rounded to whole physics steps)."""
+        n = int(round(duration * self._hz))
+        if n <= 0:
+            return
+        target = self._step + n
+        step = pybullet.stepSimulation
+        c = self._client
+        with captured(self.verbose):
+            while self._step < target:
+                next_bumper = math.ceil(self._bumper_n * self._bumper_period)
+                next_scan = math.ceil(self._scan_n * self._scan_period)
+                stop = min(target, next_bumper, next_scan)
+                timeout = self._cmd_step + self._timeout_steps + 1
+                if self._cmd_active:
+                    stop = min(stop, timeout)
+                for _ in range(stop - self._step):
+                    step(physicsClientId=c)
+                self._step = stop
+                if self._cmd_active and stop == timeout:
+                    self._cmd_active = False
+                    self._set_wheels(0.0, 0.0)
+                if stop == next_bumper:
+                    self._bumper_n += 1
+                    self._update_odom()
+                    self._sample_bumpers()
+                if stop == next_scan:
+                    self._scan_n += 1
+                    self._take_scan()
+            if self._odom_step != self._step:
+                self._update_odom()
+
+    # ------------------------------------------------------------------ ground truth
+    def _footprint(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """World pose (position, quaternion) of base_footprint."""
+        pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self._client)
+        return pybullet.multiplyTransforms(pos, orn, *self._inertial_inv)
+
+    def true_pose(self) -> Pose2D:
+        """Ground-truth planar pose of base_footprint (not the centre of mass)."""
+        pos, orn = self._footprint()
+        return Pose2D(float(pos[0]), float(pos[1]), _yaw_of(orn))
+
+    def true_twist(self) -> tuple[float, float]:
+        """Ground truth (forward speed of base_footprint [m/s], yaw rate [rad/s])."""
+        p = pybullet
+        lin, ang = p.getBaseVelocity(self.body, physicsClientId=self._client)
+        com, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self._client)
+        pos, orn = self._footprint()
+        arm = np.subtract(pos, com)
+        vel = np.asarray(lin) + np.cross(ang, arm)
+        yaw = _yaw_of(orn)
+        return float(vel[0] * math.cos(yaw) + vel[1] * math.sin(yaw)), float(ang[2])
+
+    # ------------------------------------------------------------------ odometry
+    def _read_encoders(self) -> tuple[float, float, float, float]:
+        states = pybullet.getJointStates(self.body, self._wheels, physicsClientId=self._client)
+        return states[0][0], states[1][0], states[0][1], states[1][1]
+
+    def _odom_init(self) -> None:
+        ql, qr, _, _ = self._read_encoders()
+        self._enc = (ql, qr)
+        _, orn = self._footprint()
+        self._gyro_yaw = _yaw_of(orn)
+        self._odom_xy = [0.0, 0.0]
+        self._odom_theta = 0.0
+        self._odom_twist = (0.0, 0.0)
+        self._odom_step = 0
+
+    def _update_odom(self) -> None:
+        """Integrate wheel encoder deltas; heading from the gyro (as the Kobuki plugin does)."""
+        ql, qr, wl, wr = self._read_encoders()
+        r = self.robot.wheel_radius
+        ds = r * ((ql - self._enc[0]) + (qr - self._enc[1])) / 2.0
+        self._enc = (ql, qr)
+        _, orn = self._footprint()
+        yaw = _yaw_of(orn)
+        dtheta = _wrap(yaw - self._gyro_yaw)
+        self._gyro_yaw = yaw
+        mid = self._odom_theta + dtheta / 2.0
+        self._odom_xy[0] += ds * math.cos(mid)
+        self._odom_xy[1] += ds * math.sin(mid)
+        self._odom_theta = _wrap(self._odom_theta + dtheta)
+        _, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self._client)
+        self._odom_twist = (r * (wl + wr) / 2.0, float(ang[2]))
+        self._odom_step = self._step
+
+    def _odometry(self) -> Odometry:
+        x, y = self._odom_xy
+        v, w = self._odom_twist
+        return Odometry(
+            header=Header(stamp=self._odom_step / self._hz, frame_id="odom"),
+            child_frame_id="base_footprint",
+            pose=Pose(Point(x, y, 0.0), Quaternion.from_yaw(self._odom_theta)),
+            twist=Twist(Vector3(x=v), Vector3(z=w)),
+        )
+
+    # ------------------------------------------------------------------ bumpers
+    def _sample_bumpers(self) -> None:
+        """Read contacts on the base; emit an event per bumper whose state changed."""
+        p = pybullet
+        bcfg = self.config.bumper
+        pts = p.getContactPoints(bodyA=self.body, linkIndexA=-1, physicsClientId=self._client)
+        hits: list[tuple[float, float, float] | None] = [None, None, None]
+        if pts:
+            pos, orn = self._footprint()
+            inv_pos, inv_orn = p.invertTransform(pos, orn)
+            centre = math.radians(bcfg.center_half_angle_deg)
+            side = math.radians(bcfg.side_max_angle_deg)
+            base_z = self.robot.base_link_height
+            for pt in pts:
+                if pt[2] in self.built.floor or pt[8] > 0.0:
+                    continue
+                local, _ = p.multiplyTransforms(inv_pos, inv_orn, pt[5], (0.0, 0.0, 0.0, 1.0))
+                height = local[2] - base_z
+                if not bcfg.z_min <= height <= bcfg.z_max:
+                    continue
+                angle = _wrap(math.atan2(local[1], local[0]))
+                if -centre <= angle <= centre:
+                    which = Bumper.CENTER
+                elif centre < angle <= side:
+                    which = Bumper.LEFT
+                elif -side <= angle < -centre:
+                    which = Bumper.RIGHT
+                else:
+                    continue  # behind the robot: no bumper there
+                best = hits[which]
+                if best is None or pt[8] < best[2]:
+                    hits[which] = (float(local[0]), float(local[1]), float(pt[8]))
+        stamp = self.time
+        for which in Bumper:
+            pressed = hits[which] is not None
+            if pressed != self._pressed[which]:
+                self._pressed[which] = pressed
+                hit = hits[which]
+                self._events.append(
+                    BumperEvent(
+                        which,
+                        BumperState.PRESSED if pressed else BumperState.RELEASED,
+                        stamp,
+                        (hit[0], hit[1]) if hit is not None else None,
+                    )
+                )
+
+    # ------------------------------------------------------------------ camera
+    def camera_offset(self) -> Pose2D:
+        """The static planar transform base_footprint -> camera_depth_frame."""
+        return Pose2D(self.robot.camera_x, self.robot.camera_y, self.robot.camera_yaw)
+
+    def _camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation (columns forward/left/up) of the depth camera."""
+        pos, orn = self._footprint()
+        rot = np.asarray(pybullet.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.asarray(pos) + rot @ self._cam_pos, rot @ self._cam_rot
+
+    def render_depth(self, full: bool = False) -> DepthImage:
+        """A depth image from the current pose: the scan band, or all rows with ``full``."""
+        pos, rot = self._camera_pose()
+        with captured(self.verbose):
+            return self._camera.render(pos, rot, self.time, full=full)
+
+    def _take_scan(self) -> None:
+        pos, rot = self._camera_pose()
+        depth = self._camera.render(pos, rot, self.time)
+        scan = depth_to_scan(depth, self.config.scan, self.time, 1.0 / self.config.sim.scan_hz)
+        self._latest_scan = scan
+        self._new_scan = (scan, depth)
+
+    # ------------------------------------------------------------------ sensing
+    def sense(self) -> SensorFrame:
+        """Sensor outputs since the previous call (scan, bumper events, odometry)."""
+        new = self._new_scan
+        self._new_scan = None
+        events = tuple(self._events)
+        self._events.clear()
+        assert self._latest_scan is not None
+        return SensorFrame(
+            stamp=self.time,
+            scan=new[0] if new else None,
+            latest_scan=self._latest_scan,
+            depth=new[1] if new else None,
+            bumper_events=events,
+            odom=self._odometry(),
+        )
