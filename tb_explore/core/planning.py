@@ -1,0 +1,420 @@
+"""Grid path planning: inflation, distance transform, costmap, wavefront, A*, smoothing.
+
+All grids are indexed ``[row, col]`` (row = y index); distances are in cells unless a
+name says otherwise. Costs are per cell entered (>= 1, ``inf`` = blocked); a move costs
+its length (1 or sqrt 2) times the cost of the cell it enters.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from functools import lru_cache
+from itertools import pairwise
+
+import numpy as np
+
+SQRT2 = math.sqrt(2.0)
+Cell = tuple[int, int]
+
+
+# --------------------------------------------------------------------------- morphology
+def _dilate_rows(mask: np.ndarray, half: int) -> np.ndarray:
+    """Each row's mask dilated by ``half`` cells left and right (running-sum window)."""
+    if half <= 0:
+        return mask.copy()
+    h, w = mask.shape
+    cs = np.zeros((h, w + 1), np.int32)
+    np.cumsum(mask, axis=1, out=cs[:, 1:])
+    lo = np.clip(np.arange(w) - half, 0, w)
+    hi = np.clip(np.arange(w) + half + 1, 0, w)
+    return (cs[:, hi] - cs[:, lo]) > 0
+
+
+def inflate(occupied: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Dilate ``occupied`` by a disc: True where a True cell lies within radius_cells.
+
+    Cell centres at distance <= radius_cells count (a disc of integer offsets).
+    """
+    occ = np.asarray(occupied, bool)
+    if radius_cells < 0:
+        return np.zeros_like(occ)
+    r = int(math.floor(radius_cells))
+    out = np.zeros_like(occ)
+    h = occ.shape[0]
+    rows_cache: dict[int, np.ndarray] = {}
+    for dy in range(-r, r + 1):
+        half = int(math.floor(math.sqrt(max(radius_cells**2 - dy * dy, 0.0)) + 1e-9))
+        if half not in rows_cache:
+            rows_cache[half] = _dilate_rows(occ, half)
+        rows = rows_cache[half]
+        # out[y] |= rows[y + dy]
+        if dy >= 0:
+            out[: h - dy] |= rows[dy:]
+        else:
+            out[-dy:] |= rows[: h + dy]
+    return out
+
+
+def distance_transform(obstacles: np.ndarray, max_dist: float | None = None) -> np.ndarray:
+    """Euclidean distance [cells] from each cell centre to the nearest obstacle cell centre.
+
+    Exact up to ``max_dist`` (values beyond are reported as ``max_dist``); with
+    ``max_dist=None`` exact everywhere (slower: the cost grows with the map width).
+    Obstacle cells get 0; a map without obstacles gives ``max_dist`` (or inf).
+    """
+    obs = np.asarray(obstacles, bool)
+    h, w = obs.shape
+    cap = float(max_dist) if max_dist is not None else math.inf
+    if not obs.any():
+        return np.full(obs.shape, cap, np.float64)
+    rows = np.arange(h, dtype=np.float64)[:, None]
+    big = float(h + w) * 4.0
+    above = np.where(obs, rows, -big)
+    above = np.maximum.accumulate(above, axis=0)
+    below = np.where(obs, rows, 2 * big)
+    below = np.minimum.accumulate(below[::-1], axis=0)[::-1]
+    g = np.minimum(rows - above, below - rows)  # vertical distance in the column
+    g2 = g * g
+    reach = w - 1 if max_dist is None else min(int(math.ceil(cap)), w - 1)
+    d2 = g2.copy()
+    for dc in range(1, reach + 1):
+        add = float(dc * dc)
+        np.minimum(d2[:, dc:], g2[:, :-dc] + add, out=d2[:, dc:])
+        np.minimum(d2[:, :-dc], g2[:, dc:] + add, out=d2[:, :-dc])
+    d = np.sqrt(d2)
+    if max_dist is not None:
+        np.minimum(d, cap, out=d)
+    return d
+
+
+# --------------------------------------------------------------------------- costmap
+def costmap(
+    occupied: np.ndarray,
+    unknown: np.ndarray | None = None,
+    *,
+    robot_radius_cells: float,
+    margin_cells: float,
+    falloff_cells: float = 4.0,
+    inscribed_cost: float = 20.0,
+    max_penalty: float = 3.0,
+    unknown_cost: float | None = 2.0,
+) -> np.ndarray:
+    """Per-cell traversal cost (>= 1, inf = blocked) from obstacle distances.
+
+    - closer than ``robot_radius_cells`` to an occupied cell: inf (the base would touch);
+    - within ``robot_radius_cells + margin_cells``: ``inscribed_cost`` (allowed, avoided);
+    - beyond, a penalty falling linearly from ``max_penalty`` to 0 over ``falloff_cells``
+      (keeps paths off the walls);
+    - unknown cells add ``unknown_cost`` (None blocks them).
+    """
+    occ = np.asarray(occupied, bool)
+    r_in = float(robot_radius_cells) + float(margin_cells)
+    reach = r_in + float(falloff_cells) + 1.0
+    dist = distance_transform(occ, max_dist=reach)
+    cost = np.ones(occ.shape, np.float64)
+    if falloff_cells > 0:
+        frac = np.clip((r_in + falloff_cells - dist) / falloff_cells, 0.0, 1.0)
+        cost += max_penalty * frac
+    cost[dist < r_in] = inscribed_cost
+    cost[dist < robot_radius_cells] = np.inf
+    if unknown is not None:
+        unk = np.asarray(unknown, bool)
+        if unknown_cost is None:
+            cost[unk] = np.inf
+        else:
+            cost[unk & np.isfinite(cost)] += unknown_cost
+    return cost
+
+
+# --------------------------------------------------------------------------- wavefront
+@lru_cache(maxsize=8)
+def _line_families(h: int, w: int) -> tuple[tuple[np.ndarray, float], ...]:
+    """Rows, columns, diagonals and anti-diagonals of an (h, w) grid as index arrays.
+
+    Each family is (idx, step): ``idx[line, pos]`` are flat cell indices along parallel
+    lines, padded with the sentinel index ``h * w``; ``step`` is the move length.
+    """
+    sentinel = h * w
+    flat = np.arange(h * w).reshape(h, w)
+    line = np.arange(h + w - 1)[:, None]
+    pos = np.arange(h)[None, :]
+    fams = []
+    fams.append((flat, 1.0))  # rows
+    fams.append((np.ascontiguousarray(flat.T), 1.0))  # columns
+    for col in ((line + pos) - (h - 1), line - pos):  # diagonals, anti-diagonals
+        valid = (col >= 0) & (col < w)
+        fams.append((np.where(valid, pos * w + col, sentinel), SQRT2))
+    return tuple(fams)
+
+
+def _sweeps(passable: np.ndarray) -> tuple[list[tuple[np.ndarray, np.ndarray]], float]:
+    """Per directional sweep: (idx, off) with off = step*pos + run_id*big; and big.
+
+    ``idx[pos, line]`` walks each line along axis 0. A prefix minimum of
+    ``d[idx] - off`` along each line, plus ``off``, gives
+    min over earlier cells j of the same passable run of d[j] + step*(i - j); values
+    leaking across a blocked cell come out >= big and are discarded at the end.
+    """
+    h, w = passable.shape
+    pflat = np.append(passable.ravel(), False)
+    n_max = h + w
+    big = SQRT2 * (float(passable.sum()) + n_max) + 1.0
+    out = []
+    for idx, step in _line_families(h, w):
+        lines_first = idx.T  # (pos, line): numpy accumulates fastest along axis 0
+        for rev in (False, True):
+            ii = np.ascontiguousarray(lines_first[::-1] if rev else lines_first)
+            run = np.cumsum(~pflat[ii], axis=0, dtype=np.float64)
+            off = step * np.arange(ii.shape[0], dtype=np.float64)[:, None] + run * big
+            out.append((ii, off))
+    return out, big
+
+
+def wavefront_distance(
+    passable: np.ndarray,
+    start: Cell | list[Cell] | np.ndarray,
+    max_rounds: int = 200,
+    tolerance: float = 0.0,
+) -> np.ndarray:
+    """8-connected shortest path length [cells] from ``start`` over ``passable`` cells.
+
+    Moves cost 1 (straight) or sqrt 2 (diagonal; diagonal moves may pass between two
+    blocked cells, like a plain wavefront). Unreachable or impassable cells are inf.
+    ``start`` is one (row, col) or a list/array of them (sources at distance 0);
+    impassable starts are ignored. Computed by repeated directional sweeps (every
+    sweep relaxes whole straight runs at once), so the number of numpy passes grows
+    with the number of turns of the longest shortest path, not with its length.
+    ``tolerance`` [cells] > 0 stops early once every reachable cell is reached and a
+    round shortens no distance by more than that (the last refinements around corners
+    only shave fractions of a cell off long paths); 0 iterates to the exact result.
+    """
+    pas = np.asarray(passable, bool)
+    h, w = pas.shape
+    dist = np.full((h, w), np.inf)
+    starts = np.asarray(start, dtype=np.int64).reshape(-1, 2)
+    inside = (starts[:, 0] >= 0) & (starts[:, 0] < h) & (starts[:, 1] >= 0) & (starts[:, 1] < w)
+    starts = starts[inside]
+    if starts.size == 0:
+        return dist
+    starts = starts[pas[starts[:, 0], starts[:, 1]]]
+    if starts.size == 0:
+        return dist
+    # Work on the bounding box of the passable cells (everything else stays inf).
+    rows = np.flatnonzero(pas.any(axis=1))
+    cols = np.flatnonzero(pas.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    p = np.ascontiguousarray(pas[r0:r1, c0:c1])
+    ph, pw = p.shape
+    sweeps, big = _sweeps(p)
+    d = np.full(ph * pw + 1, np.inf)  # + sentinel
+    d[(starts[:, 0] - r0) * pw + (starts[:, 1] - c0)] = 0.0
+    for _ in range(max_rounds):
+        before = d.copy()
+        for idx, off in sweeps:
+            lines = d[idx]
+            lines -= off
+            np.minimum.accumulate(lines, axis=0, out=lines)
+            lines += off
+            d[idx] = lines
+        real = d < big
+        if not np.any(real & (before >= big)):  # nothing newly reached
+            gain = before[real] - d[real]
+            if gain.size == 0 or float(gain.max()) <= tolerance + 1e-9:
+                break
+    d = d[:-1].reshape(ph, pw)
+    d[(d >= big) | ~p] = np.inf
+    dist[r0:r1, c0:c1] = d
+    return dist
+
+
+# --------------------------------------------------------------------------- A*
+def astar(
+    cost: np.ndarray,
+    start: Cell,
+    goal: Cell,
+    *,
+    unknown: np.ndarray | None = None,
+    allow_unknown: bool = True,
+    max_expansions: int = 200_000,
+) -> list[Cell] | None:
+    """Cheapest 8-connected path from start to goal on ``cost`` (inf = blocked).
+
+    Octile heuristic (admissible because every cost is >= 1). Diagonal moves need both
+    orthogonal neighbours passable (no squeezing between two blocked cells). The start
+    cell is always allowed; with ``allow_unknown=False`` the ``unknown`` cells are
+    blocked. Returns the cells from start to goal inclusive, or None.
+    """
+    c = np.asarray(cost, np.float64)
+    h, w = c.shape
+    sr, sc = int(start[0]), int(start[1])
+    gr, gc = int(goal[0]), int(goal[1])
+    if not (0 <= sr < h and 0 <= sc < w and 0 <= gr < h and 0 <= gc < w):
+        return None
+    wp = w + 2
+    padded = np.full((h + 2, wp), np.inf)
+    padded[1:-1, 1:-1] = c
+    if unknown is not None and not allow_unknown:
+        padded[1:-1, 1:-1][np.asarray(unknown, bool)] = np.inf
+    s = (sr + 1) * wp + sc + 1
+    g = (gr + 1) * wp + gc + 1
+    if not math.isfinite(padded.flat[g]):
+        return None
+    if s == g:
+        return [(sr, sc)]
+    if not math.isfinite(padded.flat[s]):
+        padded.flat[s] = 1.0
+    cl = padded.ravel().tolist()
+    n = len(cl)
+    inf = math.inf
+    best = [inf] * n
+    parent = [-1] * n
+    best[s] = 0.0
+    goal_r, goal_c = gr + 1, gc + 1
+    k = SQRT2 - 2.0
+    straight = (1, -1, wp, -wp)
+    diagonal = ((wp + 1, 1, wp), (wp - 1, -1, wp), (-wp + 1, 1, -wp), (-wp - 1, -1, -wp))
+    heap: list[tuple[float, float, int]] = [(0.0, 0.0, s)]
+    push, pop = heapq.heappush, heapq.heappop
+    expansions = 0
+    while heap:
+        _, gcost, node = pop(heap)
+        if node == g:
+            break
+        if gcost > best[node]:
+            continue
+        expansions += 1
+        if expansions > max_expansions:
+            return None
+        for off in straight:
+            nb = node + off
+            cn = cl[nb]
+            if cn == inf:
+                continue
+            ng = gcost + cn
+            if ng < best[nb]:
+                best[nb] = ng
+                parent[nb] = node
+                r, cc = divmod(nb, wp)
+                dr = r - goal_r if r > goal_r else goal_r - r
+                dc = cc - goal_c if cc > goal_c else goal_c - cc
+                push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
+        for off, o1, o2 in diagonal:
+            nb = node + off
+            cn = cl[nb]
+            if cn == inf or cl[node + o1] == inf or cl[node + o2] == inf:
+                continue
+            ng = gcost + SQRT2 * cn
+            if ng < best[nb]:
+                best[nb] = ng
+                parent[nb] = node
+                r, cc = divmod(nb, wp)
+                dr = r - goal_r if r > goal_r else goal_r - r
+                dc = cc - goal_c if cc > goal_c else goal_c - cc
+                push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
+    else:
+        return None
+    if parent[g] < 0:
+        return None
+    path = []
+    node = g
+    while node != s:
+        r, cc = divmod(node, wp)
+        path.append((r - 1, cc - 1))
+        node = parent[node]
+    path.append((sr, sc))
+    path.reverse()
+    return path
+
+
+def path_cost(cost: np.ndarray, path: list[Cell]) -> float:
+    """The A* cost of a path (move length times entered cell cost)."""
+    total = 0.0
+    for (r0, c0), (r1, c1) in pairwise(path):
+        step = SQRT2 if (r0 != r1 and c0 != c1) else 1.0
+        total += step * float(cost[r1, c1])
+    return total
+
+
+def path_length(path: list[Cell]) -> float:
+    """Geometric length [cells] of a cell path."""
+    if len(path) < 2:
+        return 0.0
+    a = np.asarray(path, np.float64)
+    return float(np.hypot(*np.diff(a, axis=0).T).sum())
+
+
+# --------------------------------------------------------------------------- smoothing
+def line_cells(a: Cell, b: Cell) -> np.ndarray:
+    """Cells (N, 2) a straight segment from cell centre a to cell centre b crosses."""
+    r0, c0 = a
+    r1, c1 = b
+    n = int(math.ceil(max(abs(r1 - r0), abs(c1 - c0)) * 3)) + 1
+    t = np.linspace(0.0, 1.0, n)
+    rr = np.floor(r0 + 0.5 + t * (r1 - r0)).astype(np.int64)
+    cc = np.floor(c0 + 0.5 + t * (c1 - c0)).astype(np.int64)
+    cells = np.stack([rr, cc], axis=1)
+    keep = np.ones(n, bool)
+    keep[1:] = np.any(cells[1:] != cells[:-1], axis=1)
+    return cells[keep]
+
+
+def line_of_sight(cost: np.ndarray, a: Cell, b: Cell, max_cost: float) -> bool:
+    """True if every cell the segment a-b crosses has a cost <= max_cost (and is inside)."""
+    cells = line_cells(a, b)
+    h, w = cost.shape
+    r, c = cells[:, 0], cells[:, 1]
+    if r.min() < 0 or c.min() < 0 or r.max() >= h or c.max() >= w:
+        return False
+    return bool(np.all(cost[r, c] <= max_cost))
+
+
+def smooth_path(
+    cost: np.ndarray, path: list[Cell], slack: float = 1e-9, horizon: int | None = None
+) -> list[Cell]:
+    """Shortcut a cell path by line of sight: keep a waypoint only where needed.
+
+    A shortcut from waypoint i to cell j is taken if the straight segment crosses no
+    cell costlier than the costliest cell of the original path between them (so the
+    shortcut never cuts closer to obstacles or deeper into unknown than the path did).
+    The farthest j is searched by doubling then bisection (a few checks per waypoint).
+    With ``horizon`` only the first ``horizon`` cells are smoothed, the rest is kept.
+    """
+    if len(path) <= 2:
+        return list(path)
+    cst = np.asarray(cost)
+    n = len(path) if horizon is None else min(len(path), max(int(horizon), 2))
+    pc = np.array([cst[r, c] for r, c in path[:n]])
+    out = [path[0]]
+    i = 0
+
+    def ok(i: int, j: int) -> bool:
+        return line_of_sight(cst, path[i], path[j], float(pc[i : j + 1].max()) + slack)
+
+    while i < n - 1:
+        good = i + 1  # a neighbour is always reachable along the path
+        step = 2
+        bad = None
+        while good + 1 < n:
+            j = min(i + step, n - 1)
+            if ok(i, j):
+                good = j
+                if j == n - 1:
+                    break
+                step *= 2
+            else:
+                bad = j
+                break
+        if bad is not None:
+            lo, hi = good, bad
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if ok(i, mid):
+                    lo = mid
+                else:
+                    hi = mid
+            good = lo
+        out.append(path[good])
+        i = good
+    out.extend(path[n:])
+    return out

@@ -1,0 +1,183 @@
+"""Grid planning: inflation, distance transform, costmap, wavefront, A*, smoothing."""
+
+import heapq
+import math
+from itertools import pairwise
+
+import numpy as np
+import pytest
+
+from tb_explore.core.planning import (
+    astar,
+    costmap,
+    distance_transform,
+    inflate,
+    line_of_sight,
+    path_cost,
+    path_length,
+    smooth_path,
+    wavefront_distance,
+)
+
+
+def dijkstra(passable: np.ndarray, start: tuple[int, int], cut: bool = True) -> np.ndarray:
+    """Reference 8-connected shortest path lengths (plain heapq Dijkstra).
+
+    ``cut=False`` forbids diagonal moves past a blocked orthogonal neighbour.
+    """
+    h, w = passable.shape
+    dist = np.full((h, w), np.inf)
+    dist[start] = 0.0
+    heap = [(0.0, start)]
+    while heap:
+        d, (r, c) = heapq.heappop(heap)
+        if d > dist[r, c]:
+            continue
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rr, cc = r + dr, c + dc
+                if (dr or dc) and 0 <= rr < h and 0 <= cc < w and passable[rr, cc]:
+                    if dr and dc and not cut and not (passable[r, cc] and passable[rr, c]):
+                        continue
+                    nd = d + (math.sqrt(2) if dr and dc else 1.0)
+                    if nd < dist[rr, cc]:
+                        dist[rr, cc] = nd
+                        heapq.heappush(heap, (nd, (rr, cc)))
+    return dist
+
+
+def test_inflate_disc() -> None:
+    """One obstacle cell inflates to the disc of integer offsets within the radius."""
+    occ = np.zeros((11, 11), bool)
+    occ[5, 5] = True
+    out = inflate(occ, 2.5)
+    rr, cc = np.mgrid[0:11, 0:11]
+    assert (out == ((rr - 5) ** 2 + (cc - 5) ** 2 <= 6.25)).all()
+    assert (inflate(occ, 0.0) == occ).all()
+    edge = np.zeros((5, 5), bool)
+    edge[0, 0] = True
+    assert inflate(edge, 1.0).sum() == 3  # clipped at the border
+
+
+def test_distance_transform_exact_within_cap() -> None:
+    """The EDT matches brute force, capped at max_dist."""
+    rng = np.random.default_rng(1)
+    obs = rng.random((30, 40)) < 0.02
+    obs[0, 0] = True
+    rr, cc = np.mgrid[0:30, 0:40]
+    orr, occ = np.nonzero(obs)
+    brute = np.sqrt(
+        ((rr[..., None] - orr) ** 2 + (cc[..., None] - occ) ** 2).min(axis=-1).astype(float)
+    )
+    assert distance_transform(obs) == pytest.approx(brute)
+    assert distance_transform(obs, 5.0) == pytest.approx(np.minimum(brute, 5.0))
+    assert (distance_transform(np.zeros((3, 3), bool), 4.0) == 4.0).all()
+
+
+def test_costmap_zones() -> None:
+    """Lethal inside the robot radius, inscribed cost in the margin, penalty beyond."""
+    occ = np.zeros((1, 30), bool)
+    occ[0, 0] = True
+    unk = np.zeros_like(occ)
+    unk[0, 25:] = True
+    cost = costmap(occ, unk, robot_radius_cells=3.5, margin_cells=1.5, falloff_cells=4.0)
+    row = cost[0]
+    assert np.isinf(row[:4]).all()  # d = 0..3 < 3.5
+    assert (row[4] == 20.0) and np.isfinite(row[4])  # 3.5 <= d < 5
+    assert row[5] > row[7] > row[9] >= 1.0  # falling penalty
+    assert row[12] == 1.0
+    assert row[26] == 3.0  # unknown: 1 + unknown_cost
+    blocked = costmap(occ, unk, robot_radius_cells=3.5, margin_cells=1.5, unknown_cost=None)
+    assert np.isinf(blocked[0, 25:]).all()
+
+
+def maze() -> np.ndarray:
+    """A 40x40 passable grid with three staggered walls."""
+    p = np.ones((40, 40), bool)
+    p[10, :32] = False
+    p[20, 8:] = False
+    p[30, :32] = False
+    p[25:, 35] = False
+    return p
+
+
+@pytest.mark.parametrize("start", [(0, 0), (15, 20), (39, 39)])
+def test_wavefront_matches_dijkstra(start: tuple[int, int]) -> None:
+    """The sweep wavefront equals a Dijkstra reference; unreachable cells are inf."""
+    p = maze()
+    p[36:, 36:] = False
+    p[38, 38] = True  # an enclosed pocket
+    if not p[start]:
+        p[start] = True
+    d = wavefront_distance(p, start)
+    ref = dijkstra(p, start)
+    assert (np.isinf(d) == np.isinf(ref)).all()
+    fin = np.isfinite(ref)
+    assert np.abs(d[fin] - ref[fin]).max() < 1e-6
+
+
+def test_wavefront_blocked_start_and_tolerance() -> None:
+    """An impassable start reaches nothing; a tolerance stays close to exact."""
+    p = maze()
+    assert np.isinf(wavefront_distance(p, (10, 5))).all()
+    exact = wavefront_distance(p, (0, 0))
+    approx = wavefront_distance(p, (0, 0), tolerance=2.0)
+    fin = np.isfinite(exact)
+    assert (np.isfinite(approx) == fin).all()
+    assert (approx[fin] >= exact[fin] - 1e-9).all()
+    assert (approx[fin] - exact[fin]).max() < 4.0
+
+
+def test_astar_around_wall_and_blocked() -> None:
+    """A* finds the optimal detour around walls and None when the goal is walled off."""
+    p = maze()
+    cost = np.where(p, 1.0, np.inf)
+    path = astar(cost, (0, 0), (39, 0))
+    assert path is not None
+    assert path[0] == (0, 0) and path[-1] == (39, 0)
+    assert all(p[r, c] for r, c in path)
+    for (r0, c0), (r1, c1) in pairwise(path):
+        assert max(abs(r1 - r0), abs(c1 - c0)) == 1
+    ref = dijkstra(p, (0, 0), cut=False)[39, 0]
+    assert path_cost(cost, path) == pytest.approx(ref, abs=1e-6)
+    closed = cost.copy()
+    closed[0:2, 37:] = np.inf
+    closed[2, 37:] = np.inf  # a wall round the top-right corner
+    closed[0, 39] = 1.0
+    assert astar(closed, (0, 0), (0, 39)) is None
+    assert astar(cost, (0, 0), (10, 5)) is None  # goal inside a wall
+
+
+def test_astar_unknown_option_and_no_corner_cutting() -> None:
+    """allow_unknown=False blocks unknown cells; diagonals never squeeze past corners."""
+    cost = np.ones((5, 5))
+    unknown = np.zeros((5, 5), bool)
+    unknown[:, 2] = True
+    assert astar(cost, (2, 0), (2, 4), unknown=unknown, allow_unknown=True) is not None
+    assert astar(cost, (2, 0), (2, 4), unknown=unknown, allow_unknown=False) is None
+    c2 = np.ones((2, 2))
+    c2[0, 1] = c2[1, 0] = np.inf
+    assert astar(c2, (0, 0), (1, 1)) is None
+
+
+def test_astar_speed_open_320() -> None:
+    """A 320x320 open-space diagonal plan returns a straight-ish path."""
+    cost = np.ones((320, 320))
+    path = astar(cost, (10, 10), (300, 300))
+    assert path is not None
+    assert path_length(path) == pytest.approx(290 * math.sqrt(2), rel=1e-6)
+
+
+def test_smooth_path_shortcuts_without_cutting_walls() -> None:
+    """Smoothing keeps the endpoints, shortens the path and never crosses a wall."""
+    p = maze()
+    cost = np.where(p, 1.0, np.inf)
+    path = astar(cost, (0, 0), (39, 0))
+    sm = smooth_path(cost, path)
+    assert sm[0] == path[0] and sm[-1] == path[-1]
+    assert len(sm) < len(path) // 4
+    assert path_length(sm) <= path_length(path) + 1e-9
+    for a, b in pairwise(sm):
+        assert line_of_sight(cost, a, b, 1.0)
+    head = smooth_path(cost, path, horizon=10)
+    assert head[-len(path) + 10 :] == path[10:]
