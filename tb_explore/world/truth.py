@@ -1,0 +1,477 @@
+"""Ground-truth occupancy of the floor band, for the metrics and the plots.
+
+Every collision shape (visuals when a model has none) whose vertical extent overlaps the
+band (default 0 .. 0.41 m: the robot's height) is cut to the band, projected on the floor
+and rasterised: a cell is occupied when its centre lies in a footprint. Shapes thinner than
+two cells also mark the cells their centre line crosses, so 2 cm walls stay closed lines.
+Box and tilted-cylinder footprints are exact convex hulls of the band slice (tilted
+cylinders via a circumscribed 32-gon prism); upright cylinders and spheres are discs.
+Planes and meshes are ignored. The grid is ``[row, col] = [iy, ix]``, row 0 at the lowest y.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from tb_explore.errors import WorldError
+from tb_explore.world.model import Geometry, World
+
+logger = logging.getLogger(__name__)
+
+SCAN_HEIGHT = 0.2812  # [m] height of the Kinect's optical axis above the floor (the scan plane)
+DEFAULT_BAND = (0.0, 0.41)  # [m] floor band: from the floor to the top of the robot
+EMPTY_HALF_EXTENT = 3.0  # [m] an empty world still gets a 6 x 6 m grid around the origin
+MAX_CELLS = 16_000_000  # cells in one grid, beyond that ground_truth refuses
+MAX_MASK_BYTES = 400_000_000  # [bytes] total of all per-obstacle masks
+_CYL_SIDES = 32  # polygon sides of a tilted cylinder's (circumscribed) prism
+_EPS = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Footprint:
+    """The floor footprint of one shape's slice through the band.
+
+    ``kind`` 'polygon': ``points`` is a CCW convex polygon (N, 2) [m] (N may be 1 or 2 for a
+    degenerate sliver); 'disc': ``points`` is the centre (1, 2) and ``radius`` [m].
+    """
+
+    kind: Literal["polygon", "disc"]
+    points: np.ndarray
+    radius: float
+    bottom_z: float  # [m] lowest point of the whole shape
+    top_z: float  # [m] highest point of the whole shape
+
+    def distance(self, x: float, y: float) -> float:
+        """Distance [m] from (x, y) to the footprint (0 inside)."""
+        p = np.array([x, y], dtype=float)
+        if self.kind == "disc":
+            return max(0.0, float(np.hypot(*(p - self.points[0]))) - self.radius)
+        pts = self.points
+        if len(pts) >= 3 and bool(np.all(_inside_convex(pts, p[None, :]))):
+            return 0.0
+        best = math.inf
+        n = len(pts)
+        for i in range(n):
+            a, b = pts[i], pts[(i + 1) % n]
+            ab = b - a
+            denom = float(ab @ ab)
+            t = 0.0 if denom <= 0.0 else min(1.0, max(0.0, float((p - a) @ ab) / denom))
+            best = min(best, float(np.hypot(*(p - (a + t * ab)))))
+        return best
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) [m]."""
+        r = self.radius if self.kind == "disc" else 0.0
+        lo = self.points.min(axis=0) - r
+        hi = self.points.max(axis=0) + r
+        return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+@dataclass(frozen=True, eq=False)
+class ObstacleTruth:
+    """One obstacle model on the ground-truth grid."""
+
+    name: str
+    mask: np.ndarray  # bool (H, W): cells this obstacle occupies in the band
+    top_z: float  # [m] highest point of its shapes
+    bottom_z: float  # [m] lowest point of its shapes
+    scan_height: float = SCAN_HEIGHT  # [m] the scan plane used for ``tall``
+    footprints: tuple[Footprint, ...] = ()  # exact footprints of its shapes in the band
+
+    @property
+    def tall(self) -> bool:
+        """True when one of its shapes crosses the scan plane (the depth camera can see it)."""
+        if self.footprints:
+            return any(f.bottom_z <= self.scan_height <= f.top_z for f in self.footprints)
+        return self.bottom_z <= self.scan_height <= self.top_z
+
+    @property
+    def area(self) -> float:
+        """Occupied cell count (multiply by resolution**2 for [m^2])."""
+        return float(np.count_nonzero(self.mask))
+
+
+@dataclass(frozen=True, eq=False)
+class GroundTruth:
+    """True occupancy of the floor band on a regular grid."""
+
+    resolution: float  # [m/cell]
+    origin: tuple[float, float]  # world (x, y) [m] of the lower-left corner of cell [0, 0]
+    occupied: np.ndarray  # bool (H, W); [row, col] = [iy, ix], row 0 at the lowest y
+    obstacles: tuple[ObstacleTruth, ...]  # one per obstacle model (not the ground)
+    band: tuple[float, float] = DEFAULT_BAND  # [m] vertical band that was rasterised
+    scan_height: float = SCAN_HEIGHT  # [m]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) cells."""
+        return (int(self.occupied.shape[0]), int(self.occupied.shape[1]))
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(xmin, xmax, ymin, ymax) [m] of the grid (matplotlib ``extent`` order)."""
+        h, w = self.shape
+        ox, oy = self.origin
+        return (ox, ox + w * self.resolution, oy, oy + h * self.resolution)
+
+    def world_to_cell(self, x: float | np.ndarray, y: float | np.ndarray):
+        """(row, col) of the cell containing world (x, y) [m]; may lie outside the grid."""
+        col = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution)
+        row = np.floor((np.asarray(y, dtype=float) - self.origin[1]) / self.resolution)
+        if col.ndim == 0:
+            return int(row), int(col)
+        return row.astype(np.int64), col.astype(np.int64)
+
+    def in_bounds(self, row: int, col: int) -> bool:
+        """True when (row, col) is a cell of the grid."""
+        h, w = self.shape
+        return 0 <= row < h and 0 <= col < w
+
+    def cell_centers(self) -> tuple[np.ndarray, np.ndarray]:
+        """(X, Y) [m], each (H, W): world coordinates of every cell centre."""
+        h, w = self.shape
+        xs = self.origin[0] + (np.arange(w) + 0.5) * self.resolution
+        ys = self.origin[1] + (np.arange(h) + 0.5) * self.resolution
+        return np.meshgrid(xs, ys)
+
+    @property
+    def tall_mask(self) -> np.ndarray:
+        """Cells of obstacles the scan plane crosses (visible to the depth camera)."""
+        out = np.zeros(self.shape, dtype=bool)
+        for obs in self.obstacles:
+            if obs.tall:
+                out |= obs.mask
+        return out
+
+    @property
+    def low_mask(self) -> np.ndarray:
+        """Cells occupied only by low obstacles (under the scan plane: bumpers only)."""
+        out = np.zeros(self.shape, dtype=bool)
+        for obs in self.obstacles:
+            if not obs.tall:
+                out |= obs.mask
+        return out & ~self.tall_mask
+
+    @property
+    def free(self) -> np.ndarray:
+        """Cells not occupied."""
+        return ~self.occupied
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def _hull(points: np.ndarray) -> np.ndarray:
+    """CCW convex hull (Andrew's monotone chain) of (N, 2) points; collinear points dropped."""
+    pts = np.unique(np.round(points, 12), axis=0)
+    if len(pts) <= 2:
+        return pts
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    pts = pts[order]
+
+    def half(seq: np.ndarray) -> list[np.ndarray]:
+        out: list[np.ndarray] = []
+        for p in seq:
+            while len(out) >= 2:
+                a, b = out[-2], out[-1]
+                if (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) <= _EPS:
+                    out.pop()
+                else:
+                    break
+            out.append(p)
+        return out
+
+    lower = half(pts)
+    upper = half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _inside_convex(poly: np.ndarray, pts: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Bool (M,) of points (M, 2) inside (or on) the CCW convex polygon (N >= 3, 2)."""
+    inside = np.ones(len(pts), dtype=bool)
+    n = len(poly)
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        cross = (b[0] - a[0]) * (pts[:, 1] - a[1]) - (b[1] - a[1]) * (pts[:, 0] - a[0])
+        inside &= cross >= -tol
+    return inside
+
+
+def _slab_slice(verts: np.ndarray, edges: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Floor projection (K, 2) of the vertices of convex polytope ∩ {lo <= z <= hi}."""
+    z = verts[:, 2]
+    keep = [verts[(z >= lo) & (z <= hi), :2]]
+    a, b = verts[edges[:, 0]], verts[edges[:, 1]]
+    for z0 in (lo, hi):
+        da, db = a[:, 2] - z0, b[:, 2] - z0
+        cross = da * db < 0.0
+        if np.any(cross):
+            t = (da[cross] / (da[cross] - db[cross]))[:, None]
+            keep.append((a[cross] + t * (b[cross] - a[cross]))[:, :2])
+    return np.concatenate(keep, axis=0)
+
+
+_BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+_BOX_EDGES = np.array(
+    [(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1]
+)
+
+
+def _shape_footprint(geom: Geometry, lo: float, hi: float) -> tuple[Footprint | None, float, float]:
+    """(footprint in the band or None, bottom_z, top_z) of a box / cylinder / sphere."""
+    mat = geom.pose.matrix()
+    rot, centre = mat[:3, :3], mat[:3, 3]
+    if geom.kind == "box":
+        half = np.asarray(geom.size[:3], float) / 2.0
+        verts = centre + (_BOX_SIGNS * half) @ rot.T
+        bottom, top = float(verts[:, 2].min()), float(verts[:, 2].max())
+        if not (top > lo and bottom < hi):
+            return None, bottom, top
+        pts = _slab_slice(verts, _BOX_EDGES, lo, hi)
+        return Footprint("polygon", _hull(pts), 0.0, bottom, top), bottom, top
+    if geom.kind == "cylinder":
+        radius, length = float(geom.size[0]), float(geom.size[1])
+        axis = rot[:, 2]
+        az = min(1.0, abs(float(axis[2])))
+        reach = az * length / 2.0 + radius * math.sqrt(max(0.0, 1.0 - az * az))
+        bottom, top = float(centre[2] - reach), float(centre[2] + reach)
+        if not (top > lo and bottom < hi):
+            return None, bottom, top
+        if az > 1.0 - 1e-9:
+            return Footprint("disc", centre[None, :2].copy(), radius, bottom, top), bottom, top
+        n = _CYL_SIDES
+        ang = 2.0 * math.pi * np.arange(n) / n
+        r_out = radius / math.cos(math.pi / n)
+        ring = np.stack([np.cos(ang), np.sin(ang), np.zeros(n)], axis=1) * r_out
+        ends = [np.array([0.0, 0.0, -length / 2.0]), np.array([0.0, 0.0, length / 2.0])]
+        local = np.concatenate([ring + ends[0], ring + ends[1]], axis=0)
+        verts = centre + local @ rot.T
+        idx = np.arange(n)
+        edges = np.concatenate(
+            [
+                np.stack([idx, (idx + 1) % n], 1),
+                np.stack([idx + n, (idx + 1) % n + n], 1),
+                np.stack([idx, idx + n], 1),
+            ]
+        )
+        pts = _slab_slice(verts, edges, lo, hi)
+        return Footprint("polygon", _hull(pts), 0.0, bottom, top), bottom, top
+    if geom.kind == "sphere":
+        radius = float(geom.size[0])
+        bottom, top = float(centre[2] - radius), float(centre[2] + radius)
+        if not (top > lo and bottom < hi):
+            return None, bottom, top
+        dz = max(0.0, lo - centre[2], centre[2] - hi)
+        r_eff = math.sqrt(max(0.0, radius * radius - dz * dz))
+        return Footprint("disc", centre[None, :2].copy(), r_eff, bottom, top), bottom, top
+    return None, math.nan, math.nan
+
+
+# --------------------------------------------------------------------------- raster
+
+
+def _rasterise(fp: Footprint, mask: np.ndarray, origin: tuple[float, float], res: float) -> None:
+    """Mark in ``mask`` the cells whose centre lies in ``fp`` (plus thin-shape centre lines)."""
+    h, w = mask.shape
+    xmin, ymin, xmax, ymax = fp.bounds()
+    c0 = max(0, int(math.floor((xmin - origin[0]) / res)) - 1)
+    c1 = min(w, int(math.ceil((xmax - origin[0]) / res)) + 1)
+    r0 = max(0, int(math.floor((ymin - origin[1]) / res)) - 1)
+    r1 = min(h, int(math.ceil((ymax - origin[1]) / res)) + 1)
+    if c0 >= c1 or r0 >= r1:
+        return
+    xs = origin[0] + (np.arange(c0, c1) + 0.5) * res
+    ys = origin[1] + (np.arange(r0, r1) + 0.5) * res
+    X, Y = np.meshgrid(xs, ys)
+    if fp.kind == "disc":
+        cx, cy = fp.points[0]
+        inside = (X - cx) ** 2 + (Y - cy) ** 2 <= fp.radius**2 + _EPS
+        mask[r0:r1, c0:c1] |= inside
+        samples = fp.points if fp.radius < res else np.empty((0, 2))
+    else:
+        if len(fp.points) >= 3:
+            pts = np.stack([X.ravel(), Y.ravel()], axis=1)
+            inside = _inside_convex(fp.points, pts).reshape(X.shape)
+            mask[r0:r1, c0:c1] |= inside
+        samples = _centre_line(fp.points, res)
+    if len(samples):
+        cols = np.floor((samples[:, 0] - origin[0]) / res).astype(np.int64)
+        rows = np.floor((samples[:, 1] - origin[1]) / res).astype(np.int64)
+        ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        mask[rows[ok], cols[ok]] = True
+
+
+def _centre_line(poly: np.ndarray, res: float) -> np.ndarray:
+    """Sample points along the long axis of a polygon narrower than two cells (else none)."""
+    centre = poly.mean(axis=0)
+    rel = poly - centre
+    if len(poly) == 1:
+        return poly.copy()
+    cov = rel.T @ rel
+    evals, evecs = np.linalg.eigh(cov)
+    major, minor = evecs[:, 1], evecs[:, 0]
+    t = rel @ major
+    width = float(np.ptp(rel @ minor))
+    if width >= 2.0 * res:
+        return np.empty((0, 2))
+    n = max(2, int(math.ceil(float(np.ptp(t)) / (res / 4.0))) + 1)
+    line = centre + np.linspace(float(t.min()), float(t.max()), n)[:, None] * major
+    if len(poly) >= 3:
+        line = line[_inside_convex(poly, line, tol=1e-7)]
+    return line if len(line) else centre[None, :]
+
+
+# --------------------------------------------------------------------------- public
+
+
+def ground_truth(
+    world: World,
+    resolution: float = 0.05,
+    band: tuple[float, float] = DEFAULT_BAND,
+    scan_height: float = SCAN_HEIGHT,
+    margin: float = 0.5,
+) -> GroundTruth:
+    """Rasterise the world's obstacles in ``band`` [m] on a grid of ``resolution`` [m/cell].
+
+    The grid covers the bounding box of every obstacle footprint plus ``margin`` [m] (a
+    6 x 6 m square around the origin for a world without obstacles), its origin snapped to
+    a multiple of the resolution.
+    """
+    if not (math.isfinite(resolution) and resolution > 0.0):
+        raise ValueError(f"resolution must be a positive number of metres, got {resolution!r}")
+    lo, hi = float(band[0]), float(band[1])
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+        raise ValueError(f"band must be (low, high) with high > low, got {band!r}")
+    if not (math.isfinite(margin) and margin >= 0.0):
+        raise ValueError(f"margin must be >= 0, got {margin!r}")
+
+    per_model: list[tuple[str, list[Footprint], float, float]] = []
+    for model in world.obstacles:
+        shapes = [g for link in model.links for g in link.collisions]
+        if not shapes:
+            shapes = [g for link in model.links for g in link.visuals]
+        fps: list[Footprint] = []
+        bottoms: list[float] = []
+        tops: list[float] = []
+        skipped = 0
+        for geom in shapes:
+            if geom.kind not in ("box", "cylinder", "sphere"):
+                skipped += geom.kind == "mesh"
+                continue
+            fp, bottom, top = _shape_footprint(geom, lo, hi)
+            bottoms.append(bottom)
+            tops.append(top)
+            if fp is not None:
+                fps.append(fp)
+        if skipped:
+            logger.info("ground truth: %d mesh shape(s) of %r ignored", skipped, model.name)
+        if bottoms:
+            per_model.append((model.name, fps, min(bottoms), max(tops)))
+
+    bounds = [fp.bounds() for _, fps, _, _ in per_model for fp in fps]
+    if bounds:
+        arr = np.array(bounds)
+        xmin, ymin = float(arr[:, 0].min()), float(arr[:, 1].min())
+        xmax, ymax = float(arr[:, 2].max()), float(arr[:, 3].max())
+    else:
+        xmin = ymin = -EMPTY_HALF_EXTENT
+        xmax = ymax = EMPTY_HALF_EXTENT
+    ox = math.floor((xmin - margin) / resolution) * resolution
+    oy = math.floor((ymin - margin) / resolution) * resolution
+    w = max(1, int(math.ceil((xmax + margin - ox) / resolution - 1e-9)))
+    h = max(1, int(math.ceil((ymax + margin - oy) / resolution - 1e-9)))
+    if h * w > MAX_CELLS or h * w * max(1, len(per_model)) > MAX_MASK_BYTES:
+        raise WorldError(
+            f"{world.source}: ground-truth grid of {w} x {h} cells at {resolution} m is too "
+            "large (obstacles spread too far); use a coarser resolution"
+        )
+    origin = (ox, oy)
+    occupied = np.zeros((h, w), dtype=bool)
+    obstacles: list[ObstacleTruth] = []
+    for name, fps, bottom, top in per_model:
+        mask = np.zeros((h, w), dtype=bool)
+        for fp in fps:
+            _rasterise(fp, mask, origin, resolution)
+        occupied |= mask
+        obstacles.append(ObstacleTruth(name, mask, top, bottom, scan_height, tuple(fps)))
+    return GroundTruth(resolution, origin, occupied, tuple(obstacles), (lo, hi), scan_height)
+
+
+def _fill_runs(reached: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Spread ``reached`` along each row over its runs of consecutive free cells."""
+    h, w = free.shape
+    starts = free.copy()
+    starts[:, 1:] &= ~free[:, :-1]
+    labels = np.cumsum(starts.ravel()).reshape(h, w)
+    hit = np.zeros(int(labels[-1, -1]) + 1 if labels.size else 1, dtype=bool)
+    hit[labels[reached & free]] = True
+    hit[0] = False
+    return free & hit[labels]
+
+
+def _dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Cells whose centre is within ``radius_cells`` of a marked cell's centre."""
+    if radius_cells <= 0.0 or not mask.any():
+        return mask.copy()
+    h, w = mask.shape
+    r = int(math.floor(radius_cells))
+    out = mask.copy()
+    for di in range(-r, r + 1):
+        for dj in range(-r, r + 1):
+            if (di or dj) and di * di + dj * dj <= radius_cells * radius_cells + 1e-9:
+                src = mask[max(0, -di) : h - max(0, di), max(0, -dj) : w - max(0, dj)]
+                out[max(0, di) : h - max(0, -di), max(0, dj) : w - max(0, -dj)] |= src
+    return out
+
+
+def reachable_free(gt: GroundTruth, x: float, y: float, clearance: float = 0.0) -> np.ndarray:
+    """Bool (H, W): free cells 4-connected to the cell of (x, y) [m].
+
+    With ``clearance`` [m], cells whose centre lies within that distance of an occupied cell
+    centre count as blocked (the region a robot of that radius could drive its centre in).
+    All False when (x, y) is outside the grid or blocked.
+    """
+    blocked = _dilate(gt.occupied, max(0.0, float(clearance)) / gt.resolution)
+    free = ~blocked
+    row, col = gt.world_to_cell(x, y)
+    out = np.zeros(gt.shape, dtype=bool)
+    if not gt.in_bounds(row, col) or not free[row, col]:
+        return out
+    out[row, col] = True
+    free_t = np.ascontiguousarray(free.T)
+    while True:
+        grown = _fill_runs(out, free)
+        grown = _fill_runs(np.ascontiguousarray(grown.T), free_t).T
+        if np.array_equal(grown, out):
+            return grown
+        out = np.ascontiguousarray(grown)
+
+
+def footprint_hits(gt: GroundTruth, x: float, y: float, radius: float) -> list[str]:
+    """Names of the obstacles closer than ``radius`` [m] to (x, y) (e.g. a robot's disc).
+
+    Uses the exact footprints in the band; obstacles without footprints fall back on their
+    mask cells (as squares).
+    """
+    hits: list[str] = []
+    for obs in gt.obstacles:
+        if obs.footprints:
+            if any(fp.distance(x, y) < radius for fp in obs.footprints):
+                hits.append(obs.name)
+            continue
+        rows, cols = np.nonzero(obs.mask)
+        if rows.size == 0:
+            continue
+        res = gt.resolution
+        cx0 = gt.origin[0] + cols * res
+        cy0 = gt.origin[1] + rows * res
+        dx = np.maximum(0.0, np.maximum(cx0 - x, x - (cx0 + res)))
+        dy = np.maximum(0.0, np.maximum(cy0 - y, y - (cy0 + res)))
+        if bool(np.any(dx * dx + dy * dy < radius * radius)):
+            hits.append(obs.name)
+    return hits
