@@ -35,7 +35,7 @@ def make_strategy(name: str, cfg: Config, rng: np.random.Generator) -> Strategy:
     if name == "random-walk":
         from tb_explore.control.random_walk import RandomWalk
 
-        return RandomWalk(cfg.random_walk, cfg.limits, rng)
+        return RandomWalk(cfg.random_walk, cfg.limits, rng, control_dt=1.0 / cfg.sim.control_hz)
     if name == "frontier":
         from tb_explore.control.frontier_explorer import FrontierExplorer
 

@@ -201,10 +201,10 @@ def generate_world(kind: str, seed: int, index: int = 0) -> tuple[str, str, Pose
     elif kind == "maze":
         walls += _maze(rng)
     placer = _Placer(rng, walls)
+    placer.place("low_brick_wall", low=True, tries=2000)
     lo, hi = _OBSTACLES[kind]
     for k in range(int(rng.integers(lo, hi + 1))):
         placer.place(f"obstacle_{k}")
-    placer.place("low_brick_wall", low=True)
     start = None
     for _ in range(2000):
         x, y = (float(v) for v in rng.uniform(-HALF + 0.5, HALF - 0.5, size=2))
