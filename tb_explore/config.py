@@ -67,6 +67,7 @@ class BumperConfig:
     z_max: float = 0.13  # [m] highest contact height above base_link that counts
     center_half_angle_deg: float = 30.0  # [deg] CENTER covers [-this, +this]
     side_max_angle_deg: float = 90.0  # [deg] LEFT/RIGHT end here; behind is ignored
+    release_gap: float = 0.002  # [m] a pressed bumper releases once its contact is this far
 
 
 @dataclass(frozen=True)
@@ -142,6 +143,27 @@ class FrontierConfig:
     lookahead: float = 0.35  # [m] pure-pursuit lookahead
     obstacle_memory: float = 1.0  # log-odds kept above which cells stay obstacles
     stuck_timeout: float = 8.0  # [s] no motion while commanding motion
+    goal_radius: float = 0.35  # [m] a frontier's goal cell lies at most this far from it
+    unknown_cost: float = 4.0  # extra cost per unknown cell crossed by a plan
+    wall_falloff: float = 0.2  # [m] beyond the margin, plans pay less the farther from walls
+    max_gain: float = 3.0  # [m] frontier length counted at most in the goal cost
+    switch_margin: float = 0.3  # [m] a new goal must also beat the current one by this
+    backoff_distance: float = 0.15  # [m] reverse this far after a bumper hit
+    backoff_speed: float = 0.1  # [m/s]
+    backoff_timeout: float = 3.0  # [s] give up reversing after this long
+    turn_in_place_deg: float = 60.0  # [deg] heading error above which the robot turns in place
+    face_tolerance_deg: float = 10.0  # [deg] facing a frontier this well is enough
+    spin_unknown_fraction: float = 0.3  # unknown share near the robot that pays for a spin
+    spin_radius: float = 1.5  # [m] disc in which that share is measured
+    spin_min_interval: float = 30.0  # [s] between opportunistic spins
+    max_bumps_per_goal: int = 3  # bumper hits before a goal is blacklisted
+    max_arrivals_per_goal: int = 2  # arrivals at one frontier before it is blacklisted
+    blacklist_change_cells: int = 15  # map cells changing class that lift a blacklist entry
+    stuck_distance: float = 0.05  # [m] less motion than this ...
+    stuck_rotation: float = 0.15  # [rad] ... and less rotation than this counts as stuck
+    recovery_turn_deg: float = 90.0  # [deg] turn after a stuck back-off
+    path_check_distance: float = 0.6  # [m] path ahead re-checked for obstacles every tick
+    candidates_planned: int = 3  # best frontiers given an A* plan per replan
 
 
 @dataclass(frozen=True)

@@ -77,7 +77,8 @@ def scan_model(info: CameraInfo, scan_cfg: ScanConfig) -> ScanModel:
     # The message fields are float32: the index formula uses the stored values.
     amin32 = float(np.float32(angle_min))
     amax32 = float(np.float32(angle_max))
-    inc32 = float(np.float32((angle_max - angle_min) / (width - 1)))
+    # angle_increment is computed in float from the stored float32 angles, as in the node.
+    inc32 = float((np.float32(amax32) - np.float32(amin32)) / np.float32(width - 1))
     first_row = int(cy - scan_cfg.scan_height / 2.0)
     if first_row < 0 or first_row + scan_cfg.scan_height > info.height:
         raise ValueError(f"scan_height {scan_cfg.scan_height} does not fit the image")

@@ -32,7 +32,7 @@ _PROBLEM = re.compile(
 # Known harmless lines even though they contain a problem word.
 _HARMLESS = re.compile(r"(pybullet build time|startThreads|argv\[0\]|numActiveThreads)")
 # b3Warning prints a "file:line" location line before the message: fold it into the next one.
-_LOCATION = re.compile(r"^(b3Warning|b3Error)\[.*\]\s*$")
+_LOCATION = re.compile(r"^(b3Warning|b3Error)\[.*\]:?\s*$")
 
 _lock = threading.Lock()
 _depth = 0
@@ -72,7 +72,7 @@ def report(text: str) -> list[str]:
         if _LOCATION.match(line):
             pending = line
             continue
-        if _PROBLEM.search(line) and not _HARMLESS.search(line):
+        if (pending or _PROBLEM.search(line)) and not _HARMLESS.search(line):
             msg = f"{pending} {line}".strip() if pending else line
             problems.append(msg)
             log.warning("pybullet: %s", msg)

@@ -372,25 +372,46 @@ class Simulation:
 
     # ------------------------------------------------------------------ bumpers
     def _sample_bumpers(self) -> None:
-        """Read contacts on the base; emit an event per bumper whose state changed."""
+        """Read contacts on the base; emit an event per bumper whose state changed.
+
+        A contact counts when it is on the robot base (not the floor), penetrating
+        (distance <= 0; a pressed bumper stays pressed up to ``release_gap`` so solver
+        jitter does not chatter), in front of the robot, and in the bumper's height band
+        (``z_min .. z_max`` above base_link).
+
+        Two Bullet habits are worked around. Its side contacts between the base cylinder
+        and an obstacle sit at one end of their vertical contact line (usually the bottom
+        rim, 5 mm above base_link, as the robot leans on a caster), so the height tested is
+        the part of that line (the obstacle's and the base's height overlap) nearest the
+        band. And its contact points spread a few degrees around the true one (perturbed
+        manifold points), so the bearing is taken from the contact normal, which on a
+        cylinder points exactly at the contact; the event's ``contact`` is that point on
+        the base edge, in the base frame.
+        """
         p = pybullet
         bcfg = self.config.bumper
         pts = p.getContactPoints(bodyA=self.body, linkIndexA=-1, physicsClientId=self._client)
-        hits: list[tuple[float, float, float] | None] = [None, None, None]
+        hits: list[tuple[float, float] | None] = [None, None, None]  # (bearing, distance)
         if pts:
             pos, orn = self._footprint()
-            inv_pos, inv_orn = p.invertTransform(pos, orn)
+            _, inv_orn = p.invertTransform((0.0, 0.0, 0.0), orn)
             centre = math.radians(bcfg.center_half_angle_deg)
             side = math.radians(bcfg.side_max_angle_deg)
-            base_z = self.robot.base_link_height
+            base_z = pos[2] + self.robot.base_link_height  # [m] world z of base_link
+            band_lo, band_hi = base_z + bcfg.z_min, base_z + bcfg.z_max
+            body_lo = pos[2] + self.robot.base_z_min
+            body_hi = pos[2] + self.robot.base_z_max
             for pt in pts:
-                if pt[2] in self.built.floor or pt[8] > 0.0:
+                if pt[2] in self.built.floor or pt[8] > bcfg.release_gap:
                     continue
-                local, _ = p.multiplyTransforms(inv_pos, inv_orn, pt[5], (0.0, 0.0, 0.0, 1.0))
-                height = local[2] - base_z
-                if not bcfg.z_min <= height <= bcfg.z_max:
-                    continue
-                angle = _wrap(math.atan2(local[1], local[0]))
+                # normal on B points from the obstacle to the robot: flip it, into base frame
+                n = pt[7]
+                d, _ = p.multiplyTransforms(
+                    (0.0, 0.0, 0.0), inv_orn, (-n[0], -n[1], -n[2]), (0.0, 0.0, 0.0, 1.0)
+                )
+                if math.hypot(d[0], d[1]) < 0.5:
+                    continue  # pushed from above or below: not a bumper
+                angle = _wrap(math.atan2(d[1], d[0]))
                 if -centre <= angle <= centre:
                     which = Bumper.CENTER
                 elif centre < angle <= side:
@@ -399,23 +420,29 @@ class Simulation:
                     which = Bumper.RIGHT
                 else:
                     continue  # behind the robot: no bumper there
+                if pt[8] > 0.0 and not self._pressed[which]:
+                    continue
+                z = pt[5][2]
+                if not band_lo <= z <= band_hi:
+                    (_, _, lo), (_, _, hi) = p.getAABB(pt[2], pt[4], physicsClientId=self._client)
+                    lo, hi = max(lo, body_lo), min(hi, body_hi)
+                    if lo > band_hi or hi < band_lo or lo > hi:
+                        continue
                 best = hits[which]
-                if best is None or pt[8] < best[2]:
-                    hits[which] = (float(local[0]), float(local[1]), float(pt[8]))
+                if best is None or pt[8] < best[1]:
+                    hits[which] = (angle, float(pt[8]))
         stamp = self.time
+        radius = self.robot.base_radius
         for which in Bumper:
-            pressed = hits[which] is not None
+            hit = hits[which]
+            pressed = hit is not None
             if pressed != self._pressed[which]:
                 self._pressed[which] = pressed
-                hit = hits[which]
-                self._events.append(
-                    BumperEvent(
-                        which,
-                        BumperState.PRESSED if pressed else BumperState.RELEASED,
-                        stamp,
-                        (hit[0], hit[1]) if hit is not None else None,
-                    )
-                )
+                contact = None
+                if hit is not None:
+                    contact = (radius * math.cos(hit[0]), radius * math.sin(hit[0]))
+                state = BumperState.PRESSED if pressed else BumperState.RELEASED
+                self._events.append(BumperEvent(which, state, stamp, contact))
 
     # ------------------------------------------------------------------ camera
     def camera_offset(self) -> Pose2D:

@@ -1,0 +1,83 @@
+"""Bumpers: driving into walls gives LEFT/CENTER/RIGHT by contact angle; behind gives nothing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import arena_world, box_model
+
+from tb_explore.msgs import Bumper, BumperEvent, BumperState, Pose2D, Twist
+
+WALL_FACE = 0.45  # [m] x of the test wall's face; the robot starts at the origin
+
+
+def drive(sim, v: float, seconds: float, w: float = 0.0) -> list[BumperEvent]:
+    """Command (v, w) at 10 Hz for ``seconds``; return the bumper events seen."""
+    events: list[BumperEvent] = []
+    for _ in range(int(round(seconds * 10))):
+        sim.apply(Twist.from_vw(v, w))
+        sim.advance(0.1)
+        events.extend(sim.sense().bumper_events)
+    return events
+
+
+def wall_world():
+    return arena_world(3.0, (box_model("wall", WALL_FACE + 0.05, 0.0, 0.1, 4.0, 1.0),))
+
+
+@pytest.mark.parametrize(
+    ("heading_deg", "expected"),
+    [(0.0, Bumper.CENTER), (-50.0, Bumper.LEFT), (50.0, Bumper.RIGHT)],
+)
+def test_wall_contact_sector(make_sim, heading_deg: float, expected: Bumper) -> None:
+    """Hitting the wall straight on is CENTER, 50 deg to the left LEFT, to the right RIGHT."""
+    sim = make_sim(wall_world(), start=Pose2D(0.0, 0.0, math.radians(heading_deg)))
+    events = drive(sim, 0.2, 2.5)
+    pressed = [e for e in events if e.state == BumperState.PRESSED]
+    assert pressed, "no bumper event"
+    first = pressed[0]
+    assert first.bumper == expected
+    assert {e.bumper for e in pressed} == {expected}
+    # the contact point lies on the base edge, at the wall's bearing in the base frame
+    cx, cy = first.contact
+    assert math.hypot(cx, cy) == pytest.approx(0.178, abs=0.01)
+    assert math.degrees(math.atan2(cy, cx)) == pytest.approx(-heading_deg, abs=3.0)
+    assert 0.0 < first.stamp < 2.5
+
+
+def test_events_only_on_change_and_release(make_sim) -> None:
+    """Pushing on keeps the bumper pressed without new events; backing off releases it."""
+    sim = make_sim(wall_world())
+    events = drive(sim, 0.2, 2.5)
+    assert [(e.bumper, e.state) for e in events] == [(Bumper.CENTER, BumperState.PRESSED)]
+    assert drive(sim, 0.2, 1.0) == []
+    events = drive(sim, -0.2, 1.0)
+    assert [(e.bumper, e.state) for e in events] == [(Bumper.CENTER, BumperState.RELEASED)]
+
+
+def test_contact_behind_is_ignored(make_sim) -> None:
+    """Reversing into the wall presses no bumper (Kobuki has none at the back)."""
+    sim = make_sim(wall_world(), start=Pose2D(0.0, 0.0, math.pi))
+    events = drive(sim, -0.2, 2.5)
+    assert events == []
+    assert sim.true_pose().x < WALL_FACE - 0.1  # it did reach the wall
+
+
+def test_low_box_bumps_but_never_shows_in_the_scan(make_sim) -> None:
+    """A 0.1 m tall box under the scan plane triggers CENTER but no scan beam sees it."""
+    low = box_model("low", WALL_FACE + 0.2, 0.0, 0.4, 1.0, 0.1)
+    sim = make_sim(arena_world(3.0, (low,)))
+    events: list[BumperEvent] = []
+    nearest = math.inf
+    for _ in range(25):
+        sim.apply(Twist.from_vw(0.2, 0.0))
+        sim.advance(0.1)
+        frame = sim.sense()
+        events.extend(frame.bumper_events)
+        if frame.scan is not None:
+            nearest = min(nearest, float(np.nanmin(frame.scan.ranges)))
+    assert [(e.bumper, e.state) for e in events][:1] == [(Bumper.CENTER, BumperState.PRESSED)]
+    # the only things in view are the arena walls, > 2 m away
+    assert nearest > 2.0

@@ -1,0 +1,214 @@
+"""Simulation: sensor rates, command timeout, start checks, determinism, silence, bad shapes."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import arena_world, box_model, cylinder_model
+
+from tb_explore.errors import StartPoseError
+from tb_explore.msgs import Pose2D, Twist
+from tb_explore.world.model import Geometry, Link, Model, Transform
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_scan_rate_and_sense_semantics(make_sim) -> None:
+    """Scans come at 10 Hz of sim time; sense() hands each new scan over once."""
+    sim = make_sim(arena_world())
+    first = sim.sense()
+    assert first.stamp == 0.0 and first.scan is not None and first.depth is not None
+    assert first.depth.row_offset == 235 and first.depth.data.shape == (10, 640)
+    stamps = []
+    for _ in range(10):
+        sim.advance(0.1)
+        frame = sim.sense()
+        assert frame.scan is not None
+        stamps.append(frame.scan.header.stamp)
+    assert stamps == pytest.approx([0.1 * (i + 1) for i in range(10)])
+    assert sim.time == pytest.approx(1.0)
+    again = sim.sense()
+    assert again.scan is None and again.depth is None
+    assert again.latest_scan.header.stamp == pytest.approx(1.0)
+    sim.advance(0.05)
+    assert sim.sense().scan is None  # next scan at 1.1 s
+    sim.advance(0.05)
+    assert sim.sense().scan.header.stamp == pytest.approx(1.1)
+
+
+def test_command_timeout(make_sim) -> None:
+    """A single command lapses after 0.6 s: the robot stops on its own."""
+    sim = make_sim(arena_world(), start=Pose2D(-1.0, 0.0, 0.0))
+    sim.apply(Twist.from_vw(0.25, 0.0))
+    sim.advance(0.5)
+    assert sim.true_twist()[0] == pytest.approx(0.25, abs=0.01)
+    sim.advance(1.5)
+    assert abs(sim.true_twist()[0]) < 0.01
+    travelled = sim.true_pose().x + 1.0
+    assert travelled == pytest.approx(0.25 * 0.6, abs=0.02)
+
+
+def test_commands_repeated_at_10hz_keep_driving(make_sim) -> None:
+    """Refreshed commands never time out."""
+    sim = make_sim(arena_world(), start=Pose2D(-1.0, 0.0, 0.0))
+    for _ in range(20):
+        sim.apply(Twist.from_vw(0.2, 0.0))
+        sim.advance(0.1)
+    assert sim.true_twist()[0] == pytest.approx(0.2, abs=0.01)
+    assert sim.true_pose().x + 1.0 == pytest.approx(0.4, abs=0.02)
+
+
+def test_start_inside_a_box_is_refused(make_sim) -> None:
+    """Starting inside (or overlapping) an obstacle raises StartPoseError, one line."""
+    world = arena_world(3.0, (box_model("crate", 1.0, 1.0, 0.6, 0.6, 0.5),))
+    with pytest.raises(StartPoseError) as err:
+        make_sim(world, start=Pose2D(1.0, 1.0, 0.0))
+    assert "crate" in str(err.value) and "\n" not in str(err.value)
+    with pytest.raises(StartPoseError):
+        make_sim(world, start=Pose2D(1.0 - 0.3 - 0.1, 1.0, 0.0))  # base edge 8 cm into it
+    make_sim(world, start=Pose2D(1.0 - 0.3 - 0.2, 1.0, 0.0)).close()  # 2 cm clear: fine
+
+
+def test_non_finite_start_is_refused(make_sim) -> None:
+    """NaN or Inf in the start pose raises StartPoseError."""
+    with pytest.raises(StartPoseError):
+        make_sim(arena_world(), start=Pose2D(math.nan, 0.0, 0.0))
+    with pytest.raises(StartPoseError):
+        make_sim(arena_world(), start=Pose2D(0.0, 0.0, math.inf))
+
+
+def test_world_start_is_the_default(make_sim) -> None:
+    """Without a start argument the world's saved start pose is used."""
+    world = arena_world()
+    world = type(world)(world.name, world.source, world.models, start=Pose2D(0.5, 0.4, 1.0))
+    pose = make_sim(world).true_pose()
+    assert (pose.x, pose.y, pose.theta) == pytest.approx((0.5, 0.4, 1.0), abs=1e-3)
+
+
+def drive_pattern(sim) -> tuple[list[Pose2D], list[np.ndarray]]:
+    poses, scans = [], []
+    for k in range(30):
+        sim.apply(Twist.from_vw(0.25 if k % 10 < 6 else 0.0, 0.5 if k % 10 >= 5 else -0.2))
+        sim.advance(0.1)
+        frame = sim.sense()
+        poses.append(sim.true_pose())
+        scans.append(frame.scan.ranges)
+    return poses, scans
+
+
+def test_deterministic(make_sim) -> None:
+    """Two simulations fed the same commands give identical poses and scans."""
+    world = arena_world(3.0, (cylinder_model("c", 1.0, 0.3, 0.2, 0.5),))
+    a = drive_pattern(make_sim(world, start=Pose2D(-0.5, 0.0, 0.1)))
+    b = drive_pattern(make_sim(world, start=Pose2D(-0.5, 0.0, 0.1)))
+    assert a[0] == b[0]
+    for sa, sb in zip(a[1], b[1], strict=True):
+        np.testing.assert_array_equal(sa, sb)
+
+
+def test_true_pose_is_footprint_not_com(make_sim) -> None:
+    """Turning on the spot keeps base_footprint in place (the CoM sits 1.5 cm behind it)."""
+    sim = make_sim(arena_world(), start=Pose2D(0.3, 0.2, 0.0))
+    for _ in range(30):
+        sim.apply(Twist.from_vw(0.0, math.pi / 6))
+        sim.advance(0.1)
+    pose = sim.true_pose()
+    assert math.hypot(pose.x - 0.3, pose.y - 0.2) < 0.01
+    assert pose.theta == pytest.approx(math.pi / 2, abs=0.1)
+    assert sim.camera_offset() == Pose2D(-0.118, 0.0, 0.0)
+
+
+def test_bad_shapes_are_skipped_with_a_warning(make_sim) -> None:
+    """A missing mesh and a zero-size box are skipped with warnings; the rest still works."""
+    mesh = Geometry("mesh", Transform((1.0, 1.0, 0.5)), (1.0, 1.0, 1.0), mesh_path="/no/such.dae")
+    flat = Geometry("box", Transform((1.0, -1.0, 0.5)), (0.0, 1.0, 1.0))
+    bad = Model("bad", True, (Link("link", Transform(), (mesh, flat), (mesh,)),))
+    sim = make_sim(arena_world(3.0, (bad,)))
+    assert len(sim.built.warnings) == 3
+    assert any("/no/such.dae" in w for w in sim.built.warnings)
+    sim.advance(0.2)
+    assert sim.sense().latest_scan is not None
+
+
+def test_visual_alpha_is_forced_opaque(make_sim) -> None:
+    """A transparent visual still shows in the depth image (alpha forced to 1)."""
+    pose = Transform((1.5, 0.0, 0.5))
+    g = Geometry("box", pose, (0.2, 0.6, 1.0), rgba=(1.0, 0.0, 0.0, 0.0))
+    ghost = Model("ghost", True, (Link("link", pose, (g,), (g,)),))
+    sim = make_sim(arena_world(3.0, (ghost,)))
+    assert sim.sense().latest_scan.ranges[320] == pytest.approx(1.4 + 0.118, abs=0.01)
+
+
+def test_silent_in_a_subprocess() -> None:
+    """Importing, creating and stepping a simulation prints nothing on stdout or stderr."""
+    code = textwrap.dedent(
+        f"""
+        import sys
+        sys.path.insert(0, {str(REPO / "tests")!r})
+        from conftest import arena_world
+        import tb_explore.sim.simulation as s
+        from tb_explore.config import Config
+        from tb_explore.msgs import Twist
+        with s.Simulation(arena_world(), Config()) as sim:
+            sim.apply(Twist.from_vw(0.2, 0.1))
+            sim.advance(0.5)
+            sim.render_depth(full=True)
+            sim.sense()
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == "" and out.stderr == ""
+
+
+def test_verbose_passes_pybullet_output_through() -> None:
+    """With verbose the capture is off: PyBullet's own lines reach the terminal."""
+    code = textwrap.dedent(
+        """
+        from tb_explore.sim.quiet import captured, pybullet
+        with captured(verbose=True):
+            c = pybullet.connect(pybullet.DIRECT)
+            v = pybullet.createVisualShape(pybullet.GEOM_PLANE, physicsClientId=c)
+            pybullet.createMultiBody(0, -1, v, physicsClientId=c)
+        pybullet.disconnect(c)
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO
+    )
+    assert out.returncode == 0
+    assert "URDF_GEOM_PLANE" in out.stdout + out.stderr
+
+
+def test_captured_output_becomes_warnings(caplog: pytest.LogCaptureFixture) -> None:
+    """Problem lines caught from PyBullet are logged as warnings; noise is dropped."""
+    from tb_explore.sim.quiet import report
+
+    with caplog.at_level("WARNING", logger="tb_explore.sim.pybullet"):
+        found = report(
+            "pybullet build time: Jan 1 2025\n"
+            "b3Warning[examples/Importers/ImportURDFDemo/BulletUrdfImporter.cpp,126]:\n"
+            "cannot find file foo.obj\n"
+        )
+    assert len(found) == 1 and "foo.obj" in found[0]
+    assert "foo.obj" in caplog.text
+
+
+def test_real_pybullet_warning_is_logged(caplog: pytest.LogCaptureFixture) -> None:
+    """A b3Warning printed by PyBullet's C code inside captured() becomes a log warning."""
+    from tb_explore.sim.quiet import captured, pybullet
+
+    with caplog.at_level("WARNING", logger="tb_explore.sim.pybullet"), captured():
+        c = pybullet.connect(pybullet.DIRECT)
+        v = pybullet.createVisualShape(pybullet.GEOM_PLANE, physicsClientId=c)
+        pybullet.createMultiBody(0, -1, v, physicsClientId=c)
+        pybullet.disconnect(c)
+    assert "URDF_GEOM_PLANE" in caplog.text
