@@ -1,0 +1,383 @@
+"""FrontierExplorer on hand-drawn grids and in a tiny kinematic world."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tb_explore.config import FrontierConfig, LimitsConfig, MapperConfig
+from tb_explore.control.base import Observation
+from tb_explore.control.frontier_explorer import FrontierExplorer
+from tb_explore.core.geometry import pose2d_compose
+from tb_explore.core.grid import OccupancyMapper
+from tb_explore.msgs import (
+    Bumper,
+    BumperEvent,
+    BumperState,
+    Header,
+    LaserScan,
+    MapMetaData,
+    OccupancyGrid,
+    Odometry,
+    Point,
+    Pose,
+    Pose2D,
+    Quaternion,
+    Twist,
+)
+
+RES = 0.05  # [m/cell]
+CAM = Pose2D(-0.118, 0.0, 0.0)
+DT = 0.1  # [s]
+
+
+# ------------------------------------------------------------------ helpers
+def odom(p: Pose2D) -> Odometry:
+    return Odometry(pose=Pose(Point(p.x, p.y, 0.0), Quaternion.from_yaw(p.theta)))
+
+
+def grid_msg(occ: np.ndarray, free: np.ndarray, stamp: float = 0.0) -> OccupancyGrid:
+    """A message with origin (0, 0): occupied 100, free 0, else -1."""
+    data = np.full(occ.shape, -1, np.int8)
+    data[free] = 0
+    data[occ] = 100
+    h, w = occ.shape
+    return OccupancyGrid(Header(stamp=stamp), MapMetaData(RES, w, h, Pose2D(0.0, 0.0, 0.0)), data)
+
+
+def room(n: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, fully known n x n cell room (walls on the border), inside a larger map."""
+    occ = np.zeros((n + 20, n + 20), bool)
+    free = np.zeros_like(occ)
+    occ[10 : 10 + n, 10] = occ[10 : 10 + n, 9 + n] = True
+    occ[10, 10 : 10 + n] = occ[9 + n, 10 : 10 + n] = True
+    free[11 : 9 + n, 11 : 9 + n] = True
+    return occ, free
+
+
+def open_gap(occ: np.ndarray, free: np.ndarray, rows: slice, col: int) -> None:
+    """Replace a stretch of the wall at ``col`` by a gap onto unknown space."""
+    occ[rows, col] = False
+    free[rows, col] = True
+
+
+def step_kinematic(p: Pose2D, cmd: Twist) -> Pose2D:
+    th = p.theta + cmd.w * DT
+    mid = p.theta + 0.5 * cmd.w * DT
+    return Pose2D(
+        p.x + cmd.v * DT * math.cos(mid),
+        p.y + cmd.v * DT * math.sin(mid),
+        math.atan2(math.sin(th), math.cos(th)),
+    )
+
+
+def drive(
+    ex: FrontierExplorer, grid: OccupancyGrid, pose: Pose2D, t_max: float, t0: float = 0.0
+) -> list[tuple[float, Pose2D, Twist, str]]:
+    """Run the explorer on a fixed map with ideal kinematics."""
+    hist = []
+    stamp = t0
+    while stamp <= t0 + t_max:
+        cmd = ex.step(Observation(stamp, None, (), odom(pose), grid, CAM))
+        hist.append((stamp, pose, cmd, ex.state))
+        if ex.done:
+            break
+        pose = step_kinematic(pose, cmd)
+        stamp = round(stamp + DT, 6)
+    return hist
+
+
+def make(seed: int = 0, **kw: float) -> FrontierExplorer:
+    return FrontierExplorer(FrontierConfig(**kw), LimitsConfig(), np.random.default_rng(seed))
+
+
+def pose_at(r: float, c: float, theta: float = 0.0) -> Pose2D:
+    return Pose2D((c + 0.5) * RES, (r + 0.5) * RES, theta)
+
+
+# ------------------------------------------------------------------ basic behaviour
+def test_starts_with_a_full_spin_in_place() -> None:
+    """The first commands turn in place at the angular cap until a full turn is done."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make()
+    hist = drive(ex, grid_msg(occ, free), pose_at(40, 40), 11.0)
+    assert all(h[3] == "spin" and h[2].v == 0.0 and h[2].w > 0 for h in hist)
+    assert hist[0][2].w == pytest.approx(LimitsConfig().max_angular)
+    hist = drive(ex, grid_msg(occ, free), hist[-1][1], 3.0, t0=11.1)
+    assert hist[-1][3] == "navigate"
+
+
+def test_closed_known_room_is_done_after_confirmation_spin() -> None:
+    """A closed, fully known room: no frontier, so done after the spins; then it stops."""
+    occ, free = room()
+    ex = make()
+    hist = drive(ex, grid_msg(occ, free), pose_at(40, 40), 60.0)
+    assert ex.done and ex.state == "done"
+    # the initial spin and the confirmation spin: two full turns at pi/6 rad/s
+    assert ex.done_time == pytest.approx(hist[-1][0])
+    assert 20.0 <= ex.done_time <= 30.0
+    cmd = ex.step(Observation(99.0, None, (), odom(hist[-1][1]), grid_msg(occ, free), CAM))
+    assert (cmd.v, cmd.w) == (0.0, 0.0)
+
+
+def test_room_with_reachable_gap_is_never_done() -> None:
+    """With one reachable gap onto unknown space the explorer goes there, never done."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)  # gap in the right wall (x ~ 3.45 m)
+    ex = make()
+    hist = drive(ex, grid_msg(occ, free), pose_at(40, 20), 120.0)
+    assert not ex.done
+    xs = [h[1].x for h in hist]
+    assert max(xs) > (69 - 9) * RES  # got close to the gap
+    assert {"spin", "navigate", "face"} <= {h[3] for h in hist}
+
+
+def test_unreachable_gap_behind_wall_is_done() -> None:
+    """Unknown space seen only behind a closed wall is no reason to keep exploring."""
+    occ, free = room()
+    free[40:50, 72:76] = True  # free cells outside the room, next to unknown
+    ex = make()
+    drive(ex, grid_msg(occ, free), pose_at(40, 40), 60.0)
+    assert ex.done
+
+
+# ------------------------------------------------------------------ goal choice
+def two_gap_room() -> tuple[np.ndarray, np.ndarray]:
+    occ, free = room()
+    open_gap(occ, free, slice(32, 48), 10)  # left gap
+    open_gap(occ, free, slice(32, 48), 69)  # right gap, same size
+    return occ, free
+
+
+def test_no_flip_flop_between_two_equal_goals() -> None:
+    """Between two equal frontiers the robot commits to one and keeps it."""
+    occ, free = two_gap_room()
+    ex = make()
+    grid = grid_msg(occ, free)
+    pose = pose_at(40, 39.5, math.pi / 2)  # in the middle, facing neither
+    ex._state = "plan"  # skip the initial spin
+    targets = []
+    stamp = 0.0
+    for _ in range(150):
+        cmd = ex.step(Observation(stamp, None, (), odom(pose), grid, CAM))
+        if ex._arrivals:  # reached: choosing the other frontier next is no flip-flop
+            break
+        if ex._goal is not None:
+            targets.append(ex._goal.target)
+        # wobble the heading a little each tick: symmetric noise must not flip the goal
+        pose = step_kinematic(pose, cmd)
+        pose = Pose2D(pose.x, pose.y, pose.theta + (0.05 if int(stamp * 10) % 2 else -0.05))
+        stamp = round(stamp + DT, 6)
+    sides = {t[0] > 2.0 for t in targets}
+    assert len(targets) > 20
+    assert len(sides) == 1  # always the same side
+
+
+def goal_sides_when_pose_alternates(ex: FrontierExplorer) -> list[bool]:
+    """Replan 10 times while the robot leans alternately towards each gap (10 cm, 0.3 rad)."""
+    occ, free = two_gap_room()
+    grid = grid_msg(occ, free)
+    ex._state = "plan"
+    sides = []
+    for k in range(10):
+        lean = 1 if k % 2 else -1  # towards the right gap, then the left one
+        pose = pose_at(40, 39.5 + 2 * lean, math.pi / 2 - 0.3 * lean)
+        ex.step(Observation(float(k), None, (), odom(pose), grid, CAM))
+        assert ex._goal is not None
+        sides.append(ex._goal.target[0] > 2.0)
+    return sides
+
+
+def test_commitment_resists_alternating_preferences() -> None:
+    """Commitment keeps one goal; without it the same inputs flip the goal every time."""
+    assert len(set(goal_sides_when_pose_alternates(make()))) == 1
+    fickle = make(commit_ratio=1.0, switch_margin=1e-6)
+    flips = goal_sides_when_pose_alternates(fickle)
+    assert sum(a != b for a, b in zip(flips, flips[1:], strict=False)) >= 5
+
+
+def test_blacklisted_goal_is_skipped_and_lifted_when_map_changes() -> None:
+    """A blacklisted frontier is avoided until the map around it changes."""
+    occ, free = room()
+    open_gap(occ, free, slice(35, 45), 69)  # near gap (right)
+    open_gap(occ, free, slice(35, 45), 10)  # far gap (left)
+    ex = make()
+    ex._state = "plan"
+    pose = pose_at(40, 55)
+    obs = Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM)
+    ex.step(obs)
+    assert ex._goal is not None and ex._goal.target[0] > 2.0  # the near one
+    ex._blacklist_goal(0.0, "test")
+    assert ex._goal is None
+    ex._state = "plan"
+    ex.step(obs)
+    assert ex._goal is not None and ex._goal.target[0] < 2.0  # now the far one
+    # reveal space behind the near gap: its surroundings change, the entry is lifted
+    free2 = free.copy()
+    free2[30:50, 70:76] = True
+    ex._state = "plan"
+    ex.step(Observation(1.0, None, (), odom(pose), grid_msg(occ, free2), CAM))
+    assert ex._goal is not None and ex._goal.target[0] > 2.0
+
+
+def test_only_blacklisted_frontiers_are_retried_not_done() -> None:
+    """When every frontier is blacklisted the explorer retries instead of stopping."""
+    occ, free = room()
+    open_gap(occ, free, slice(35, 45), 69)
+    ex = make()
+    ex._state = "plan"
+    pose = pose_at(40, 40)
+    obs = Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM)
+    ex.step(obs)
+    ex._blacklist_goal(0.0, "test")
+    ex._state = "plan"
+    ex.step(obs)
+    assert ex.state == "navigate" and ex._goal is not None
+    assert not ex.done
+
+
+# ------------------------------------------------------------------ reactions
+def test_bump_backs_off_then_replans() -> None:
+    """A PRESSED bumper event: reverse about backoff_distance, then navigate again."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make()
+    grid = grid_msg(occ, free)
+    pose = pose_at(40, 30)
+    ex._state = "plan"
+    ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+    hit = (BumperEvent(Bumper.CENTER, BumperState.PRESSED, 0.1),)
+    cmd = ex.step(Observation(0.1, None, hit, odom(pose), grid, CAM))
+    assert ex.state == "backoff" and cmd.v < 0 and cmd.w == 0.0
+    start = pose
+    stamp = 0.2
+    while ex.state == "backoff" and stamp < 5.0:
+        pose = step_kinematic(pose, cmd)
+        cmd = ex.step(Observation(stamp, None, (), odom(pose), grid, CAM))
+        stamp = round(stamp + DT, 6)
+    backed = math.hypot(pose.x - start.x, pose.y - start.y)
+    assert backed == pytest.approx(FrontierConfig().backoff_distance, abs=0.02)
+    assert ex.state == "navigate"
+
+
+def test_stuck_robot_recovers_and_blacklists_goal() -> None:
+    """Commanding motion while odometry stands still triggers recovery and a blacklist."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make(no_progress_timeout=100.0)
+    grid = grid_msg(occ, free)
+    pose = pose_at(40, 30)
+    ex._state = "plan"
+    stamp = 0.0
+    states = []
+    while stamp < 12.0:
+        ex.step(Observation(stamp, None, (), odom(pose), grid, CAM))  # never moves
+        states.append(ex.state)
+        stamp = round(stamp + DT, 6)
+        if ex.state == "recover":
+            break
+    assert ex.state == "recover"
+    assert stamp >= FrontierConfig().stuck_timeout
+    assert len(ex._blacklist) >= 1
+
+
+def test_deterministic_given_seed() -> None:
+    """Same seed and inputs give identical command sequences."""
+    occ, free = two_gap_room()
+    runs = []
+    for _ in range(2):
+        hist = drive(make(seed=7), grid_msg(occ, free), pose_at(40, 30, 0.4), 40.0)
+        runs.append([(h[2].v, h[2].w, h[3]) for h in hist])
+    assert runs[0] == runs[1]
+
+
+def test_commands_within_limits() -> None:
+    """Every command respects the linear and angular caps."""
+    occ, free = two_gap_room()
+    lim = LimitsConfig()
+    hist = drive(make(), grid_msg(occ, free), pose_at(40, 30, 0.4), 60.0)
+    assert all(abs(h[2].v) <= lim.max_linear + 1e-12 for h in hist)
+    assert all(abs(h[2].w) <= lim.max_angular + 1e-12 for h in hist)
+
+
+# ------------------------------------------------------------------ closed loop
+class TinyWorld:
+    """A cell world with a ray-cast Kinect-like scan (160 beams, dead zone, 5 m)."""
+
+    def __init__(self, occ: np.ndarray, origin: tuple[float, float]) -> None:
+        self.occ = occ
+        self.origin = origin
+        self.inc = 0.00163668 * 4
+        self.angles = -0.521567 + self.inc * np.arange(160)
+        self.t = np.arange(0.02, 5.2, 0.02)
+
+    def blocked(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        c = np.floor((np.asarray(x) - self.origin[0]) / RES).astype(int)
+        r = np.floor((np.asarray(y) - self.origin[1]) / RES).astype(int)
+        h, w = self.occ.shape
+        out = (r < 0) | (r >= h) | (c < 0) | (c >= w)
+        return out | self.occ[np.clip(r, 0, h - 1), np.clip(c, 0, w - 1)]
+
+    def scan(self, pose: Pose2D, stamp: float) -> LaserScan:
+        cam = pose2d_compose(pose, CAM)
+        th = cam.theta + self.angles
+        hit = self.blocked(
+            cam.x + self.t[:, None] * np.cos(th), cam.y + self.t[:, None] * np.sin(th)
+        )
+        first = hit.argmax(axis=0)
+        r = np.where(hit.any(axis=0), self.t[first], np.nan)
+        r[r < 0.45] = np.nan
+        return LaserScan(
+            Header(stamp=stamp),
+            float(self.angles[0]),
+            float(self.angles[-1]),
+            self.inc,
+            0.0,
+            0.1,
+            0.45,
+            10.0,
+            r.astype(np.float32),
+        )
+
+    def collides(self, p: Pose2D) -> bool:
+        a = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+        return bool(self.blocked(p.x + 0.178 * np.cos(a), p.y + 0.178 * np.sin(a)).any())
+
+
+def test_explores_two_rooms_closed_loop() -> None:
+    """Scan -> mapper -> explorer in a 4 x 4 m two-room world: explored, then done."""
+    n = 80
+    occ = np.zeros((n, n), bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[40, :] = True
+    occ[40, 50:62] = False  # a 0.6 m door
+    occ[55:65, 15:25] = True  # a box
+    world = TinyWorld(occ, (-2.0, -2.0))
+    start = Pose2D(-1.0, -1.2, 0.3)
+    mapper = OccupancyMapper(MapperConfig(size=8.0), center=(start.x, start.y))
+    ex = make(seed=1)
+    pose, stamp, events, pressed = start, 0.0, (), False
+    while stamp < 400.0 and not ex.done:
+        scan = world.scan(pose, stamp)
+        mapper.update(scan, pose2d_compose(pose, CAM))
+        obs = Observation(stamp, scan, events, odom(pose), mapper.to_msg(stamp), CAM)
+        cmd = ex.step(obs)
+        nxt = step_kinematic(pose, cmd)
+        events = ()
+        if world.collides(nxt):
+            if not pressed:
+                events = (BumperEvent(Bumper.CENTER, BumperState.PRESSED, stamp),)
+                mapper.mark_bump(pose, None, 0.178, 0.0)
+            pressed = True
+            nxt = Pose2D(pose.x, pose.y, nxt.theta)
+        else:
+            pressed = False
+        pose = nxt
+        stamp = round(stamp + DT, 6)
+    assert ex.done
+    rr, cc = np.nonzero(~occ)
+    mr, mc = mapper.world_to_cell(-2.0 + (cc + 0.5) * RES, -2.0 + (rr + 0.5) * RES)
+    assert mapper.free_mask()[mr, mc].mean() > 0.95
