@@ -212,3 +212,46 @@ def test_real_pybullet_warning_is_logged(caplog: pytest.LogCaptureFixture) -> No
         pybullet.createMultiBody(0, -1, v, physicsClientId=c)
         pybullet.disconnect(c)
     assert "URDF_GEOM_PLANE" in caplog.text
+
+
+def run_tool(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(REPO / "tools" / args[0]), *args[1:]],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+    )
+
+
+def test_depth_to_scan_tool_json_and_plot(tmp_path: Path) -> None:
+    """tools/depth_to_scan --json prints only the LaserScan; --plot writes a PNG."""
+    import json
+
+    png = tmp_path / "scan.png"
+    out = run_tool("depth_to_scan", "--world", "practice", "--pose", "0", "0", "0.5",
+                   "--json", "--plot", str(png))  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert len(data["ranges"]) == 640
+    assert data["angle_min"] == pytest.approx(-0.521567, abs=1e-6)
+    assert sum(r is None for r in data["ranges"]) >= 24
+    assert png.stat().st_size > 10_000
+
+
+def test_depth_to_scan_tool_bad_world() -> None:
+    """A world that cannot be loaded gives one line on stderr and exit code 2."""
+    out = run_tool("depth_to_scan", "--world", "no_such_world", "--pose", "0", "0", "0")
+    assert out.returncode == 2
+    assert out.stdout == "" and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_bench_sensors_smoke() -> None:
+    """tools/bench_sensors --json reports scan and step costs with their ratios."""
+    import json
+
+    out = run_tool("bench_sensors", "maze", "--rounds", "2", "--scans", "2", "--steps", "24",
+                   "--json")  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert res["scan_ms"] > 0 and res["bare_step_us"] > 0 and res["step_ratio"] > 0

@@ -151,8 +151,8 @@ def depth_to_scan(
         angle_increment=m.angle_increment,
         time_increment=0.0,
         scan_time=float(scan_time),
-        range_min=float(m.range_min),
-        range_max=float(m.range_max),
+        range_min=float(scan_cfg.range_min),
+        range_max=float(scan_cfg.range_max),
         ranges=ranges,
     )
 

@@ -68,6 +68,17 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _ratio(a: float, b: float) -> tuple[int, int]:
+    """a / b as an exact (numerator, denominator) of integers."""
+    f = Fraction(a).limit_denominator(10**6) / Fraction(b).limit_denominator(10**6)
+    return f.numerator, f.denominator
+
+
+def _nth(n: int, period: tuple[int, int]) -> int:
+    """The step of the n-th sample of a schedule: ceil(n * num / den)."""
+    return -((-n * period[0]) // period[1])
+
+
 def _yaw_of(quat: tuple[float, float, float, float]) -> float:
     """Heading [rad] of a frame's x axis projected on the floor."""
     x, y, z, w = quat
@@ -98,12 +109,9 @@ class Simulation:
             raise StartPoseError(f"start pose {self.start} has non-finite numbers")
         sim = config.sim
         self._hz = float(sim.physics_hz)
-        self._bumper_period = Fraction(sim.physics_hz).limit_denominator(10**6) / Fraction(
-            sim.bumper_hz
-        ).limit_denominator(10**6)  # [steps] between bumper / odometry samples
-        self._scan_period = Fraction(sim.physics_hz).limit_denominator(10**6) / Fraction(
-            sim.scan_hz
-        ).limit_denominator(10**6)  # [steps] between scans
+        # [steps] between bumper / odometry samples and between scans, as exact fractions
+        self._bumper_period = _ratio(sim.physics_hz, sim.bumper_hz)
+        self._scan_period = _ratio(sim.physics_hz, sim.scan_hz)
         self._timeout_steps = int(round(sim.cmd_timeout * self._hz))
         self._client = -1
         with captured(verbose):
@@ -167,6 +175,7 @@ class Simulation:
         info = p.getDynamicsInfo(self.body, -1, physicsClientId=c)
         self._inertial = (tuple(info[3]), tuple(info[4]))  # base_footprint -> CoM frame
         self._inertial_inv = p.invertTransform(*self._inertial)
+        self._inertial_turned = self._inertial[1] != (0.0, 0.0, 0.0, 1.0)
         self._camera = DepthCamera(c, cfg.camera, cfg.scan)
         self._cam_pos = np.array([self.robot.camera_x, self.robot.camera_y, self.robot.camera_z])
         self._cam_rot = mount_rotation(self.robot.camera_yaw, self.robot.camera_pitch)
@@ -283,8 +292,8 @@ class Simulation:
         c = self._client
         with captured(self.verbose):
             while self._step < target:
-                next_bumper = math.ceil(self._bumper_n * self._bumper_period)
-                next_scan = math.ceil(self._scan_n * self._scan_period)
+                next_bumper = _nth(self._bumper_n, self._bumper_period)
+                next_scan = _nth(self._scan_n, self._scan_period)
                 stop = min(target, next_bumper, next_scan)
                 timeout = self._cmd_step + self._timeout_steps + 1
                 if self._cmd_active:
@@ -339,7 +348,7 @@ class Simulation:
         self._gyro_yaw = _yaw_of(orn)
         self._odom_xy = [0.0, 0.0]
         self._odom_theta = 0.0
-        self._odom_twist = (0.0, 0.0)
+        self._odom_v = 0.0
         self._odom_step = 0
 
     def _update_odom(self) -> None:
@@ -348,7 +357,10 @@ class Simulation:
         r = self.robot.wheel_radius
         ds = r * ((ql - self._enc[0]) + (qr - self._enc[1])) / 2.0
         self._enc = (ql, qr)
-        _, orn = self._footprint()
+        if self._inertial_turned:
+            _, orn = self._footprint()
+        else:  # the CoM frame is parallel to base_footprint: one call fewer
+            _, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self._client)
         yaw = _yaw_of(orn)
         dtheta = _wrap(yaw - self._gyro_yaw)
         self._gyro_yaw = yaw
@@ -356,13 +368,14 @@ class Simulation:
         self._odom_xy[0] += ds * math.cos(mid)
         self._odom_xy[1] += ds * math.sin(mid)
         self._odom_theta = _wrap(self._odom_theta + dtheta)
-        _, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self._client)
-        self._odom_twist = (r * (wl + wr) / 2.0, float(ang[2]))
+        self._odom_v = r * (wl + wr) / 2.0
         self._odom_step = self._step
 
     def _odometry(self) -> Odometry:
         x, y = self._odom_xy
-        v, w = self._odom_twist
+        v = self._odom_v
+        _, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self._client)
+        w = float(ang[2])  # the gyro rate, read when the message is made
         return Odometry(
             header=Header(stamp=self._odom_step / self._hz, frame_id="odom"),
             child_frame_id="base_footprint",
@@ -391,6 +404,9 @@ class Simulation:
         p = pybullet
         bcfg = self.config.bumper
         pts = p.getContactPoints(bodyA=self.body, linkIndexA=-1, physicsClientId=self._client)
+        floor = self.built.floor
+        gap = bcfg.release_gap
+        pts = [pt for pt in pts if pt[8] <= gap and pt[2] not in floor]
         hits: list[tuple[float, float] | None] = [None, None, None]  # (bearing, distance)
         if pts:
             pos, orn = self._footprint()
@@ -402,8 +418,6 @@ class Simulation:
             body_lo = pos[2] + self.robot.base_z_min
             body_hi = pos[2] + self.robot.base_z_max
             for pt in pts:
-                if pt[2] in self.built.floor or pt[8] > bcfg.release_gap:
-                    continue
                 # normal on B points from the obstacle to the robot: flip it, into base frame
                 n = pt[7]
                 d, _ = p.multiplyTransforms(
@@ -461,10 +475,18 @@ class Simulation:
         with captured(self.verbose):
             return self._camera.render(pos, rot, self.time, full=full)
 
-    def _take_scan(self) -> None:
+    def scan_now(self) -> tuple[LaserScan, DepthImage]:
+        """Render the band and convert it at the current pose (for tools and benchmarks).
+
+        The 10 Hz sensor schedule and ``sense()`` are not affected.
+        """
         pos, rot = self._camera_pose()
         depth = self._camera.render(pos, rot, self.time)
         scan = depth_to_scan(depth, self.config.scan, self.time, 1.0 / self.config.sim.scan_hz)
+        return scan, depth
+
+    def _take_scan(self) -> None:
+        scan, depth = self.scan_now()
         self._latest_scan = scan
         self._new_scan = (scan, depth)
 
