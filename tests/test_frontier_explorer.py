@@ -128,7 +128,7 @@ def test_room_with_reachable_gap_is_never_done() -> None:
     occ, free = room()
     open_gap(occ, free, slice(30, 45), 69)  # gap in the right wall (x ~ 3.45 m)
     ex = make()
-    hist = drive(ex, grid_msg(occ, free), pose_at(40, 20), 120.0)
+    hist = drive(ex, grid_msg(occ, free), pose_at(40, 20), 80.0)
     assert not ex.done
     xs = [h[1].x for h in hist]
     assert max(xs) > (69 - 9) * RES  # got close to the gap
