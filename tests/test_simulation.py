@@ -255,3 +255,58 @@ def test_bench_sensors_smoke() -> None:
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout)
     assert res["scan_ms"] > 0 and res["bare_step_us"] > 0 and res["step_ratio"] > 0
+
+
+CUBE_OBJ = """v -0.5 -0.5 -0.5
+v 0.5 -0.5 -0.5
+v 0.5 0.5 -0.5
+v -0.5 0.5 -0.5
+v -0.5 -0.5 0.5
+v 0.5 -0.5 0.5
+v 0.5 0.5 0.5
+v -0.5 0.5 0.5
+f 1 3 2
+f 1 4 3
+f 5 6 7
+f 5 7 8
+f 1 2 6
+f 1 6 5
+f 2 3 7
+f 2 7 6
+f 3 4 8
+f 3 8 7
+f 4 1 5
+f 4 5 8
+"""
+
+
+def test_meshes_multi_shape_links_and_dynamic_models(make_sim, tmp_path: Path) -> None:
+    """A mesh, a two-box link and a pushable box all collide and show in the scan."""
+    obj = tmp_path / "cube.obj"
+    obj.write_text(CUBE_OBJ)
+    mesh_pose = Transform((1.5, 0.8, 0.5))
+    mesh = Geometry("mesh", mesh_pose, (0.4, 0.4, 1.0), mesh_path=str(obj))
+    a = Geometry("box", Transform((1.5, -0.8, 0.5)), (0.3, 0.3, 1.0))
+    b = Geometry("box", Transform((2.5, -0.8, 0.5)), (0.3, 0.3, 1.0))
+    models = (
+        Model("mesh", True, (Link("link", mesh_pose, (mesh,), (mesh,)),)),
+        Model("pair", True, (Link("link", Transform((2.0, -0.8, 0.5)), (a, b), (a, b)),)),
+        box_model("crate", 0.6, 0.0, 0.3, 0.3, 0.3, static=False, mass=0.5),
+    )
+    sim = make_sim(arena_world(3.5, models))
+    assert sim.built.warnings == ()
+    pts = []
+    for theta in (math.atan2(0.8, 1.5 + 0.118), math.atan2(-0.8, 1.5 + 0.118)):
+        sim2 = make_sim(arena_world(3.5, models[:2]), start=Pose2D(0.0, 0.0, theta))
+        pts.append(float(np.nanmin(sim2.sense().latest_scan.ranges[300:340])))
+    assert pts[0] == pytest.approx(math.hypot(1.618, 0.8) - 0.2, abs=0.06)  # mesh cube face
+    assert pts[1] == pytest.approx(math.hypot(1.618, 0.8) - 0.15, abs=0.06)  # first box
+    for _ in range(30):  # push the crate
+        sim.apply(Twist.from_vw(0.2, 0.0))
+        sim.advance(0.1)
+    assert sim.true_pose().x > 0.35  # the robot went past the crate's old face at 0.45 - 0.178
+    from tb_explore.sim.quiet import pybullet
+
+    crate = next(b for b, n in sim.built.names.items() if n == "crate/link")
+    (x, _, _), _ = pybullet.getBasePositionAndOrientation(crate, physicsClientId=sim.client)
+    assert x > 0.7  # pushed along
