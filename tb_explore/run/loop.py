@@ -18,8 +18,8 @@ import numpy as np
 from tb_explore.config import Config
 from tb_explore.control.base import Observation, Strategy
 from tb_explore.control.governor import SpeedGovernor
-from tb_explore.core.geometry import pose2d_compose
-from tb_explore.core.grid import OccupancyMapper
+from tb_explore.core.geometry import pose2d_compose, to_world
+from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
 from tb_explore.run.metrics import Scorer, Scores
 from tb_explore.world.model import World
@@ -77,6 +77,21 @@ class RunRecord:
     bumper_events: int = 0  # PRESSED events
     scores: Scores | None = None
     mapper: OccupancyMapper | None = None
+    timings: dict[str, float] = field(default_factory=dict)  # [s] wall time per section
+
+
+class SectionClock:
+    """Accumulates wall time per named section of the loop (for the benchmark only)."""
+
+    def __init__(self, totals: dict[str, float]) -> None:
+        self.totals = totals
+        self._t = time.perf_counter()
+
+    def lap(self, section: str) -> None:
+        """Charge the time since the previous lap to ``section``."""
+        now = time.perf_counter()
+        self.totals[section] = self.totals.get(section, 0.0) + (now - self._t)
+        self._t = now
 
 
 def odom_in_world(odom: Odometry, start: Pose2D) -> Odometry:
@@ -126,9 +141,12 @@ def run_contest(
     last_scan = None
     grid_msg = mapper.to_msg(0.0)
     tick = 0
+    clock = SectionClock(record.timings)
     try:
         for tick in range(n_ticks + 1):
+            clock.lap("other")
             frame = sim.sense()
+            clock.lap("sensing")
             stamp = frame.stamp
             odom = odom_in_world(frame.odom, start)
             pose = odom.pose2d
@@ -138,11 +156,22 @@ def run_contest(
             for event in frame.bumper_events:
                 if event.state == BumperState.PRESSED:
                     record.bumper_events += 1
-                    mapper.mark_bump(pose, event.contact, cfg.limits.robot_radius)
-                    bx, by = _bump_point(pose, event.contact, cfg.limits.robot_radius)
+                    mapper.mark_bump(
+                        pose,
+                        event.contact,
+                        cfg.limits.robot_radius,
+                        direction=BUMPER_DIRECTIONS[event.bumper],
+                    )
+                    bx, by = _bump_point(
+                        pose,
+                        event.contact,
+                        cfg.limits.robot_radius,
+                        BUMPER_DIRECTIONS[event.bumper],
+                    )
                     record.bumps.append((stamp, bx, by, int(event.bumper)))
             if frame.scan is not None or frame.bumper_events:
                 grid_msg = mapper.to_msg(stamp)
+            clock.lap("mapping")
             true_pose = sim.true_pose()
             v_true, w_true = sim.true_twist()
             record.max_v = max(record.max_v, abs(v_true))
@@ -161,7 +190,9 @@ def run_contest(
             else:
                 obs = Observation(stamp, last_scan, frame.bumper_events, odom, grid_msg, camera)
                 cmd = strategy.step(obs)
+                clock.lap("strategy")
                 cmd = governor.limit(cmd, last_scan, grid_msg, pose, camera)
+                clock.lap("governor")
             record.rows.append(
                 (
                     stamp,
@@ -179,6 +210,7 @@ def run_contest(
             if progress is not None and tick % progress_every == 0:
                 cov = record.coverage[-1][1] if record.coverage else 0.0
                 progress(stamp, cov, strategy.state)
+            clock.lap("recording")
             if tick == n_ticks:
                 break
             if strategy.done:
@@ -189,6 +221,7 @@ def run_contest(
             sim.apply(cmd)
             t_before = time.perf_counter()
             sim.advance(dt)
+            clock.lap("simulation")
             if realtime:
                 time.sleep(max(0.0, dt - (time.perf_counter() - t_before)))
     except KeyboardInterrupt:
@@ -210,14 +243,14 @@ def run_contest(
             )
         )
     record.scores = scorer.score(mapper.free_mask(), mapper.occupied_mask())
-    _ = tick
     return record
 
 
 def _bump_point(
-    pose: Pose2D, contact: tuple[float, float] | None, radius: float
+    pose: Pose2D, contact: tuple[float, float] | None, radius: float, direction: float
 ) -> tuple[float, float]:
-    """World (x, y) [m] of a bumper contact (the robot's front edge when unknown)."""
-    cx, cy = contact if contact is not None else (radius, 0.0)
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    return pose.x + c * cx - s * cy, pose.y + s * cx + c * cy
+    """World (x, y) [m] of a bumper contact (on the robot's edge towards ``direction`` [rad]
+    in the base frame when the contact point is unknown)."""
+    if contact is None:
+        contact = (radius * math.cos(direction), radius * math.sin(direction))
+    return to_world(pose, *contact)

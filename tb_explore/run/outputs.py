@@ -31,10 +31,18 @@ TRAJECTORY_COLUMNS = (
 COVERAGE_MARKS = (60.0, 180.0, 300.0, 900.0)  # [s] coverage reported at these times
 
 
-def coverage_at(series: list[tuple[float, float]], t: float) -> float | None:
-    """Coverage at time t [s] (the last sample at or before t); None if the run ended before."""
-    if not series or series[-1][0] < t - 1e-9:
+def coverage_at(
+    series: list[tuple[float, float]], t: float, explored: bool = False
+) -> float | None:
+    """Coverage at time t [s] (the last sample at or before t).
+
+    A run that ended before t gives None, unless it ended ``explored``: the robot stopped
+    with the map final, so its last coverage holds at every later time.
+    """
+    if not series:
         return None
+    if series[-1][0] < t - 1e-9:
+        return series[-1][1] if explored else None
     best = None
     for ts, cov in series:
         if ts <= t + 1e-9:
@@ -82,7 +90,7 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         "time_to_95_s": time_to(record.coverage, 0.95),
     }
     for mark in COVERAGE_MARKS:
-        cov = coverage_at(record.coverage, mark)
+        cov = coverage_at(record.coverage, mark, explored=record.stop_reason == "explored")
         out[f"coverage_{int(mark)}s"] = None if cov is None else round(cov, 4)
     out["found_obstacles"] = list(s.found_obstacles)
     out["world_warnings"] = list(record.world.warnings)
