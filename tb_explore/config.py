@@ -124,6 +124,7 @@ class RandomWalkConfig:
     far_range: float = 5.0  # [m] distance scored for a window with nothing in range
     range_from_front: bool = True  # measure free distance from the front edge (seed: camera)
     bumper_repeat_while_held: bool = True  # redo the bumper move if still pressed after it
+    stall_timeout: float = 5.0  # [s] commanded motion without odometry progress -> back off
 
 
 @dataclass(frozen=True)

@@ -482,3 +482,34 @@ def test_protocol_surface():
     """Name, state labels and done follow the Strategy protocol."""
     rw = walker()
     assert rw.name == "random-walk" and rw.state == EXPLORE and rw.done is False
+
+
+class WedgedRig(Rig):
+    """A base that does not move at all, whatever it is told (wedged where no bumper reaches)."""
+
+    def tick(self, events=()) -> Twist:
+        x, y, yaw = self.x, self.y, self.yaw
+        cmd = super().tick(events)
+        self.x, self.y, self.yaw = x, y, yaw
+        return cmd
+
+
+def test_stall_watchdog_backs_off_when_odometry_stops_moving():
+    """Motion commanded with no odometry progress for stall_timeout starts the bumper move."""
+    rw = walker(stall_timeout=5.0)
+    rig = WedgedRig(rw, constant(3.0))
+    for _ in range(49):
+        rig.tick()
+    assert rw.state == EXPLORE and rw.stalls == 0
+    rig.until(lambda: rw.stalls == 1, max_ticks=20)
+    assert rw.state == BUMPER and rig.log[-1][2].v < 0  # backing off
+    assert rig.t <= 5.0 + 2 * DT
+
+
+def test_stall_watchdog_stays_quiet_while_the_robot_moves():
+    """A free-moving base never triggers the watchdog."""
+    rw = walker(stall_timeout=5.0)
+    rig = Rig(rw, by_heading)
+    for _ in range(1500):
+        rig.tick()
+    assert rw.stalls == 0

@@ -449,9 +449,12 @@
       <geometry><box size="0.064 0.28 0.04"/></geometry>
       <material name="black"/>
     </visual>
+    <!-- The collision box is kept inside the plates' 0.17 m radius: the full-size box's back
+         corners stick out 0.23 m from the centre, above the bumpers' band, and jammed the robot
+         against walls while it turned in place (no sensor could notice). -->
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.064 0.28 0.04"/></geometry>
+      <origin xyz="0.044 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.04 0.2 0.04"/></geometry>
     </collision>
   </link>
   <joint name="camera_joint" type="fixed">

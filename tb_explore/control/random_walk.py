@@ -24,7 +24,11 @@ from the seed, each a fix of a behaviour the seed report complains about:
 - a new PRESSED event restarts the bumper move (retreat first) even when already in
   ``BUMPER``; with ``bumper_repeat_while_held`` the move is redone if a bumper is still
   held when it ends (the seed only reacted to events);
-- motions stop exactly on their amount (see ``control.motion``).
+- motions stop exactly on their amount (see ``control.motion``);
+- a stall watchdog: when a motion is commanded but odometry shows no progress for
+  ``stall_timeout`` seconds (the robot is wedged where no bumper reaches), the current
+  motion is abandoned and the bumper move (back off, turn) runs as after a CENTER hit. The
+  seed would have waited for that motion forever.
 
 All randomness comes from the ``numpy.random.Generator`` passed in.
 """
@@ -114,6 +118,8 @@ class RandomWalk:
         self._target = 0.0  # [rad] heading chosen by the scan
         self.window: LaserWindow = BLOCKED_UNKNOWN  # last laser summary (for logging)
         self.free_ahead = 0.0  # [m] last effective nearest distance (for logging)
+        self._stall_ref: tuple[float, float, float, float] | None = None  # t, x, y, yaw
+        self.stalls = 0  # times the watchdog fired
 
     # -------------------------------------------------------------- protocol
     @property
@@ -162,10 +168,35 @@ class RandomWalk:
             self._last_bumper = pressed
             self._enter(BUMPER)
         if self._state == BUMPER:
-            return self._bumper(obs)
-        if self._state == SCAN:
-            return self._scan(obs)
-        return self._explore(obs)
+            cmd = self._bumper(obs)
+        elif self._state == SCAN:
+            cmd = self._scan(obs)
+        else:
+            cmd = self._explore(obs)
+        if self._stalled(obs, cmd):
+            self.stalls += 1
+            log.info("no progress for %.0f s: backing off", self.cfg.stall_timeout)
+            self._last_bumper = Bumper.CENTER
+            self._enter(BUMPER)
+            cmd = self._bumper(obs)
+        return cmd
+
+    def _stalled(self, obs: Observation, cmd: Twist) -> bool:
+        """True when motion was commanded for ``stall_timeout`` [s] without odometry moving."""
+        pose = obs.odom.pose2d
+        moving_cmd = abs(cmd.v) > 1e-3 or abs(cmd.w) > 1e-3
+        ref = self._stall_ref
+        progressed = ref is not None and (
+            math.hypot(pose.x - ref[1], pose.y - ref[2]) > 0.02
+            or abs(math.remainder(pose.theta - ref[3], 2 * math.pi)) > math.radians(3.0)
+        )
+        if ref is None or not moving_cmd or progressed:
+            self._stall_ref = (obs.stamp, pose.x, pose.y, pose.theta)
+            return False
+        if obs.stamp - ref[0] >= self.cfg.stall_timeout:
+            self._stall_ref = (obs.stamp, pose.x, pose.y, pose.theta)
+            return True
+        return False
 
     # ------------------------------------------------------------- internals
     def _enter(self, state: str) -> None:
