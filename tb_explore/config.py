@@ -79,6 +79,8 @@ class LimitsConfig:
     max_angular: float = math.pi / 6  # [rad/s]
     slow_down_distance: float = 0.3  # [m] from the robot's edge
     robot_radius: float = 0.178  # [m] Kobuki base radius (the edge used above)
+    contact_linear: float = 0.08  # [m/s] cap while a bumper is pressed (contact pushes add)
+    contact_hold: float = 1.0  # [s] the contact cap lasts this long after the last press
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,7 @@ class MapperConfig:
     free_threshold: float = 0.196  # probability below which a cell is free
     bump_halfwidth: float = 0.05  # [m] a bump marks this far either side along the edge
     bump_sticky: bool = True  # beams never clear cells a bumper hit (low obstacles)
+    hit_push: float = 0.025  # [m] a return's endpoint is marked this far beyond its range
 
 
 @dataclass(frozen=True)

@@ -172,3 +172,12 @@ def test_non_finite_command_stops():
     """A NaN command is replaced by a stop rather than passed on."""
     out = SpeedGovernor(LIM).limit(Twist.from_vw(math.nan, 0.1), None, None, ORIGIN, CAM)
     assert out.v == 0.0 and out.w == 0.0
+
+
+def test_contact_caps_speed_below_the_slow_limit():
+    """While a bumper is pressed the speed is capped at contact_linear, backwards too."""
+    gov = SpeedGovernor(LimitsConfig())
+    free = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, Pose2D(), CAM)
+    held = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, Pose2D(), CAM, in_contact=True)
+    assert free.v == pytest.approx(-0.25 * 0.99)
+    assert held.v == pytest.approx(-0.08 * 0.99)

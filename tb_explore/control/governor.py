@@ -93,11 +93,14 @@ class SpeedGovernor:
         grid: OccupancyGrid | None,
         pose: Pose2D,
         camera_offset: Pose2D,
+        in_contact: bool = False,
     ) -> Twist:
         """The command scaled into the caps (never faster than ``cmd`` on either axis).
 
         ``pose`` is the robot pose in the grid's frame (odometry); ``camera_offset`` the
-        static base -> camera transform.
+        static base -> camera transform. ``in_contact`` (a bumper is pressed or was moments
+        ago) caps the speed at ``contact_linear``: backing out of a contact, the obstacle's
+        push adds to the commanded speed, and the robot is as near an obstacle as it gets.
         """
         lim = self.limits
         self.clearance = min(
@@ -105,6 +108,8 @@ class SpeedGovernor:
         )
         self.near_obstacle = self.clearance <= lim.slow_down_distance
         v_cap = self.margin * (lim.slow_linear if self.near_obstacle else lim.max_linear)
+        if in_contact:
+            v_cap = min(v_cap, self.margin * lim.contact_linear)
         w_cap = self.margin * lim.max_angular
         v, w = float(cmd.v), float(cmd.w)
         if not (math.isfinite(v) and math.isfinite(w)):

@@ -141,6 +141,8 @@ def run_contest(
     last_scan = None
     grid_msg = mapper.to_msg(0.0)
     tick = 0
+    held: set[int] = set()  # bumpers pressed now
+    last_press = -math.inf  # [s] stamp of the last PRESSED event
     clock = SectionClock(record.timings)
     try:
         for tick in range(n_ticks + 1):
@@ -154,7 +156,11 @@ def run_contest(
                 last_scan = frame.scan
                 mapper.update(frame.scan, pose2d_compose(pose, camera))
             for event in frame.bumper_events:
+                if event.state == BumperState.RELEASED:
+                    held.discard(int(event.bumper))
                 if event.state == BumperState.PRESSED:
+                    held.add(int(event.bumper))
+                    last_press = stamp
                     record.bumper_events += 1
                     mapper.mark_bump(
                         pose,
@@ -191,7 +197,8 @@ def run_contest(
                 obs = Observation(stamp, last_scan, frame.bumper_events, odom, grid_msg, camera)
                 cmd = strategy.step(obs)
                 clock.lap("strategy")
-                cmd = governor.limit(cmd, last_scan, grid_msg, pose, camera)
+                in_contact = bool(held) or stamp - last_press < cfg.limits.contact_hold
+                cmd = governor.limit(cmd, last_scan, grid_msg, pose, camera, in_contact)
                 clock.lap("governor")
             record.rows.append(
                 (
