@@ -96,7 +96,7 @@ def test_cli_run_writes_every_output(tmp_path, capsys):
     ):
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
-    assert SUMMARY_KEYS <= set(summary)
+    assert set(summary) >= SUMMARY_KEYS
     assert summary["stop_reason"] == "time_limit" and summary["sim_time_s"] == pytest.approx(20.0)
     assert summary["strategy"] == "random-walk" and summary["seed"] == 3
     with open(out / "trajectory.csv") as fh:
