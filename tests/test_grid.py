@@ -71,8 +71,25 @@ def test_endpoint_not_erased_by_same_scan(mapper: OccupancyMapper) -> None:
     r[320] = 1.5
     mapper.update(make_scan(r), Pose2D(0.0, 0.0, 0.0))
     ang = A_MIN + INC * 320
-    cell = cell_of(mapper, 1.5 * math.cos(ang), 1.5 * math.sin(ang))
+    d = 1.5 + mapper.cfg.hit_push
+    cell = cell_of(mapper, d * math.cos(ang), d * math.sin(ang))
     assert mapper.log_odds[cell] == pytest.approx(mapper.cfg.l_occ)
+
+
+@pytest.mark.parametrize(
+    ("surface", "occupied_x", "free_x"),
+    [(1.99, 2.025, 1.975), (2.03, 2.075, 2.025), (2.01, 2.025, 1.975)],
+)
+def test_endpoint_lands_in_the_cell_whose_centre_is_behind_the_surface(
+    surface: float, occupied_x: float, free_x: float
+) -> None:
+    """hit_push (half a cell) marks the first cell whose centre lies behind the surface and
+    leaves the cell in front of it (centre outside the obstacle) free: walls are not thickened."""
+    m = OccupancyMapper(MapperConfig())
+    for _ in range(4):
+        m.update(make_scan(surface, n=1), Pose2D(0.0, 0.0, -A_MIN))  # beam along +x
+    assert m.occupied_mask()[cell_of(m, occupied_x, 0.0)]
+    assert m.free_mask()[cell_of(m, free_x, 0.0)]
 
 
 @pytest.mark.parametrize("value", [math.inf, 7.5])

@@ -8,7 +8,8 @@ Beam rules (gmapping as the course ran it):
 - NaN beams add nothing (no free space, no endpoint).
 - Beams shorter than ``range_min`` are ignored.
 - Finite beams up to ``usable_range`` clear the cells they cross and mark their endpoint
-  cell occupied; the endpoint cell is never cleared by the same scan.
+  cell occupied; the endpoint cell is never cleared by the same scan. The endpoint is
+  taken ``hit_push`` (half a cell) beyond the measured range, inside the obstacle.
 - Finite beams longer than ``usable_range`` and ``+inf`` beams (depthimage_to_laserscan's
   "no return within range") are cut at ``usable_range``: free space up to there, no
   endpoint.
@@ -115,7 +116,10 @@ class OccupancyMapper:
         # Cell units from here on: sensor at (sx, sy), lengths in cells.
         sx = (sensor_pose.x - self.origin[0]) / res
         sy = (sensor_pose.y - self.origin[1]) / res
-        lc = np.where(usable, np.where(hit, ranges, cfg.usable_range), 0.0) / res
+        # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the beam
+        # it lands in the cell whose centre is inside the obstacle, not in the free cell
+        # in front of it (which would thicken every wall by half a cell on average).
+        lc = np.where(usable, np.where(hit, ranges + cfg.hit_push, cfg.usable_range), 0.0) / res
         t0, t1 = self._clip(sx, sy, dx, dy, lc)
         dump = h * w  # flat index of the scratch slot that swallows dropped samples
         touched, hit_mask = self._touched, self._hit
