@@ -1,0 +1,144 @@
+"""Sweeps: the YAML spec, local and Ray backends, resume, failures, results and report."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import textwrap
+
+import pytest
+
+from tb_explore.errors import ConfigError
+from tb_explore.sweep.cli import main as sweep_main
+from tb_explore.sweep.report import write_report
+from tb_explore.sweep.runner import WALL_CLOCK_FIELDS, run_sweep
+from tb_explore.sweep.spec import load_sweep
+
+
+def _write(tmp_path, text: str):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def _read(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _comparable(rows):
+    """Rows without what measures the machine or names the output folder."""
+    skip = (*WALL_CLOCK_FIELDS, "world_file")
+    return [{k: v for k, v in r.items() if k not in skip} for r in rows]
+
+
+def test_spec_expands_the_grid(tmp_path):
+    """Worlds x strategies x seeds x parameter grid, with unique run ids."""
+    path = _write(
+        tmp_path,
+        """
+        worlds: [maze, {generate: {kind: open, count: 2, seed: 4}}]
+        seeds: [0, 1]
+        strategies: [frontier, random-walk]
+        time_limit: 30
+        params:
+          random_walk.scan_chance: [0.1, 0.3]
+          frontier.gain_weight: [0.5]
+    """,
+    )
+    sweep = load_sweep(path, tmp_path / "out")
+    assert len(sweep.runs) == 3 * 2 * 2 * 2
+    assert len({r.run_id for r in sweep.runs}) == len(sweep.runs)
+    assert sweep.param_keys == ("frontier.gain_weight", "random_walk.scan_chance")
+    assert len(list((tmp_path / "out" / "worlds").glob("*.sdf"))) == 2
+    assert all(r.job.time_limit == 30.0 for r in sweep.runs)
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("worlds: [maze]\nseed: [0]\n", "seeds"),
+        ("worlds: [maze]\nstrategies: [teleport]\n", "teleport"),
+        ("worlds: [maze]\nparams: {limits.max_lineer: [0.1]}\n", "max_linear"),
+        ("worlds: [maze]\nparams: {limits.max_linear: [fast]}\n", "limits.max_linear"),
+        ("worlds: [maze]\ntime_limit: -3\n", "time_limit"),
+        ("seeds: [0]\n", "worlds"),
+        ("worlds: [{generate: {kind: castle}}]\n", "kind"),
+    ],
+)
+def test_bad_spec_is_one_line_error(tmp_path, text, needle):
+    """A bad sweep file is refused before any run starts, naming the problem."""
+    with pytest.raises(ConfigError, match=needle) as exc:
+        load_sweep(_write(tmp_path, text), tmp_path / "out")
+    assert "\n" not in str(exc.value)
+
+
+def test_cli_bad_spec_exit_code_2(tmp_path, capsys):
+    """The sweep command turns a bad file into exit code 2 and one line."""
+    assert sweep_main([str(_write(tmp_path, "worlds: [maze]\nbogus: 1\n"))]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bogus" in err[0]
+
+
+SMALL = """
+    worlds: [{generate: {kind: open, count: 1, seed: 2}}, no_such_world.sdf]
+    seeds: [0]
+    strategies: [frontier, random-walk]
+    time_limit: 8
+"""
+
+
+@pytest.mark.slow
+def test_local_sweep_parallel_equals_serial_and_resumes(tmp_path):
+    """2 workers give the rows of 1 worker; failures are recorded; a rerun skips finished runs."""
+    path = _write(tmp_path, SMALL)
+    serial_dir, parallel_dir = tmp_path / "serial", tmp_path / "parallel"
+    serial = run_sweep(load_sweep(path, serial_dir), serial_dir, workers=1, progress=False)
+    run_sweep(load_sweep(path, parallel_dir), parallel_dir, workers=2, progress=False)
+    assert _comparable(_read(serial_dir / "results.csv")) == _comparable(
+        _read(parallel_dir / "results.csv")
+    )
+    assert [r["status"] for r in serial] == ["ok", "ok", "error", "error"]
+    assert all("no_such_world" in r["error"] for r in serial if r["status"] == "error")
+    ok = [r for r in serial if r["status"] == "ok"]
+    assert {r["strategy"] for r in ok} == {"frontier", "random-walk"}
+    assert all(float(r["sim_time_s"]) == pytest.approx(8.0) for r in ok)
+    summary = serial_dir / "runs" / ok[0]["run_id"] / "summary.json"
+    before = summary.stat().st_mtime_ns
+    again = run_sweep(load_sweep(path, serial_dir), serial_dir, workers=1, progress=False)
+    assert summary.stat().st_mtime_ns == before  # not re-run
+    assert _comparable(again) == _comparable(serial)
+    report = write_report(serial_dir, again, ())
+    text = report.read_text()
+    assert "frontier" in text and "random-walk" in text and "Failed runs" in text
+    assert (serial_dir / "coverage.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray extra not installed")
+def test_ray_backend_gives_the_same_rows(tmp_path):
+    """The Ray backend on a local instance gives the rows of the local backend."""
+    path = _write(tmp_path, SMALL)
+    local_dir, ray_dir = tmp_path / "local", tmp_path / "ray"
+    run_sweep(load_sweep(path, local_dir), local_dir, workers=1, progress=False)
+    run_sweep(load_sweep(path, ray_dir), ray_dir, workers=2, backend="ray", progress=False)
+    assert _comparable(_read(local_dir / "results.csv")) == _comparable(
+        _read(ray_dir / "results.csv")
+    )
+
+
+def test_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch):
+    """Asking for Ray without it installed says how to install it."""
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray":
+            raise ImportError("no ray")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    path = _write(tmp_path, "worlds: [maze]\ntime_limit: 1\n")
+    code = sweep_main([str(path), "--backend", "ray", "--out", str(tmp_path / "o"), "--quiet"])
+    assert code == 2
