@@ -168,6 +168,11 @@ class FrontierConfig:
     recovery_turn_deg: float = 90.0  # [deg] turn after a stuck back-off
     path_check_distance: float = 0.6  # [m] path ahead re-checked for obstacles every tick
     candidates_planned: int = 3  # best frontiers given an A* plan per replan
+    lethal_padding: float = 0.03  # [m] added to the robot radius for lethal costmap cells
+    bump_mark_halfwidth: float = 0.12  # [m] virtual wall either side of a bumper hit
+    bump_turn_deg: float = 45.0  # [deg] turn away from a hit when there is no room behind
+    watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
+    watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
 
 
 @dataclass(frozen=True)
@@ -199,9 +204,12 @@ _NON_POSITIVE_OK = {"l_free", "l_min", "deflection_weight", "min_deflection_deg"
 _PROBABILITIES = {"scan_chance", "occupied_threshold", "free_threshold", "commit_ratio"}
 
 
-def _suggest(key: str, valid: list[str]) -> str:
+def _suggest(key: str, valid: list[str], prefix: str = "") -> str:
+    """'; did you mean ...' with the closest valid key (dotted like the user's), or the list."""
     close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
-    return f"; did you mean '{close[0]}'?" if close else f"; valid keys: {', '.join(valid)}"
+    if close:
+        return f"; did you mean '{prefix}{close[0]}'?"
+    return f"; valid keys: {', '.join(prefix + v for v in valid)}"
 
 
 def _coerce(path: str, name: str, value: Any, annotation: Any) -> Any:
@@ -240,7 +248,8 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     for key, value in data.items():
         path = f"{prefix}.{key}" if prefix else str(key)
         if key not in fields:
-            raise ConfigError(f"unknown config key '{path}'{_suggest(str(key), sorted(fields))}")
+            hint = _suggest(str(key), sorted(fields), f"{prefix}." if prefix else "")
+            raise ConfigError(f"unknown config key '{path}'{hint}")
         hint = hints[key]
         if dataclasses.is_dataclass(hint):
             kwargs[key] = _build(hint, value, path)
@@ -302,6 +311,7 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
                 raise ConfigError(f"unknown config key '{dotted}'")
             node = node[part]
         if parts[-1] not in node:
-            raise ConfigError(f"unknown config key '{dotted}'{_suggest(parts[-1], sorted(node))}")
+            hint = _suggest(parts[-1], sorted(node), ".".join(parts[:-1]) + ".")
+            raise ConfigError(f"unknown config key '{dotted}'{hint}")
         node[parts[-1]] = value
     return config_from_dict(data)
