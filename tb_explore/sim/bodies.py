@@ -24,6 +24,16 @@ FAR_AWAY = 1.0e4  # [m] links farther than this from the origin are skipped (flo
 
 
 @dataclass(frozen=True)
+class RenderPart:
+    """One visual shape of the world as the renderer sees it: what the culler may hide."""
+
+    body: int
+    link: int  # -1 for the base
+    rgba: tuple[float, float, float, float]  # the colour it was created with
+    corners: np.ndarray | None  # (8, 3) [m] world box around it; None: cannot be bounded
+
+
+@dataclass(frozen=True)
 class BuiltWorld:
     """The bodies made for a world."""
 
@@ -31,6 +41,36 @@ class BuiltWorld:
     floor: frozenset[int]  # bodies of the ground (planes): bumpers ignore them
     names: dict[int, str]  # body id -> "model/link"
     warnings: tuple[str, ...]  # shapes that were skipped, one line each
+    parts: tuple[RenderPart, ...] = ()  # visual shapes; static primitives have corners
+    planes: tuple[tuple[int, np.ndarray, np.ndarray], ...] = ()  # (body, point, unit normal)
+
+
+def bounding_corners(g: Geometry) -> np.ndarray | None:
+    """The 8 world corners [m] of a box around a primitive's shape (None for meshes, planes).
+
+    Tessellated cylinders and spheres have their vertices on the true surface, so the box
+    around the true shape also bounds what the renderer draws.
+    """
+    if g.kind == "box":
+        half = np.array(g.size[:3], dtype=float) / 2.0
+    elif g.kind == "cylinder":
+        half = np.array([g.size[0], g.size[0], g.size[1] / 2.0])
+    elif g.kind == "sphere":
+        half = np.full(3, float(g.size[0]))
+    else:
+        return None
+    q = np.asarray(g.pose.quaternion, dtype=float)
+    q = q / np.linalg.norm(q)
+    x, y, z, w = q
+    rot = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    return (signs * half) @ rot.T + np.asarray(g.pose.position, dtype=float)
 
 
 def _relative(parent: Transform, child: Transform) -> tuple[list[float], list[float]]:
@@ -84,6 +124,8 @@ class _Builder:
         self.floor: set[int] = set()
         self.names: dict[int, str] = {}
         self.warnings: list[str] = []
+        self.parts: list[RenderPart] = []
+        self.planes: list[tuple[int, np.ndarray, np.ndarray]] = []
 
     def warn(self, msg: str) -> None:
         self.warnings.append(msg)
@@ -155,16 +197,20 @@ class _Builder:
                 bid = self.body(0.0, sid, -1, link, name)
                 if bid >= 0:
                     self.floor.add(bid)
+                    self._plane(bid, g)
         cols = [s for g in solids if (s := self.shape(g, link, False, static, name)) >= 0]
-        viss = [
-            s
+        vis_pairs = [
+            (s, g)
             for g in link.visuals
             if g.kind != "plane" and (s := self.shape(g, link, True, static, name)) >= 0
         ]
+        viss = [s for s, _ in vis_pairs]
         if not cols and not viss:
             return
         if len(cols) <= 1 and len(viss) <= 1:
-            self.body(mass, cols[0] if cols else -1, viss[0] if viss else -1, link, name)
+            bid = self.body(mass, cols[0] if cols else -1, viss[0] if viss else -1, link, name)
+            if bid >= 0:
+                self._parts(bid, [g for _, g in vis_pairs], static)
             return
         # Several shapes: base carries the first of each, fixed child links carry the rest
         # (a dynamic link's mass is shared out: zero-mass children upset the solver).
@@ -196,6 +242,23 @@ class _Builder:
             return
         self.bodies.append(bid)
         self.names[bid] = name
+        self._parts(bid, [g for _, g in vis_pairs], static)
+
+    def _parts(self, bid: int, visuals: list[Geometry], static: bool) -> None:
+        """Record the visual shapes of a new body: the base carries the first, link i the rest."""
+        for i, g in enumerate(visuals):
+            corners = bounding_corners(g) if static else None
+            rgba = (float(g.rgba[0]), float(g.rgba[1]), float(g.rgba[2]), 1.0)
+            self.parts.append(RenderPart(bid, i - 1, rgba, corners))
+
+    def _plane(self, bid: int, g: Geometry) -> None:
+        """Record a ground plane's world point and unit normal (its shape frame's z-like axis)."""
+        n = np.asarray(g.size[:3], dtype=float)
+        norm = float(np.linalg.norm(n))
+        if norm == 0.0 or not math.isfinite(norm):
+            return
+        rot = np.asarray(pybullet.getMatrixFromQuaternion(g.pose.quaternion)).reshape(3, 3)
+        self.planes.append((bid, np.asarray(g.pose.position, dtype=float), rot @ (n / norm)))
 
 
 def build_world(world: World, client: int) -> BuiltWorld:
@@ -206,4 +269,11 @@ def build_world(world: World, client: int) -> BuiltWorld:
             b.link(model, link)
         if model.is_ground:
             b.floor.update(bid for bid, n in b.names.items() if n.startswith(f"{model.name}/"))
-    return BuiltWorld(tuple(b.bodies), frozenset(b.floor), dict(b.names), tuple(b.warnings))
+    return BuiltWorld(
+        tuple(b.bodies),
+        frozenset(b.floor),
+        dict(b.names),
+        tuple(b.warnings),
+        tuple(b.parts),
+        tuple(b.planes),
+    )

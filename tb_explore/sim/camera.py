@@ -86,15 +86,11 @@ class DepthCamera:
         self._proj_band = projection_matrix(self.info, near, far, self.band_offset, self.band_rows)
         self._flags = pybullet.ER_NO_SEGMENTATION_MASK
 
-    def render(
-        self, position: np.ndarray, rotation: np.ndarray, stamp: float, full: bool = False
-    ) -> DepthImage:
-        """Render from a camera pose (world position, rotation columns forward/left/up).
-
-        Returns only the scan band (``row_offset`` set) unless ``full``.
-        """
+    def render_buffer(
+        self, position: np.ndarray, rotation: np.ndarray, full: bool = False
+    ) -> np.ndarray:
+        """The raw depth buffer (rows x width, 0..1) from a camera pose: the band or all rows."""
         rows = self.info.height if full else self.band_rows
-        offset = 0 if full else self.band_offset
         img = pybullet.getCameraImage(
             self.info.width,
             rows,
@@ -105,8 +101,21 @@ class DepthCamera:
             flags=self._flags,
             physicsClientId=self.client,
         )
-        buf = np.asarray(img[3], dtype=np.float64).reshape(rows, self.info.width)
+        return np.asarray(img[3], dtype=np.float64).reshape(rows, self.info.width)
+
+    def to_depth(self, buf: np.ndarray, stamp: float, full: bool = False) -> DepthImage:
+        """The published DepthImage of a raw buffer from ``render_buffer``."""
         depth = buffer_to_depth(
             buf, self.cfg.clip_near, self.cfg.clip_far, self.cfg.min_depth, self.cfg.max_depth
         )
+        offset = 0 if full else self.band_offset
         return DepthImage(Header(float(stamp), FRAME_ID), self.info, depth, row_offset=offset)
+
+    def render(
+        self, position: np.ndarray, rotation: np.ndarray, stamp: float, full: bool = False
+    ) -> DepthImage:
+        """Render from a camera pose (world position, rotation columns forward/left/up).
+
+        Returns only the scan band (``row_offset`` set) unless ``full``.
+        """
+        return self.to_depth(self.render_buffer(position, rotation, full), stamp, full)

@@ -5,6 +5,10 @@ odometry are sampled at ``bumper_hz`` (50 Hz), the depth band is rendered and co
 LaserScan at ``scan_hz`` (10 Hz), and nothing but ``stepSimulation`` runs between samples.
 Wheel motors are set once per command (and once more when a command times out).
 
+Band renders draw only what can reach the band (``tb_explore.sim.culling``; the scan is
+bit-identical with ``shortcuts=Shortcuts.none()``). ``timings()`` splits the wall time of
+``advance`` into physics, rendering, depth to scan and sensors, timed per block of steps.
+
 Ground truth (``true_pose``, ``true_twist``) is for metrics only; a controller sees
 ``sense()``: scans, bumper events and wheel/gyro odometry, as the contest's ROS node did.
 """
@@ -14,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import time
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -40,6 +45,7 @@ from tb_explore.msgs import (
 )
 from tb_explore.sim.bodies import BuiltWorld, build_world
 from tb_explore.sim.camera import DepthCamera, mount_rotation
+from tb_explore.sim.culling import BandCuller, CullStats, Shortcuts
 from tb_explore.sim.quiet import captured, pybullet
 from tb_explore.sim.robot_model import RobotGeometry, read_robot_geometry
 from tb_explore.world.model import World
@@ -89,6 +95,7 @@ class Simulation:
     """One simulated TurtleBot 2 in one world, on its own PyBullet client.
 
     Use as a context manager (or call ``close()``): the client is always disconnected.
+    ``shortcuts`` chooses the render shortcuts (default: all on; all off with ``gui``).
     """
 
     def __init__(
@@ -99,8 +106,20 @@ class Simulation:
         gui: bool = False,
         urdf_path: Path | None = None,
         verbose: bool = False,
+        shortcuts: Shortcuts | None = None,
     ) -> None:
         self.config = config
+        # visibility toggles would show in the GUI: shortcuts are off there unless asked for
+        if shortcuts is None:
+            shortcuts = Shortcuts.none() if gui else Shortcuts()
+        self.shortcuts = shortcuts
+        self._t_physics = 0.0  # [s] wall time of stepSimulation blocks
+        self._t_render = 0.0  # [s] wall time of band renders (culling included)
+        self._t_scan = 0.0  # [s] depth buffer -> depth image -> LaserScan
+        self._t_sensors = 0.0  # [s] bumpers and odometry
+        self._culler: BandCuller | None = None
+        # (step, (left, right) [rad/s]) of every wheel command sent, when a list (benchmark)
+        self.wheel_log: list[tuple[int, tuple[float, float]]] | None = None
         self.world = world
         self.robot: RobotGeometry = read_robot_geometry(urdf_path)
         self.verbose = verbose
@@ -181,6 +200,9 @@ class Simulation:
         self._cam_rot = mount_rotation(self.robot.camera_yaw, self.robot.camera_pitch)
         self._place(self.start)
         self._check_start()
+        if self.shortcuts.any:
+            self._culler = BandCuller(c, self.built, self.body, self._camera, self.shortcuts)
+            self._culler.check_robot(*self._camera_pose())
         # State on the simulated clock.
         self._step = 0
         self._wheel_cmd = (0.0, 0.0)
@@ -198,6 +220,7 @@ class Simulation:
         self._take_scan()
         self._bumper_n = 1
         self._scan_n = 1
+        self._t_physics = self._t_render = self._t_scan = self._t_sensors = 0.0  # from here on
 
     def _place(self, pose: Pose2D) -> None:
         """Put base_footprint on the floor at ``pose``, at rest."""
@@ -251,6 +274,11 @@ class Simulation:
         return self._client
 
     @property
+    def step_count(self) -> int:
+        """Physics steps taken since the start."""
+        return self._step
+
+    @property
     def time(self) -> float:
         """Simulated time [s] since the start."""
         return self._step / self._hz
@@ -271,6 +299,12 @@ class Simulation:
         if target == self._wheel_cmd and not force:
             return
         self._wheel_cmd = target
+        if self.wheel_log is not None:
+            self.wheel_log.append((self._step, target))
+        self.send_wheels(target)
+
+    def send_wheels(self, target: tuple[float, float]) -> None:
+        """Set the wheel motors' target speeds (left, right) [rad/s] as they are."""
         f = self.config.sim.wheel_max_force
         pybullet.setJointMotorControlArray(
             self.body,
@@ -290,6 +324,8 @@ class Simulation:
         target = self._step + n
         step = pybullet.stepSimulation
         c = self._client
+        clock = time.perf_counter
+        physics = 0.0
         with captured(self.verbose):
             while self._step < target:
                 next_bumper = _nth(self._bumper_n, self._bumper_period)
@@ -298,21 +334,40 @@ class Simulation:
                 timeout = self._cmd_step + self._timeout_steps + 1
                 if self._cmd_active:
                     stop = min(stop, timeout)
+                t0 = clock()
                 for _ in range(stop - self._step):
-                    step(physicsClientId=c)
+                    step(c)
+                physics += clock() - t0
                 self._step = stop
                 if self._cmd_active and stop == timeout:
                     self._cmd_active = False
                     self._set_wheels(0.0, 0.0)
                 if stop == next_bumper:
+                    t0 = clock()
                     self._bumper_n += 1
                     self._update_odom()
                     self._sample_bumpers()
+                    self._t_sensors += clock() - t0
                 if stop == next_scan:
                     self._scan_n += 1
                     self._take_scan()
             if self._odom_step != self._step:
                 self._update_odom()
+        self._t_physics += physics
+
+    def timings(self) -> dict[str, float]:
+        """Wall time [s] spent so far in physics, rendering, depth to scan and sensors."""
+        return {
+            "physics": self._t_physics,
+            "rendering": self._t_render,
+            "depth_to_scan": self._t_scan,
+            "sensors": self._t_sensors,
+        }
+
+    @property
+    def cull_stats(self) -> CullStats | None:
+        """The culler's counters (None when all shortcuts are off)."""
+        return self._culler.stats if self._culler is not None else None
 
     # ------------------------------------------------------------------ ground truth
     def _footprint(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -473,16 +528,36 @@ class Simulation:
         """A depth image from the current pose: the scan band, or all rows with ``full``."""
         pos, rot = self._camera_pose()
         with captured(self.verbose):
-            return self._camera.render(pos, rot, self.time, full=full)
+            if full:
+                if self._culler is not None:
+                    self._culler.show_all()
+                return self._camera.render(pos, rot, self.time, full=True)
+            return self._camera.to_depth(self._band_buffer(pos, rot), self.time)
+
+    def _band_buffer(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """The band's raw depth buffer, drawing only what can reach it."""
+        cull = self._culler
+        if cull is None:
+            return self._camera.render_buffer(pos, rot)
+        cull.before(pos, rot)
+        buf = self._camera.render_buffer(pos, rot)
+        while cull.after(buf):
+            buf = self._camera.render_buffer(pos, rot)
+        return buf
 
     def scan_now(self) -> tuple[LaserScan, DepthImage]:
         """Render the band and convert it at the current pose (for tools and benchmarks).
 
         The 10 Hz sensor schedule and ``sense()`` are not affected.
         """
+        t0 = time.perf_counter()
         pos, rot = self._camera_pose()
-        depth = self._camera.render(pos, rot, self.time)
+        buf = self._band_buffer(pos, rot)
+        t1 = time.perf_counter()
+        depth = self._camera.to_depth(buf, self.time)
         scan = depth_to_scan(depth, self.config.scan, self.time, 1.0 / self.config.sim.scan_hz)
+        self._t_render += t1 - t0
+        self._t_scan += time.perf_counter() - t1
         return scan, depth
 
     def _take_scan(self) -> None:

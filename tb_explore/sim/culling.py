@@ -1,0 +1,323 @@
+"""Draw only what can reach the scan band: cheaper TinyRenderer renders, identical scans.
+
+TinyRenderer's cost is almost all per shaded pixel (about 0.12 us each, measured here): a
+body outside the view costs next to nothing, but every body in view is shaded wherever it
+covers the band, even where a nearer body later overwrites it (back faces are culled; the
+draw order is the creation order, so overdraw is common). A band render of the 2021
+practice world shades several layers per pixel. ``BandCuller`` hides (alpha 0, which
+TinyRenderer skips) what cannot change the *published* depth of the band:
+
+- ``floor``: a ground plane the band's rays meet only at or beyond ``max_depth`` (always the
+  case for a level camera: rows 235..244 look at most 0.47 deg down and meet the floor
+  tens of metres away). Checked at every render from the camera's true attitude, so a
+  tilted robot that could see the floor draws it.
+- ``robot``: the robot's own visuals, when a render at setup (band plus margin rows, robot
+  alone) writes no pixel. The robot moves rigidly with its camera, so once is enough.
+- ``far``: static parts whose bounding box lies entirely outside the band, behind the near
+  plane, beyond the far plane, or at z-depth >= ``max_depth`` (their pixels and whatever
+  they hide read NaN either way).
+- ``duplicates``: static parts with exactly the same corners as an earlier one (the same
+  triangles give the same fragments: the depth buffer keeps the nearest, unchanged).
+- ``occluded``: static parts whose bounding box lies, in every band pixel it could cover,
+  behind what is drawn. Chosen from the previous render; after each render every hidden
+  part is checked against the new depth and, if it might show, drawn and the band
+  rendered again. The scan is therefore bit-identical to a render of everything.
+
+Why identical: a hidden part's every fragment would sit in its projected rectangle at a
+z-depth >= its box's nearest corner (less the renderer's depth error, ``DEPTH_REL``), which
+is behind the drawn depth there, so it would lose every depth test (or be overwritten by
+the same nearer fragment).
+Parts straddling the camera plane, meshes and dynamic bodies are never culled.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tb_explore.sim.bodies import BuiltWorld
+from tb_explore.sim.camera import DepthCamera, projection_matrix, view_matrix
+from tb_explore.sim.quiet import pybullet
+
+log = logging.getLogger(__name__)
+
+# TinyRenderer's depth reads up to 0.07 % nearer than the true surface (float32 arithmetic;
+# worst of 426 part renders in test_culling): every depth comparison keeps this safe margin.
+DEPTH_REL = 0.01  # relative depth margin
+DEPTH_MARGIN = 1e-3  # [m] absolute depth margin on top of it
+PIXEL_MARGIN = 2  # [px] added around a part's projected rectangle
+GUESS_PIXELS = 40  # [px] a part is guessed hidden next time only this far from any gap
+GUESS_DEPTH = 0.05  # [m] ... and this far behind the drawn depth
+FRONT_EPS = 1e-3  # [m] box corners nearer than this to the camera plane: part straddles it
+ROBOT_MARGIN_ROWS = 8  # [rows] above and below the band that the robot must not reach
+BACKGROUND = 1.0 - 1e-6  # depth-buffer values at or above this are background
+
+
+@dataclass(frozen=True)
+class Shortcuts:
+    """Which render shortcuts are on (each leaves the scan bit-identical)."""
+
+    floor: bool = True  # skip a ground plane the band cannot see within max_depth
+    robot: bool = True  # skip the robot's own visuals when they never reach the band
+    far: bool = True  # skip static parts outside the band, behind, or beyond max_depth
+    occluded: bool = True  # skip static parts hidden behind nearer ones
+    duplicates: bool = True  # skip static parts identical to an earlier one
+
+    @classmethod
+    def none(cls) -> Shortcuts:
+        """All shortcuts off (the plain scene)."""
+        return cls(False, False, False, False, False)
+
+    @property
+    def any(self) -> bool:
+        """True when at least one shortcut is on."""
+        return self.floor or self.robot or self.far or self.occluded or self.duplicates
+
+
+@dataclass
+class CullStats:
+    """Counters of one culler (for the benchmark)."""
+
+    renders: int = 0  # band renders asked for
+    rerenders: int = 0  # extra renders because a hidden part might have shown
+    drawn_parts: int = 0  # sum over renders of the parts drawn
+    toggles: int = 0  # visibility changes sent to PyBullet
+
+
+class BandCuller:
+    """Keeps the scene's visibility set to what a band render needs (see module doc)."""
+
+    def __init__(
+        self, client: int, built: BuiltWorld, robot: int, camera: DepthCamera, shortcuts: Shortcuts
+    ) -> None:
+        self.client = client
+        self.camera = camera
+        self.shortcuts = shortcuts
+        self.stats = CullStats()
+        info = camera.info
+        self._w = info.width
+        self._fx, self._fy, self._cx, self._cy = info.fx, info.fy, info.cx, info.cy
+        self._near, self._far = camera.cfg.clip_near, camera.cfg.clip_far
+        self._max_depth = camera.cfg.max_depth
+        self._row_lo = camera.band_offset  # full-image rows of the band
+        self._row_hi = camera.band_offset + camera.band_rows - 1
+        # (body, link, rgba) of every part that can be toggled; corners for static boxes
+        parts = [p for p in built.parts if p.corners is not None]
+        self._parts = [(p.body, p.link, p.rgba) for p in parts]
+        self._corners = (
+            np.array([p.corners for p in parts], dtype=np.float64) if parts else np.zeros((0, 8, 3))
+        )
+        self._shown = np.ones(len(parts), dtype=bool)  # what PyBullet currently draws
+        self._guess_hidden = np.zeros(len(parts), dtype=bool)
+        self._duplicate = np.zeros(len(parts), dtype=bool)  # same corners as an earlier part
+        if shortcuts.duplicates:
+            for i in range(1, len(parts)):
+                same = (self._corners[:i] == self._corners[i]).all(axis=(1, 2))
+                self._duplicate[i] = bool(same.any())
+        self._floors = list(built.planes) if shortcuts.floor else []
+        self._floor_shown = [True] * len(self._floors)
+        self._robot: tuple[int, list[tuple[int, list[float]]]] | None = None
+        self._robot_shown = True
+        if shortcuts.robot:
+            self._robot = (robot, _link_colours(client, robot))
+        self._robot_ok = False  # set by check_robot()
+
+    # ------------------------------------------------------------------ visibility
+    def _set(self, body: int, link: int, rgba: tuple[float, ...] | list[float], on: bool) -> None:
+        colour = [rgba[0], rgba[1], rgba[2], rgba[3] if on else 0.0]
+        pybullet.changeVisualShape(body, link, rgbaColor=colour, physicsClientId=self.client)
+        self.stats.toggles += 1
+
+    def _show_part(self, i: int, on: bool) -> None:
+        if self._shown[i] != on:
+            body, link, rgba = self._parts[i]
+            self._set(body, link, rgba, on)
+            self._shown[i] = on
+
+    def _show_robot(self, on: bool) -> None:
+        if self._robot is not None and self._robot_shown != on:
+            body, links = self._robot
+            for link, rgba in links:
+                self._set(body, link, rgba, on)
+            self._robot_shown = on
+
+    def _show_floor(self, k: int, on: bool) -> None:
+        if self._floor_shown[k] != on:
+            body, _, _ = self._floors[k]
+            self._set(body, -1, (1.0, 1.0, 1.0, 1.0), on)
+            self._floor_shown[k] = on
+
+    def show_all(self) -> None:
+        """Draw everything (before a full-image render)."""
+        for i in range(len(self._parts)):
+            self._show_part(i, True)
+        for k in range(len(self._floors)):
+            self._show_floor(k, True)
+        self._show_robot(True)
+
+    # ------------------------------------------------------------------ robot check
+    def check_robot(self, position: np.ndarray, rotation: np.ndarray) -> bool:
+        """Render the band (with margin rows) with the robot alone; hide it if it is absent."""
+        if self._robot is None:
+            return False
+        everything = [(b, -1) for b in _all_bodies(self.client) if b != self._robot[0]]
+        colours = {b: _link_colours(self.client, b) for b, _ in everything}
+        for b, _ in everything:
+            for link, rgba in colours[b] or [(-1, [1.0, 1.0, 1.0, 1.0])]:
+                self._set(b, link, rgba, False)
+        rows = self.camera.band_rows + 2 * ROBOT_MARGIN_ROWS
+        offset = self.camera.band_offset - ROBOT_MARGIN_ROWS
+        proj = projection_matrix(self.camera.info, self._near, self._far, offset, rows)
+        img = pybullet.getCameraImage(
+            self._w,
+            rows,
+            viewMatrix=view_matrix(position, rotation),
+            projectionMatrix=proj,
+            shadow=0,
+            renderer=pybullet.ER_TINY_RENDERER,
+            flags=pybullet.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self.client,
+        )
+        buf = np.asarray(img[3], dtype=np.float64)
+        for b, _ in everything:
+            for link, rgba in colours[b] or [(-1, [1.0, 1.0, 1.0, 1.0])]:
+                self._set(b, link, rgba, True)
+        self._robot_ok = bool((buf >= BACKGROUND).all())
+        if not self._robot_ok:
+            log.info("robot visuals reach the scan band: drawn in every render")
+        return self._robot_ok
+
+    # ------------------------------------------------------------------ per render
+    def _camera_frame(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """Corners in the camera frame: (parts, 8, 3) of (forward, left, up) [m]."""
+        return (self._corners - position) @ rotation
+
+    def before(self, position: np.ndarray, rotation: np.ndarray) -> None:
+        """Set visibility for a band render from this camera pose."""
+        self.stats.renders += 1
+        self._show_robot(not self._robot_ok)
+        for k, (_, point, normal) in enumerate(self._floors):
+            self._show_floor(k, not self._floor_hidden(position, rotation, point, normal))
+        if not self._parts:
+            return
+        q = self._camera_frame(position, rotation)
+        self._geo = self._classify(q)
+        never, _, _, _ = self._geo
+        want = ~never & ~self._guess_hidden & ~self._duplicate
+        for i in np.flatnonzero(want != self._shown):
+            self._show_part(int(i), bool(want[i]))
+
+    def after(self, buf: np.ndarray) -> bool:
+        """Check a band render's raw buffer; True when it must be rendered again.
+
+        Shows every hidden part that might reach a pixel of the band, and updates the guess
+        of which parts to hide next time.
+        """
+        if not self._parts:
+            return False
+        never, c0, c1, zmin = self._geo
+        d = np.asarray(buf, dtype=np.float64).reshape(-1, self._w)
+        near, far = self._near, self._far
+        with np.errstate(divide="ignore"):
+            z = far * near / (far - (far - near) * d)
+        z[d >= BACKGROUND] = np.inf
+        col_far = z.max(axis=0)  # [m] the farthest drawn depth per column
+        again = False
+        guess = np.zeros_like(self._guess_hidden)
+        for i in np.flatnonzero(~never & ~self._duplicate):
+            lo, hi = int(c0[i]), int(c1[i])
+            hidden = bool(col_far[lo : hi + 1].max() < _nearest(zmin[i]))
+            if not hidden and not self._shown[i]:
+                self._show_part(int(i), True)
+                again = True
+            if hidden:
+                g0, g1 = max(0, lo - GUESS_PIXELS), min(self._w - 1, hi + GUESS_PIXELS)
+                guess[i] = bool(col_far[g0 : g1 + 1].max() < _nearest(zmin[i]) - GUESS_DEPTH)
+        if again:
+            self.stats.rerenders += 1
+            self._guess_hidden &= False
+        else:
+            self._guess_hidden = guess
+            self.stats.drawn_parts += int(self._shown.sum())
+        return again
+
+    # ------------------------------------------------------------------ geometry
+    def _classify(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per part: never visible; first/last column it may cover; nearest z-depth [m]."""
+        f = q[..., 0]
+        fmin, fmax = f.min(axis=1), f.max(axis=1)
+        n = len(self._parts)
+        never = np.zeros(n, dtype=bool)
+        c0 = np.zeros(n, dtype=np.int64)
+        c1 = np.full(n, self._w - 1, dtype=np.int64)
+        zmin = np.full(n, self._near)  # straddling parts: anything from the near plane on
+        if self.shortcuts.far:
+            lo = (1.0 - DEPTH_REL) * self._near - DEPTH_MARGIN
+            never |= fmax < lo  # wholly before the near plane: clipped
+            never |= _nearest(fmin) > self._far  # wholly beyond the far plane
+            never |= _nearest(fmin) >= self._max_depth  # NaN in the published depth
+        front = fmin > FRONT_EPS
+        if front.any():
+            qf = q[front]
+            ff = qf[..., 0]
+            u = self._cx - self._fx * qf[..., 1] / ff  # column, right positive
+            v = self._cy - self._fy * qf[..., 2] / ff  # full-image row, down positive
+            umin, umax = u.min(axis=1), u.max(axis=1)
+            vmin, vmax = v.min(axis=1), v.max(axis=1)
+            m = PIXEL_MARGIN
+            outside = (
+                (vmax < self._row_lo - m)
+                | (vmin > self._row_hi + m)
+                | (umax < -m)
+                | (umin > self._w - 1 + m)
+            )
+            if self.shortcuts.far:
+                never[front] |= outside
+            c0[front] = np.clip(np.floor(umin) - m, 0, self._w - 1).astype(np.int64)
+            c1[front] = np.clip(np.ceil(umax) + m, 0, self._w - 1).astype(np.int64)
+            zmin[front] = fmin[front]
+        if not self.shortcuts.occluded:
+            zmin[:] = -np.inf  # nothing ever counts as hidden behind the drawn depth
+        return never, c0, c1, zmin
+
+    def _floor_hidden(
+        self, position: np.ndarray, rotation: np.ndarray, point: np.ndarray, normal: np.ndarray
+    ) -> bool:
+        """True when every band ray meets the plane at z-depth >= max_depth, or never."""
+        height = float(normal @ (position - point))  # [m] camera above the plane
+        if height <= 0.0:
+            return False
+        m = PIXEL_MARGIN
+        worst = -math.inf  # the largest downward slope of a band ray towards the plane
+        for u in (-m, self._w - 1 + m):
+            for v in (self._row_lo - m, self._row_hi + m):
+                ray = rotation @ np.array(
+                    [1.0, -(u - self._cx) / self._fx, -(v - self._cy) / self._fy]
+                )
+                worst = max(worst, -float(normal @ ray))
+        if worst <= 0.0:
+            return True
+        return _nearest(height / worst) >= self._max_depth
+
+
+def _nearest(z: np.ndarray | float) -> np.ndarray | float:
+    """The nearest depth [m] the renderer may report for a surface at true z-depth ``z``."""
+    return z * (1.0 - DEPTH_REL) - DEPTH_MARGIN
+
+
+def _all_bodies(client: int) -> list[int]:
+    return [
+        pybullet.getBodyUniqueId(i, physicsClientId=client)
+        for i in range(pybullet.getNumBodies(physicsClientId=client))
+    ]
+
+
+def _link_colours(client: int, body: int) -> list[tuple[int, list[float]]]:
+    """(link index, rgba) of each visual shape of a body."""
+    seen: dict[int, list[float]] = {}
+    for shape in pybullet.getVisualShapeData(body, physicsClientId=client):
+        seen.setdefault(int(shape[1]), list(shape[7]))
+    return sorted(seen.items())
