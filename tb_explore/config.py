@@ -160,7 +160,7 @@ class FrontierConfig:
     spin_unknown_fraction: float = 0.3  # unknown share near the robot that pays for a spin
     spin_radius: float = 1.5  # [m] disc in which that share is measured
     spin_min_interval: float = 30.0  # [s] between opportunistic spins
-    max_bumps_per_goal: int = 3  # bumper hits before a goal is blacklisted
+    max_bumps_per_goal: int = 2  # bumper hits before a goal is blacklisted
     max_arrivals_per_goal: int = 2  # arrivals at one frontier before it is blacklisted
     blacklist_change_cells: int = 15  # map cells changing class that lift a blacklist entry
     stuck_distance: float = 0.05  # [m] less motion than this ...
@@ -169,7 +169,8 @@ class FrontierConfig:
     path_check_distance: float = 0.6  # [m] path ahead re-checked for obstacles every tick
     candidates_planned: int = 3  # best frontiers given an A* plan per replan
     lethal_padding: float = 0.03  # [m] added to the robot radius for lethal costmap cells
-    bump_mark_halfwidth: float = 0.12  # [m] virtual wall either side of a bumper hit
+    bump_mark_halfwidth: float = 0.2  # [m] virtual wall either side of a bumper hit
+    bump_mark_depth: float = 0.1  # [m] and this deep beyond the robot's edge
     bump_turn_deg: float = 45.0  # [deg] turn away from a hit when there is no room behind
     watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
     watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog

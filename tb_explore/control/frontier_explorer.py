@@ -41,15 +41,17 @@ import numpy as np
 from tb_explore.config import FrontierConfig, LimitsConfig
 from tb_explore.control.base import Observation
 from tb_explore.core.frontier import Frontier, frontier_search
-from tb_explore.core.geometry import angle_diff, wrap_angle
+from tb_explore.core.geometry import angle_diff, to_world, wrap_angle
 from tb_explore.core.planning import astar, costmap, path_length, smooth_path
-from tb_explore.msgs import BumperState, OccupancyGrid, Pose2D, Twist
+from tb_explore.msgs import BumperEvent, BumperState, OccupancyGrid, Pose2D, Twist
 
 log = logging.getLogger(__name__)
 
 OCCUPIED = 65  # grid value at or above which a cell is occupied (map_saver's rule)
 FREE = 19.6  # grid value below which a known cell is free (free_thresh 0.196)
 ESCAPE_COST = 40.0  # cost of lethal cells around the robot, so it can plan its way out
+# Bumper sector centres [rad] from the heading, where a hit without a contact point lies.
+BUMP_DIRECTIONS = {0: math.radians(60.0), 1: 0.0, 2: math.radians(-60.0)}
 
 
 @dataclass
@@ -114,6 +116,9 @@ class FrontierExplorer:
         self._arrivals: list[tuple[float, float]] = []  # [m] frontier centroids reached
         self._next_plan = -math.inf  # [s]
         self._memory: np.ndarray | None = None  # remembered obstacles (full grid)
+        self._bump_marks: np.ndarray | None = None  # virtual obstacles where bumpers hit
+        self._face_since = 0.0  # [s] when the current facing turn began
+        self._watch: tuple[float, float, float, int] | None = None  # stamp, x, y, known cells
         self._grid: OccupancyGrid | None = None
         self._res = 0.05
         self._origin = (0.0, 0.0)
@@ -150,11 +155,15 @@ class FrontierExplorer:
         pose = obs.odom.pose2d
         if obs.grid is not None:
             self._set_grid(obs.grid)
-        pressed = any(e.state == BumperState.PRESSED for e in obs.bumper_events)
+        pressed = [e for e in obs.bumper_events if e.state == BumperState.PRESSED]
+        for event in pressed:
+            self._mark_bump(pose, event)
         if pressed and self._state not in ("backoff", "recover"):
-            self._on_bump(obs.stamp, pose)
+            self._on_bump(obs.stamp, pose, pressed[-1])
         elif self._is_stuck(obs.stamp, pose):
             self._start_recovery(obs.stamp, pose, "stuck")
+        elif self._no_progress_anywhere(obs.stamp, pose):
+            self._start_recovery(obs.stamp, pose, "watchdog: no motion, no new map")
         v, w = self._dispatch(obs, pose)
         v = float(np.clip(v, -self.limits.max_linear, self.limits.max_linear))
         w = float(np.clip(w, -self.limits.max_angular, self.limits.max_angular))
@@ -239,17 +248,85 @@ class FrontierExplorer:
         log.info("exploration done at t=%.1f s", stamp)
 
     # bumps, back-off and recovery --------------------------------------------
-    def _on_bump(self, stamp: float, pose: Pose2D) -> None:
+    def _on_bump(self, stamp: float, pose: Pose2D, event: BumperEvent | None = None) -> None:
         if self._goal is not None:
             self._goal.bumps += 1
             if self._goal.bumps >= self.cfg.max_bumps_per_goal:
                 self._blacklist_goal(stamp, "too many bumps")
         self._state = "backoff"
         self._backoff_start = (stamp, pose.x, pose.y)
-        self._backoff_dist = self.cfg.backoff_distance
+        self._backoff_dist = self._free_behind(pose, self.cfg.backoff_distance)
         self._after_backoff_turn = 0.0
+        if self._backoff_dist < 0.5 * self.cfg.backoff_distance and event is not None:
+            # No room to reverse (the bumpers cannot feel behind): turn away from the hit.
+            side = {0: -1.0, 2: 1.0}.get(int(event.bumper), 0.0)
+            if side == 0.0:
+                side = 1.0 if self.rng.random() < 0.5 else -1.0
+            self._after_backoff_turn = side * math.radians(self.cfg.bump_turn_deg)
         self._anchor = None
-        log.debug("bump at (%.2f, %.2f): backing off", pose.x, pose.y)
+        log.debug("bump at (%.2f, %.2f): backing off %.2f m", pose.x, pose.y, self._backoff_dist)
+
+    def _mark_bump(self, pose: Pose2D, event: BumperEvent) -> None:
+        """Remember a bumper hit as a short virtual wall along the robot's edge.
+
+        The mapper marks only the contact's surroundings; obstacles found by bumpers (low
+        ones, or ones in the camera's dead zone) are usually wider, and every repeated hit
+        costs odometry. These marks live only in the planner's memory, never in the map.
+        """
+        if self._grid is None or self._bump_marks is None:
+            return
+        rad = self.limits.robot_radius
+        if event.contact is not None:
+            bx, by = event.contact
+        else:
+            d = BUMP_DIRECTIONS.get(int(event.bumper), 0.0)
+            bx, by = rad * math.cos(d), rad * math.sin(d)
+        n = math.hypot(bx, by)
+        if n < 1e-6:
+            return
+        ux, uy = bx / n, by / n
+        out = n + 0.5 * self._res
+        hw = self.cfg.bump_mark_halfwidth
+        h, w = self._bump_marks.shape
+        step = 0.5 * self._res
+        depths = np.arange(0.0, self.cfg.bump_mark_depth + 1e-9, step) + out
+        for o in np.linspace(-hw, hw, int(math.ceil(2 * hw / step)) + 1):
+            for d in depths:
+                x, y = to_world(pose, ux * d - uy * o, uy * d + ux * o)
+                r, c = self._cell(x, y)
+                if 0 <= r < h and 0 <= c < w:
+                    self._bump_marks[r, c] = True
+
+    def _free_behind(self, pose: Pose2D, distance: float) -> float:
+        """How far [m] (up to ``distance``) the robot can reverse without its footprint
+        meeting a remembered obstacle."""
+        if self._grid is None or self._memory is None:
+            return distance
+        obstacles = self._memory | (np.asarray(self._grid.data) >= OCCUPIED)
+        if self._bump_marks is not None:
+            obstacles = obstacles | self._bump_marks
+        h, w = obstacles.shape
+        rad = self.limits.robot_radius + 0.02
+        k = int(math.ceil((rad + distance) / self._res)) + 1
+        r, c = self._cell(pose.x, pose.y)
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+        rr, cc = np.nonzero(obstacles[r0:r1, c0:c1])
+        if rr.size == 0:
+            return distance
+        ox = self._origin[0] + (cc + c0 + 0.5) * self._res - pose.x
+        oy = self._origin[1] + (rr + r0 + 0.5) * self._res - pose.y
+        ct, st = math.cos(pose.theta), math.sin(pose.theta)
+        fx, ly = ox * ct + oy * st, -ox * st + oy * ct  # base frame
+        behind = fx < -0.02  # only these come closer when reversing
+        fx, ly = fx[behind], ly[behind]
+        step = 0.5 * self._res
+        s = 0.0
+        while s < distance:
+            nxt = min(s + step, distance)
+            if (np.hypot(fx + nxt, ly) < rad).any():
+                return s
+            s = nxt
+        return distance
 
     def _start_recovery(self, stamp: float, pose: Pose2D, why: str) -> None:
         log.debug("recovery (%s) at (%.2f, %.2f)", why, pose.x, pose.y)
@@ -257,7 +334,8 @@ class FrontierExplorer:
             self._blacklist_goal(stamp, why)
         self._state = "recover"
         self._backoff_start = (stamp, pose.x, pose.y)
-        self._backoff_dist = self.cfg.backoff_distance + 0.05
+        self._backoff_dist = self._free_behind(pose, self.cfg.backoff_distance + 0.05)
+        self._watch = None
         sign = 1.0 if self.rng.random() < 0.5 else -1.0
         self._after_backoff_turn = sign * math.radians(self.cfg.recovery_turn_deg)
         self._anchor = None
@@ -266,7 +344,7 @@ class FrontierExplorer:
         assert self._backoff_start is not None
         t0, x0, y0 = self._backoff_start
         moved = math.hypot(pose.x - x0, pose.y - y0)
-        if moved >= self._backoff_dist or obs.stamp - t0 >= self.cfg.backoff_timeout:
+        if moved >= self._backoff_dist - 1e-3 or obs.stamp - t0 >= self.cfg.backoff_timeout:
             self._anchor = None
             self._next_plan = -math.inf
             if self._after_backoff_turn != 0.0:
@@ -286,6 +364,25 @@ class FrontierExplorer:
 
     def _turn_rate(self, err: float) -> float:
         return float(np.clip(2.0 * err, -self.limits.max_angular, self.limits.max_angular))
+
+    def _no_progress_anywhere(self, stamp: float, pose: Pose2D) -> bool:
+        """Watchdog: neither the robot moved ``watchdog_distance`` nor the map gained
+        cells for ``watchdog_timeout`` (whatever the state machine believes it is doing)."""
+        if self._grid is None or self._state in ("backoff", "recover", "done"):
+            return False
+        w = self._watch
+        known = int((np.asarray(self._grid.data) >= 0).sum())
+        if (
+            w is None
+            or math.hypot(pose.x - w[1], pose.y - w[2]) >= self.cfg.watchdog_distance
+            or known > w[3] + 20
+        ):
+            self._watch = (stamp, pose.x, pose.y, known)
+            return False
+        if stamp - w[0] >= self.cfg.watchdog_timeout:
+            self._watch = (stamp, pose.x, pose.y, known)
+            return True
+        return False
 
     def _is_stuck(self, stamp: float, pose: Pose2D) -> bool:
         if self._state not in ("navigate", "face", "turn", "spin"):
@@ -335,8 +432,12 @@ class FrontierExplorer:
             self._blacklist_goal(obs.stamp, "reached repeatedly, frontier stays")
             self._arrivals = [a for a in self._arrivals if a not in near]
         self._face_point = goal.centroid
+        if math.hypot(goal.centroid[0] - pose.x, goal.centroid[1] - pose.y) < 0.15:
+            # The frontier is around the robot, not ahead: no direction to face.
+            self._face_point = None
         self._goal = None
         self._state = "face"
+        self._face_since = obs.stamp
         return self._do_face(obs, pose)
 
     def _do_face(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
@@ -344,7 +445,11 @@ class FrontierExplorer:
         if fp is None:
             return self._replan_and_go(obs, pose)
         err = angle_diff(math.atan2(fp[1] - pose.y, fp[0] - pose.x), pose.theta)
-        if abs(err) <= math.radians(self.cfg.face_tolerance_deg):
+        timeout = math.pi / self.limits.max_angular + 3.0  # [s] half a turn and some
+        if (
+            abs(err) <= math.radians(self.cfg.face_tolerance_deg)
+            or obs.stamp - self._face_since > timeout
+        ):
             self._face_point = None
             if self._spin_pays(obs.stamp, pose):
                 self._start_spin("look", pose)
@@ -434,6 +539,7 @@ class FrontierExplorer:
         data = np.asarray(grid.data)
         if self._memory is None or self._memory.shape != data.shape:
             self._memory = np.zeros(data.shape, bool)
+            self._bump_marks = np.zeros(data.shape, bool)
         forget = 100.0 / (1.0 + math.exp(self.cfg.obstacle_memory))  # p at -obstacle_memory
         self._memory |= data >= OCCUPIED
         self._memory &= ~((data >= 0) & (data < forget))
@@ -474,12 +580,14 @@ class FrontierExplorer:
         free = (win >= 0) & (win < FREE)
         unknown = ~(occ | free)
         obstacles = self._memory[r0:r1, c0:c1] | occ
+        if self._bump_marks is not None:
+            obstacles |= self._bump_marks[r0:r1, c0:c1]
         free &= ~obstacles
         res = self._res
         cost = costmap(
             obstacles,
             unknown,
-            robot_radius_cells=self.limits.robot_radius / res,
+            robot_radius_cells=(self.limits.robot_radius + self.cfg.lethal_padding) / res,
             margin_cells=self.cfg.inflation_margin / res,
             falloff_cells=self.cfg.wall_falloff / res,
             unknown_cost=self.cfg.unknown_cost,
@@ -487,7 +595,7 @@ class FrontierExplorer:
         robot = (rr - r0, cc - c0)
         if not math.isfinite(cost[robot]):
             # Escape: the robot stands too close to an obstacle; let it plan out.
-            n = int(math.ceil(self.limits.robot_radius / res)) + 1
+            n = int(math.ceil((self.limits.robot_radius + self.cfg.lethal_padding) / res)) + 1
             a0, a1 = max(robot[0] - n, 0), min(robot[0] + n + 1, cost.shape[0])
             b0, b1 = max(robot[1] - n, 0), min(robot[1] + n + 1, cost.shape[1])
             sub = cost[a0:a1, b0:b1]
