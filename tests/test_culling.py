@@ -114,7 +114,7 @@ def test_part_bounds_hold_for_every_part(make_sim) -> None:
     for pose in poses(10, seed=11):
         sim._place(pose)
         pos, rot = sim._camera_pose()
-        never, c0, c1, zmin = cul._classify(cul._camera_frame(pos, rot))
+        never, c0, c1, zmin = cul._classify(pos, rot)
         cul.show_all()
         for k in range(len(cul._floors)):
             cul._show_floor(k, False)

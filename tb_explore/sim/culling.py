@@ -44,6 +44,20 @@ from tb_explore.sim.quiet import pybullet
 
 log = logging.getLogger(__name__)
 
+_TRIPLES = np.array(
+    [(i, j, k) for i in range(9) for j in range(i + 1, 9) for k in range(j + 1, 9)]
+)  # every triple of a clipped box's 9 planes (6 faces; near, left and right of the view)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products along the last axis (faster than np.cross on small arrays)."""
+    out = np.empty_like(a)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 # TinyRenderer's depth reads up to 0.07 % nearer than the true surface (float32 arithmetic;
 # worst of 426 part renders in test_culling): every depth comparison keeps this safe margin.
 DEPTH_REL = 0.01  # relative depth margin
@@ -51,7 +65,6 @@ DEPTH_MARGIN = 1e-3  # [m] absolute depth margin on top of it
 PIXEL_MARGIN = 2  # [px] added around a part's projected rectangle
 GUESS_PIXELS = 40  # [px] a part is guessed hidden next time only this far from any gap
 GUESS_DEPTH = 0.05  # [m] ... and this far behind the drawn depth
-FRONT_EPS = 1e-3  # [m] box corners nearer than this to the camera plane: part straddles it
 ROBOT_MARGIN_ROWS = 8  # [rows] above and below the band that the robot must not reach
 BACKGROUND = 1.0 - 1e-6  # depth-buffer values at or above this are background
 
@@ -110,6 +123,21 @@ class BandCuller:
         self._corners = (
             np.array([p.corners for p in parts], dtype=np.float64) if parts else np.zeros((0, 8, 3))
         )
+        # each part's box: unit axes (rows), axis . centre, half sizes [m]
+        k = self._corners
+        edges = np.stack([k[:, 4] - k[:, 0], k[:, 2] - k[:, 0], k[:, 1] - k[:, 0]], axis=1)
+        length = np.linalg.norm(edges, axis=2) if len(parts) else np.zeros((0, 3))
+        self._axes = edges / np.where(length > 0, length, 1.0)[..., None]
+        self._half = length / 2.0
+        self._axis_c = np.einsum("ijk,ik->ij", self._axes, k.mean(axis=1))
+        self._near_in = (1.0 - DEPTH_REL) * self._near - DEPTH_MARGIN  # [m] clip, with margin
+        self._frustum_a, self._frustum_b = self._frustum()
+        m = PIXEL_MARGIN
+        up = (self._cy - (self._row_lo - m)) / self._fy  # up / f at the first row - m
+        down = (self._cy - (self._row_hi + m)) / self._fy  # up / f at the last row + m
+        rows = np.array([[-up, 0.0, 1.0], [down, 0.0, -1.0]])  # up <= f*up, up >= f*down
+        self._planes_a = np.vstack([self._frustum_a, rows])
+        self._planes_b = np.concatenate([self._frustum_b, [0.0, 0.0]])
         self._shown = np.ones(len(parts), dtype=bool)  # what PyBullet currently draws
         self._guess_hidden = np.zeros(len(parts), dtype=bool)
         self._duplicate = np.zeros(len(parts), dtype=bool)  # same corners as an earlier part
@@ -191,10 +219,6 @@ class BandCuller:
         return self._robot_ok
 
     # ------------------------------------------------------------------ per render
-    def _camera_frame(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-        """Corners in the camera frame: (parts, 8, 3) of (forward, left, up) [m]."""
-        return (self._corners - position) @ rotation
-
     def before(self, position: np.ndarray, rotation: np.ndarray) -> None:
         """Set visibility for a band render from this camera pose."""
         self.stats.renders += 1
@@ -203,8 +227,7 @@ class BandCuller:
             self._show_floor(k, not self._floor_hidden(position, rotation, point, normal))
         if not self._parts:
             return
-        q = self._camera_frame(position, rotation)
-        self._geo = self._classify(q)
+        self._geo = self._classify(position, rotation)
         never, _, _, _ = self._geo
         want = ~never & ~self._guess_hidden & ~self._duplicate
         for i in np.flatnonzero(want != self._shown):
@@ -245,43 +268,98 @@ class BandCuller:
         return again
 
     # ------------------------------------------------------------------ geometry
-    def _classify(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Per part: never visible; first/last column it may cover; nearest z-depth [m]."""
-        f = q[..., 0]
-        fmin, fmax = f.min(axis=1), f.max(axis=1)
+    def _classify(self, position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per part: never visible; first/last column it may cover; nearest z-depth [m].
+
+        A box wholly in front of the camera and inside the view's columns is bounded by its
+        projected corners. Any other box is clipped to the band's view (near plane and the
+        side planes of its columns, with margins) by enumerating the vertices of the clipped
+        polytope (every triple of its 9 planes): it can only be drawn inside the columns
+        those vertices span and no nearer than their nearest.
+        """
         n = len(self._parts)
-        never = np.zeros(n, dtype=bool)
-        c0 = np.zeros(n, dtype=np.int64)
-        c1 = np.full(n, self._w - 1, dtype=np.int64)
-        zmin = np.full(n, self._near)  # straddling parts: anything from the near plane on
-        if self.shortcuts.far:
-            lo = (1.0 - DEPTH_REL) * self._near - DEPTH_MARGIN
-            never |= fmax < lo  # wholly before the near plane: clipped
-            never |= _nearest(fmin) > self._far  # wholly beyond the far plane
-            never |= _nearest(fmin) >= self._max_depth  # NaN in the published depth
-        front = fmin > FRONT_EPS
-        if front.any():
-            qf = q[front]
-            ff = qf[..., 0]
-            u = self._cx - self._fx * qf[..., 1] / ff  # column, right positive
-            v = self._cy - self._fy * qf[..., 2] / ff  # full-image row, down positive
-            umin, umax = u.min(axis=1), u.max(axis=1)
-            vmin, vmax = v.min(axis=1), v.max(axis=1)
-            m = PIXEL_MARGIN
-            outside = (
-                (vmax < self._row_lo - m)
-                | (vmin > self._row_hi + m)
-                | (umax < -m)
-                | (umin > self._w - 1 + m)
-            )
-            if self.shortcuts.far:
-                never[front] |= outside
-            c0[front] = np.clip(np.floor(umin) - m, 0, self._w - 1).astype(np.int64)
-            c1[front] = np.clip(np.ceil(umax) + m, 0, self._w - 1).astype(np.int64)
-            zmin[front] = fmin[front]
+        m = PIXEL_MARGIN
+        top = self._w - 1
+        q = (self._corners - position) @ rotation  # (n, 8, 3) forward, left, up [m]
+        f = q[..., 0]
+        fmin = f.min(axis=1)
+        # wholly outside one plane of the band's view (near, sides, rows): never drawn
+        never = ((q @ self._planes_a.T - self._planes_b) > 0.0).all(axis=1).any(axis=1)
+        c0 = np.zeros(n)
+        c1 = np.full(n, float(top))
+        zmin = np.full(n, self._near)
+        front = fmin > self._near_in
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = self._cx - self._fx * q[..., 1] / f  # column, right positive
+            v = self._cy - self._fy * q[..., 2] / f  # full-image row, down positive
+        umin, umax = u.min(axis=1), u.max(axis=1)
+        vmin, vmax = v.min(axis=1), v.max(axis=1)
+        off_rows = (vmax < self._row_lo - m) | (vmin > self._row_hi + m)
+        off_cols = (umax < -m) | (umin > top + m)
+        never |= front & (off_rows | off_cols)
+        inside = front & ~never & (umin >= -m) & (umax <= top + m)
+        c0[inside], c1[inside], zmin[inside] = umin[inside] - m, umax[inside] + m, fmin[inside]
+        clip = ~never & ~inside
+        if clip.any():
+            empty, cmin, cmax, zc = self._clipped(np.flatnonzero(clip), position, rotation)
+            idx = np.flatnonzero(clip)
+            never[idx[empty]] = True
+            keep = idx[~empty]
+            c0[keep], c1[keep], zmin[keep] = cmin[~empty] - m, cmax[~empty] + m, zc[~empty]
+        never |= _nearest(zmin) > self._far  # wholly beyond the far plane
+        never |= _nearest(zmin) >= self._max_depth  # NaN in the published depth
+        if not self.shortcuts.far:
+            never[:] = False
+        c0 = np.where(never, 0, np.clip(np.floor(c0), 0, top)).astype(np.int64)
+        c1 = np.where(never, top, np.clip(np.ceil(c1), 0, top)).astype(np.int64)
         if not self.shortcuts.occluded:
-            zmin[:] = -np.inf  # nothing ever counts as hidden behind the drawn depth
+            zmin = np.full(n, -np.inf)  # nothing ever counts as hidden behind the drawn depth
         return never, c0, c1, zmin
+
+    def _clipped(
+        self, idx: np.ndarray, position: np.ndarray, rotation: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """Parts ``idx`` clipped to the view: (empty, first column, last column, nearest z)."""
+        k = len(idx)
+        axes = self._axes[idx] @ rotation  # (k, 3, 3): rows = box axes in the camera frame
+        c = self._axis_c[idx] - self._axes[idx] @ position  # axis . (centre - camera)
+        half = self._half[idx]
+        a = np.empty((k, 9, 3))
+        b = np.empty((k, 9))
+        a[:, 0:3], b[:, 0:3] = axes, c + half
+        a[:, 3:6], b[:, 3:6] = -axes, half - c
+        a[:, 6:], b[:, 6:] = self._frustum_a, self._frustum_b
+        t = _TRIPLES
+        n1, n2, n3 = a[:, t[:, 0]], a[:, t[:, 1]], a[:, t[:, 2]]  # (k, 84, 3)
+        c23, c31, c12 = _cross(n2, n3), _cross(n3, n1), _cross(n1, n2)
+        det = (n1 * c23).sum(axis=2)
+        ok = np.abs(det) > 1e-12
+        det = np.where(ok, det, 1.0)
+        x = b[:, t[:, 0], None] * c23 + b[:, t[:, 1], None] * c31 + b[:, t[:, 2], None] * c12
+        x /= det[..., None]
+        slack = np.matmul(x, a.transpose(0, 2, 1)) - b[:, None, :]  # (k, 84, 9)
+        ok &= (slack <= 1e-7 * (1.0 + np.abs(b[:, None, :]))).all(axis=2)
+        empty = ~ok.any(axis=1)
+        fx = np.where(ok, x[..., 0], 1.0)
+        u = self._cx - self._fx * x[..., 1] / fx
+        cmin = np.where(ok, u, np.inf).min(axis=1)
+        cmax = np.where(ok, u, -np.inf).max(axis=1)
+        zc = np.where(ok, x[..., 0], np.inf).min(axis=1)
+        return empty, cmin, cmax, zc
+
+    def _frustum(self) -> tuple[np.ndarray, np.ndarray]:
+        """The view of the band's columns as 3 planes a.q <= b in camera coordinates."""
+        m = PIXEL_MARGIN
+        left = (self._cx + m) / self._fx  # l / f at column -m
+        right = (self._cx - (self._w - 1 + m)) / self._fx  # l / f at the last column + m
+        a = np.array(
+            [
+                [-1.0, 0.0, 0.0],  # f >= near
+                [-left, 1.0, 0.0],  # l <= f * left
+                [right, -1.0, 0.0],  # l >= f * right
+            ]
+        )
+        return a, np.array([-self._near_in, 0.0, 0.0])
 
     def _floor_hidden(
         self, position: np.ndarray, rotation: np.ndarray, point: np.ndarray, normal: np.ndarray
