@@ -144,3 +144,32 @@ def test_shortcuts_off_in_gui_default() -> None:
     """Shortcuts.none() turns everything off; the default turns everything on."""
     assert not Shortcuts.none().any and Shortcuts().any
     assert Config().sim.physics_hz == 240.0
+
+
+def test_lean_robot_drives_bit_identically(make_sim) -> None:
+    """Dropping the shielded collision shapes changes nothing while driving in a room."""
+    from tb_explore.msgs import Twist
+
+    world = cluttered_world()
+    full = make_sim(world, start=Pose2D(-0.8, -0.3, 0.3), shortcuts=Shortcuts.none())
+    lean = make_sim(world, start=Pose2D(-0.8, -0.3, 0.3), shortcuts=Shortcuts(lean_robot=True))
+    assert full.lean is None and lean.lean is not None
+    assert "plate_top_link" in lean.lean.links and "wheel_left_link" not in lean.lean.links
+    for k in range(30):
+        cmd = Twist.from_vw(0.25 if k % 10 < 6 else 0.0, 0.5 if k % 10 >= 5 else -0.2)
+        for sim in (full, lean):
+            sim.apply(cmd)
+            sim.advance(0.1)
+        assert full.true_pose() == lean.true_pose()
+
+
+def test_lean_robot_refused_under_an_overhang(make_sim) -> None:
+    """A slab floating at plate height (a table top) keeps the full collision shapes."""
+    from tb_explore.world.model import Geometry, Link, Transform
+
+    pose = Transform((1.5, 0.0, 0.3))
+    slab = Geometry("box", pose, (0.6, 0.6, 0.05))
+    table = Model("table", True, (Link("top", pose, (slab,), (slab,)),))
+    sim = make_sim(arena_world(3.0, (table,)))
+    assert sim.lean is None
+    assert make_sim(arena_world(3.0)).lean is not None

@@ -33,7 +33,6 @@ Parts straddling the camera plane, meshes and dynamic bodies are never culled.
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,9 +43,43 @@ from tb_explore.sim.quiet import pybullet
 
 log = logging.getLogger(__name__)
 
+
+def _distinct_axes(planes: tuple[int, ...]) -> bool:
+    """True when no two of the box faces among ``planes`` (0-5, axis = index % 3) are parallel."""
+    faces = [x for x in planes if x < 6]
+    return len({x % 3 for x in faces}) == len(faces)
+
+
 _TRIPLES = np.array(
-    [(i, j, k) for i in range(9) for j in range(i + 1, 9) for k in range(j + 1, 9)]
-)  # every triple of a clipped box's 9 planes (6 faces; near, left and right of the view)
+    [
+        (i, j, k)
+        for i in range(9)
+        for j in range(i + 1, 9)
+        for k in range(j + 1, 9)
+        if _distinct_axes((i, j, k)) and (i, j, k) != (6, 7, 8)
+    ]
+)  # the triples of a clipped box's 9 planes (faces 0-5, near/left/right 6-8) that can meet
+
+
+def _range_max_table(values: np.ndarray) -> np.ndarray:
+    """Sparse table: row k holds the max of ``values[i : i + 2**k]`` (padded with -inf)."""
+    n = values.shape[0]
+    rows = [values]
+    span = 1
+    while 2 * span <= n:
+        prev = rows[-1]
+        row = np.full(n, -np.inf)
+        row[: n - 2 * span + 1] = np.maximum(prev[: n - 2 * span + 1], prev[span : n - span + 1])
+        rows.append(row)
+        span *= 2
+    return np.stack(rows)
+
+
+def _range_max(table: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """max(values[lo : hi + 1]) for each pair of inclusive bounds (lo <= hi)."""
+    length = hi - lo + 1
+    k = np.floor(np.log2(length)).astype(np.int64)
+    return np.maximum(table[k, lo], table[k, hi - (1 << k) + 1])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -71,22 +104,25 @@ BACKGROUND = 1.0 - 1e-6  # depth-buffer values at or above this are background
 
 @dataclass(frozen=True)
 class Shortcuts:
-    """Which render shortcuts are on (each leaves the scan bit-identical)."""
+    """Which shortcuts are on (each render shortcut leaves the scan bit-identical)."""
 
     floor: bool = True  # skip a ground plane the band cannot see within max_depth
     robot: bool = True  # skip the robot's own visuals when they never reach the band
     far: bool = True  # skip static parts outside the band, behind, or beyond max_depth
     occluded: bool = True  # skip static parts hidden behind nearer ones
     duplicates: bool = True  # skip static parts identical to an earlier one
+    # physics, not rendering: drop the robot's collision shapes that the base always shields
+    # (``robot_model.lean_robot``; used only where ``lean_is_safe`` holds for the world)
+    lean_robot: bool = True
 
     @classmethod
     def none(cls) -> Shortcuts:
         """All shortcuts off (the plain scene)."""
-        return cls(False, False, False, False, False)
+        return cls(False, False, False, False, False, False)
 
     @property
     def any(self) -> bool:
-        """True when at least one shortcut is on."""
+        """True when at least one render shortcut is on."""
         return self.floor or self.robot or self.far or self.occluded or self.duplicates
 
 
@@ -98,6 +134,7 @@ class CullStats:
     rerenders: int = 0  # extra renders because a hidden part might have shown
     drawn_parts: int = 0  # sum over renders of the parts drawn
     toggles: int = 0  # visibility changes sent to PyBullet
+    raw_render: float = 0.0  # [s] wall time inside getCameraImage (the rest is culling)
 
 
 class BandCuller:
@@ -136,6 +173,13 @@ class BandCuller:
         up = (self._cy - (self._row_lo - m)) / self._fy  # up / f at the first row - m
         down = (self._cy - (self._row_hi + m)) / self._fy  # up / f at the last row + m
         rows = np.array([[-up, 0.0, 1.0], [down, 0.0, -1.0]])  # up <= f*up, up >= f*down
+        self._corner_rays = np.array(
+            [
+                [1.0, -(u - self._cx) / self._fx, -(v - self._cy) / self._fy]
+                for u in (-m, self._w - 1 + m)
+                for v in (self._row_lo - m, self._row_hi + m)
+            ]
+        ).T  # (3, 4): the band's corner rays (forward, left, up), forward = 1
         self._planes_a = np.vstack([self._frustum_a, rows])
         self._planes_b = np.concatenate([self._frustum_b, [0.0, 0.0]])
         self._shown = np.ones(len(parts), dtype=bool)  # what PyBullet currently draws
@@ -242,23 +286,23 @@ class BandCuller:
         if not self._parts:
             return False
         never, c0, c1, zmin = self._geo
-        d = np.asarray(buf, dtype=np.float64).reshape(-1, self._w)
+        d = np.asarray(buf, dtype=np.float64).reshape(-1, self._w).max(axis=0)
         near, far = self._near, self._far
-        with np.errstate(divide="ignore"):
-            z = far * near / (far - (far - near) * d)
-        z[d >= BACKGROUND] = np.inf
-        col_far = z.max(axis=0)  # [m] the farthest drawn depth per column
-        again = False
+        col_far = far * near / (far - (far - near) * d)  # [m] farthest drawn depth per column
+        col_far[d >= BACKGROUND] = np.inf
+        table = _range_max_table(col_far)
+        todo = np.flatnonzero(~never & ~self._duplicate)
+        lo, hi = c0[todo], c1[todo]
+        limit = _nearest(zmin[todo])
+        hidden = _range_max(table, lo, hi) < limit
+        reveal = todo[~hidden & ~self._shown[todo]]
+        for i in reveal:
+            self._show_part(int(i), True)
+        again = reveal.size > 0
         guess = np.zeros_like(self._guess_hidden)
-        for i in np.flatnonzero(~never & ~self._duplicate):
-            lo, hi = int(c0[i]), int(c1[i])
-            hidden = bool(col_far[lo : hi + 1].max() < _nearest(zmin[i]))
-            if not hidden and not self._shown[i]:
-                self._show_part(int(i), True)
-                again = True
-            if hidden:
-                g0, g1 = max(0, lo - GUESS_PIXELS), min(self._w - 1, hi + GUESS_PIXELS)
-                guess[i] = bool(col_far[g0 : g1 + 1].max() < _nearest(zmin[i]) - GUESS_DEPTH)
+        g0 = np.maximum(lo - GUESS_PIXELS, 0)
+        g1 = np.minimum(hi + GUESS_PIXELS, self._w - 1)
+        guess[todo] = hidden & (_range_max(table, g0, g1) < limit - GUESS_DEPTH)
         if again:
             self.stats.rerenders += 1
             self._guess_hidden &= False
@@ -368,14 +412,7 @@ class BandCuller:
         height = float(normal @ (position - point))  # [m] camera above the plane
         if height <= 0.0:
             return False
-        m = PIXEL_MARGIN
-        worst = -math.inf  # the largest downward slope of a band ray towards the plane
-        for u in (-m, self._w - 1 + m):
-            for v in (self._row_lo - m, self._row_hi + m):
-                ray = rotation @ np.array(
-                    [1.0, -(u - self._cx) / self._fx, -(v - self._cy) / self._fy]
-                )
-                worst = max(worst, -float(normal @ ray))
+        worst = float((-(normal @ rotation) @ self._corner_rays).max())  # steepest slope down
         if worst <= 0.0:
             return True
         return _nearest(height / worst) >= self._max_depth

@@ -143,3 +143,134 @@ def read_robot_geometry(urdf_path: str | Path | None = None) -> RobotGeometry:
     if not path.is_file():
         raise TbExploreError(f"URDF file '{path}' not found")
     return _read(str(path.resolve()))
+
+
+LEAN_MARGIN = 0.005  # [m] a shape must stay this far inside the base cylinder's radius
+
+
+@dataclass(frozen=True)
+class LeanRobot:
+    """A copy of the robot's URDF without the collision shapes the base always shields."""
+
+    urdf_path: str  # the lean URDF (a temporary file, same visuals and inertia)
+    links: tuple[str, ...]  # links whose collision shapes were dropped
+    z_min: float  # [m] lowest point of the dropped shapes above the floor
+    z_max: float  # [m] highest point
+
+
+def _shape_extent(geom, tf: np.ndarray) -> tuple[float, float, float] | None:
+    """(largest horizontal distance from the base axis, lowest z, highest z) [m] of a
+    collision shape placed by ``tf`` in base_footprint; None for shapes not handled."""
+    axis = tf[:3, 2]
+    centre = tf[:3, 3]
+    if geom.cylinder is not None and abs(float(axis[2])) > 1.0 - 1e-9:  # upright cylinder
+        r, half = float(geom.cylinder.radius), float(geom.cylinder.length) / 2.0
+        return float(np.hypot(centre[0], centre[1])) + r, centre[2] - half, centre[2] + half
+    if geom.box is not None:
+        half = np.asarray(geom.box.size, dtype=float) / 2.0
+    elif geom.cylinder is not None:
+        r = float(geom.cylinder.radius)
+        half = np.array([r, r, float(geom.cylinder.length) / 2.0])
+    elif geom.sphere is not None:
+        half = np.full(3, float(geom.sphere.radius))
+    else:
+        return None
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    pts = (signs * half) @ tf[:3, :3].T + centre
+    return float(np.hypot(pts[:, 0], pts[:, 1]).max()), pts[:, 2].min(), pts[:, 2].max()
+
+
+@lru_cache(maxsize=4)
+def lean_robot(urdf_path: str | None = None) -> LeanRobot | None:
+    """The URDF without collision shapes lying inside the base cylinder's radius and wholly
+    above it (plates, poles, the Kinect box): anything upright that reaches them from the
+    side meets the wider base first. None when no shape qualifies.
+
+    Those shapes only add contact work to every physics step (about 16 % of a step here);
+    the inertia, the visuals and every other collision stay as they are.
+    """
+    import xml.etree.ElementTree as ET
+
+    import defusedxml.ElementTree as SafeET
+    import yourdfpy
+
+    geo = read_robot_geometry(urdf_path)
+    urdf = yourdfpy.URDF.load(
+        geo.urdf_path,
+        load_meshes=False,
+        build_scene_graph=True,
+        build_collision_scene_graph=False,
+        load_collision_meshes=False,
+    )
+    drop: list[str] = []
+    z_lo, z_hi = math.inf, -math.inf
+    for link in urdf.robot.links:
+        if not link.collisions or link.name in (BASE_LINK, ROOT_LINK):
+            continue
+        joint = next((j for j in urdf.robot.joints if j.child == link.name), None)
+        if joint is None or joint.type != "fixed":
+            continue  # wheels and anything that moves keep their shapes
+        tf = np.asarray(urdf.get_transform(link.name, ROOT_LINK), dtype=float)
+        extents = []
+        for col in link.collisions:
+            origin = col.origin if col.origin is not None else np.eye(4)
+            ext = _shape_extent(col.geometry, tf @ origin)
+            if ext is None:
+                break
+            extents.append(ext)
+        else:
+            radius = max(e[0] for e in extents)
+            lo, hi = min(e[1] for e in extents), max(e[2] for e in extents)
+            if radius <= geo.base_radius - LEAN_MARGIN and lo >= geo.base_z_max:
+                drop.append(link.name)
+                z_lo, z_hi = min(z_lo, float(lo)), max(z_hi, float(hi))
+    if not drop:
+        return None
+    tree = SafeET.parse(geo.urdf_path)
+    for link in tree.getroot().iter("link"):
+        if link.get("name") in drop:
+            for col in link.findall("collision"):
+                link.remove(col)
+    import tempfile
+
+    folder = Path(tempfile.mkdtemp(prefix="tb_explore_urdf_"))
+    out = folder / "turtlebot2_lean.urdf"
+    ET.ElementTree(tree.getroot()).write(out, encoding="unicode", xml_declaration=True)
+    log.debug("lean robot: dropped collisions of %s", ", ".join(drop))
+    return LeanRobot(str(out), tuple(drop), z_lo, z_hi)
+
+
+def lean_is_safe(world, lean: LeanRobot, geo: RobotGeometry) -> bool:
+    """True when no obstacle of ``world`` can touch the lean robot's dropped shapes first.
+
+    Holds when every collision shape that reaches up to the dropped shapes' heights is a
+    static upright box or cylinder (a vertical prism) that also reaches down into the base
+    cylinder's height band (1 cm at least): whatever meets the dropped shapes from the side
+    then meets the wider base first. Floors (planes) are ignored.
+    """
+    band_top = geo.base_z_max - 0.01  # [m] a prism must reach below this
+    for model in world.models:
+        for link in model.links:
+            for g in link.collisions:
+                if g.kind == "plane":
+                    continue
+                if g.kind not in ("box", "cylinder") or len(g.size) < 2:
+                    return False
+                q = np.asarray(g.pose.quaternion, dtype=float)
+                q = q / np.linalg.norm(q)
+                x, y = q[0], q[1]
+                axis_z = 1.0 - 2.0 * (x * x + y * y)  # z component of the shape's z axis
+                height = g.size[2] if g.kind == "box" else g.size[1]
+                z0 = g.pose.position[2] - height / 2.0
+                z1 = g.pose.position[2] + height / 2.0
+                if abs(axis_z) < 1.0 - 1e-9:  # tilted: bound by its bounding sphere
+                    reach = float(np.linalg.norm(g.size[:3] if g.kind == "box" else g.size[:2]))
+                    z0, z1 = g.pose.position[2] - reach, g.pose.position[2] + reach
+                    if z1 >= lean.z_min:
+                        return False
+                    continue
+                if z1 < lean.z_min:
+                    continue  # too low to reach the dropped shapes
+                if not model.static or z0 > band_top:
+                    return False  # may tip over, or overhangs the base
+    return True

@@ -47,7 +47,13 @@ from tb_explore.sim.bodies import BuiltWorld, build_world
 from tb_explore.sim.camera import DepthCamera, mount_rotation
 from tb_explore.sim.culling import BandCuller, CullStats, Shortcuts
 from tb_explore.sim.quiet import captured, pybullet
-from tb_explore.sim.robot_model import RobotGeometry, read_robot_geometry
+from tb_explore.sim.robot_model import (
+    LeanRobot,
+    RobotGeometry,
+    lean_is_safe,
+    lean_robot,
+    read_robot_geometry,
+)
 from tb_explore.world.model import World
 
 log = logging.getLogger(__name__)
@@ -162,9 +168,14 @@ class Simulation:
         for bid in self.built.floor:
             p.changeDynamics(bid, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=c)
         flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS
-        self.body = p.loadURDF(
-            self.robot.urdf_path, [0.0, 0.0, 0.0], flags=flags, physicsClientId=c
-        )
+        urdf = self.robot.urdf_path
+        self.lean: LeanRobot | None = None
+        if self.shortcuts.lean_robot:
+            lean = lean_robot(urdf)
+            if lean is not None and lean_is_safe(world, lean, self.robot):
+                self.lean = lean
+                urdf = lean.urdf_path
+        self.body = p.loadURDF(urdf, [0.0, 0.0, 0.0], flags=flags, physicsClientId=c)
         joints = {
             p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j
             for j in range(p.getNumJoints(self.body, physicsClientId=c))
@@ -539,10 +550,16 @@ class Simulation:
         cull = self._culler
         if cull is None:
             return self._camera.render_buffer(pos, rot)
+        clock = time.perf_counter
         cull.before(pos, rot)
+        t0 = clock()
         buf = self._camera.render_buffer(pos, rot)
+        raw = clock() - t0
         while cull.after(buf):
+            t0 = clock()
             buf = self._camera.render_buffer(pos, rot)
+            raw += clock() - t0
+        cull.stats.raw_render += raw
         return buf
 
     def scan_now(self) -> tuple[LaserScan, DepthImage]:
