@@ -134,7 +134,7 @@ class RandomWalkConfig:
 class FrontierConfig:
     """Frontier exploration."""
 
-    min_frontier_size: float = 0.3  # [m] frontiers shorter than this are dropped
+    min_frontier_size: float = 0.15  # [m] frontiers shorter than this are dropped
     replan_period: float = 1.0  # [s] frontier search and goal choice
     distance_weight: float = 1.0  # cost per metre of path
     gain_weight: float = 0.6  # reward per metre of frontier

@@ -124,15 +124,29 @@ def test_closed_known_room_is_done_after_confirmation_spin() -> None:
 
 
 def test_room_with_reachable_gap_is_never_done() -> None:
-    """With one reachable gap onto unknown space the explorer goes there, never done."""
+    """With one reachable gap onto unknown space the explorer goes there, never done
+    (as long as the frontier is not exhausted: see the next test)."""
     occ, free = room()
     open_gap(occ, free, slice(30, 45), 69)  # gap in the right wall (x ~ 3.45 m)
-    ex = make()
+    ex = make(max_arrivals_per_goal=1000)
     hist = drive(ex, grid_msg(occ, free), pose_at(40, 20), 80.0)
     assert not ex.done
     xs = [h[1].x for h in hist]
     assert max(xs) > (69 - 9) * RES  # got close to the gap
     assert {"spin", "navigate", "face"} <= {h[3] for h in hist}
+
+
+def test_frontier_reached_repeatedly_without_map_change_is_exhausted_then_done() -> None:
+    """A frontier visited max_arrivals_per_goal times while the map never changes (nothing
+    there can be seen) is exhausted: not retried, so the run can end; a blacklisted but
+    not exhausted frontier would be retried instead."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make()
+    hist = drive(ex, grid_msg(occ, free), pose_at(40, 20), 200.0)
+    assert ex.done
+    assert any(b.exhausted for b in ex._blacklist)
+    assert max(h[1].x for h in hist) > (69 - 9) * RES  # it did go and look first
 
 
 def test_unreachable_gap_behind_wall_is_done() -> None:
@@ -381,3 +395,102 @@ def test_explores_two_rooms_closed_loop() -> None:
     rr, cc = np.nonzero(~occ)
     mr, mc = mapper.world_to_cell(-2.0 + (cc + 0.5) * RES, -2.0 + (rr + 0.5) * RES)
     assert mapper.free_mask()[mr, mc].mean() > 0.95
+
+
+# ------------------------------------------------------------------ dead zone, bumps, watchdog
+def test_bump_with_wall_behind_turns_instead_of_reversing() -> None:
+    """The bumpers cannot feel behind: with a known wall close behind, no reverse, a turn."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    pose = pose_at(40, 15)  # 0.25 m from the left wall (col 10) centre, facing +x
+    ex = make()
+    grid = grid_msg(occ, free)
+    ex._state = "plan"
+    ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+    hit = (BumperEvent(Bumper.LEFT, BumperState.PRESSED, 0.1),)
+    assert ex._free_behind(pose, 0.15) < 0.5 * FrontierConfig().backoff_distance
+    cmds = [ex.step(Observation(0.1, None, hit, odom(pose), grid, CAM))]
+    xs = [pose.x]
+    stamp = 0.2
+    while stamp < 3.0:
+        pose = step_kinematic(pose, cmds[-1])
+        xs.append(pose.x)
+        cmds.append(ex.step(Observation(stamp, None, (), odom(pose), grid, CAM)))
+        stamp = round(stamp + DT, 6)
+    assert min(xs) > (10 + 1) * RES + 0.178  # reversed only into the known-free gap
+    assert sum(c.v < 0 for c in cmds) <= 5  # at most 0.05 m at 0.1 m/s
+    turns = [c for c in cmds if c.v == 0.0 and c.w != 0.0]
+    assert turns and turns[0].w < 0.0  # LEFT hit: turn right, away from it
+
+
+def test_bump_leaves_a_virtual_wall_in_the_planner_only() -> None:
+    """A hit marks a short wall (bump_mark_halfwidth either side) in the planner's memory;
+    the map message is not touched."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make()
+    grid = grid_msg(occ, free)
+    pose = pose_at(40, 30)
+    ex._state = "plan"
+    ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+    before = grid.data.copy()
+    hit = (BumperEvent(Bumper.CENTER, BumperState.PRESSED, 0.1, contact=(0.178, 0.0)),)
+    ex.step(Observation(0.1, None, hit, odom(pose), grid, CAM))
+    marks = ex._bump_marks
+    assert marks is not None and np.array_equal(grid.data, before)
+    rr, cc = np.nonzero(marks)
+    xs, ys = (cc + 0.5) * RES, (rr + 0.5) * RES
+    assert xs.min() >= pose.x + 0.178 - 1e-9  # all ahead of the bumper
+    assert xs.max() <= pose.x + 0.178 + FrontierConfig().bump_mark_depth + 2 * RES
+    half = FrontierConfig().bump_mark_halfwidth
+    assert ys.max() - ys.min() >= 2 * half - 2 * RES  # as wide as configured
+    assert ys.max() - ys.min() <= 2 * half + 2 * RES
+
+
+def test_watchdog_fires_when_neither_pose_nor_map_change() -> None:
+    """Whatever the state machine believes, 45 s without motion or new map cells recovers."""
+    occ, free = room()
+    ex = make()
+    grid = grid_msg(occ, free)
+    ex._set_grid(grid)
+    ex._state = "face"
+    pose = pose_at(40, 40)
+    t = 0.0
+    while t < FrontierConfig().watchdog_timeout - 0.5:
+        assert not ex._no_progress_anywhere(t, Pose2D(pose.x, pose.y, t))  # turning only
+        t += 1.0
+    assert ex._no_progress_anywhere(FrontierConfig().watchdog_timeout + 0.1, pose)
+    # motion resets it
+    assert not ex._no_progress_anywhere(50.0, pose_at(40, 50))
+
+
+def test_facing_gives_up_after_a_half_turn_timeout() -> None:
+    """A face turn that never converges ends after half a turn's time plus 3 s."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make(stuck_timeout=100.0)
+    grid = grid_msg(occ, free)
+    pose = pose_at(40, 40)  # never turns: the heading error stays
+    ex._state = "face"
+    ex._face_point = (pose.x - 1.0, pose.y)  # behind
+    ex._face_since = 0.0
+    ex.step(Observation(5.0, None, (), odom(pose), grid, CAM))
+    assert ex.state == "face"
+    limit = math.pi / LimitsConfig().max_angular + 3.0
+    ex.step(Observation(limit + 0.2, None, (), odom(pose), grid, CAM))
+    assert ex.state != "face"
+
+
+def test_face_point_on_the_robot_is_not_faced() -> None:
+    """Arriving where the frontier centroid is (odometry drift) does not turn forever."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make()
+    grid = grid_msg(occ, free)
+    pose = pose_at(40, 40)
+    ex._state = "plan"
+    ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+    assert ex._goal is not None
+    ex._goal.centroid = (pose.x + 0.05, pose.y)
+    ex._arrive(Observation(0.1, None, (), odom(pose), grid, CAM), pose)
+    assert ex._face_point is None and ex.state != "face"

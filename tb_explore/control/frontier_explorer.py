@@ -89,6 +89,7 @@ class _Blacklisted:
     y: float  # [m]
     stamp: float  # [s]
     signature: tuple[int, int, int] = field(default=(0, 0, 0))
+    exhausted: bool = False  # reached and looked at repeatedly: only a map change revives it
 
 
 @dataclass(eq=False)
@@ -306,7 +307,7 @@ class FrontierExplorer:
         if self._bump_marks is not None:
             obstacles = obstacles | self._bump_marks
         h, w = obstacles.shape
-        rad = self.limits.robot_radius + 0.02
+        rad = self.limits.robot_radius + 0.5 * self._res + 0.01  # cell centres: half a cell
         k = int(math.ceil((rad + distance) / self._res)) + 1
         r, c = self._cell(pose.x, pose.y)
         r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
@@ -429,7 +430,9 @@ class FrontierExplorer:
             <= self.cfg.blacklist_radius
         ]
         if len(near) >= self.cfg.max_arrivals_per_goal:
-            self._blacklist_goal(obs.stamp, "reached repeatedly, frontier stays")
+            # Visited and looked at repeatedly: nothing more to see from where the robot
+            # can go. Exhausted until the map around it changes.
+            self._blacklist_goal(obs.stamp, "reached repeatedly, frontier stays", exhausted=True)
             self._arrivals = [a for a in self._arrivals if a not in near]
         self._face_point = goal.centroid
         if math.hypot(goal.centroid[0] - pose.x, goal.centroid[1] - pose.y) < 0.15:
@@ -616,16 +619,18 @@ class FrontierExplorer:
         occ = int((win >= OCCUPIED).sum())
         return free, occ, int(win.size) - free - occ
 
-    def _blacklist_point(self, stamp: float, x: float, y: float, why: str) -> None:
-        self._blacklist.append(_Blacklisted(x, y, stamp, self._signature(x, y)))
+    def _blacklist_point(
+        self, stamp: float, x: float, y: float, why: str, exhausted: bool = False
+    ) -> None:
+        self._blacklist.append(_Blacklisted(x, y, stamp, self._signature(x, y), exhausted))
         log.debug("blacklisted (%.2f, %.2f): %s", x, y, why)
 
-    def _blacklist_goal(self, stamp: float, why: str) -> None:
+    def _blacklist_goal(self, stamp: float, why: str, exhausted: bool = False) -> None:
         goal = self._goal
         if goal is None:
             return
-        self._blacklist_point(stamp, goal.target[0], goal.target[1], why)
-        self._blacklist_point(stamp, goal.centroid[0], goal.centroid[1], why)
+        self._blacklist_point(stamp, goal.target[0], goal.target[1], why, exhausted)
+        self._blacklist_point(stamp, goal.centroid[0], goal.centroid[1], why, exhausted)
         self._goal = None
 
     def _refresh_blacklist(self) -> None:
@@ -719,9 +724,11 @@ class FrontierExplorer:
             cost = self._frontier_cost(pose, f, f.middle_distance * res, turn)
             cands.append(_Candidate(f, (tr, tc), cost))
         if not cands:
-            if skipped and self._blacklist:
-                # Only blacklisted frontiers remain: never give up on them, retry the oldest.
-                oldest = min(self._blacklist, key=lambda b: b.stamp)
+            retry = [b for b in self._blacklist if not b.exhausted]
+            if skipped and retry:
+                # Only blacklisted frontiers remain: never give up on them, retry the oldest
+                # (frontiers already reached and looked at repeatedly are not retried).
+                oldest = min(retry, key=lambda b: b.stamp)
                 self._blacklist.remove(oldest)
                 log.debug(
                     "only blacklisted frontiers left: retrying (%.2f, %.2f)", oldest.x, oldest.y
