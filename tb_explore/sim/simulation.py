@@ -162,6 +162,7 @@ class Simulation:
             numSolverIterations=cfg.sim.solver_iterations,
             numSubSteps=0,
             deterministicOverlappingPairs=1,
+            solverResidualThreshold=cfg.sim.solver_residual,
             physicsClientId=c,
         )
         self.built: BuiltWorld = build_world(world, c)
