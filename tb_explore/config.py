@@ -32,7 +32,7 @@ class SimConfig:
     cmd_timeout: float = 0.6  # [s] commands older than this are zeroed, as on the Kobuki
     wheel_max_force: float = 5.0  # [N*m] motor torque limit for velocity control
     solver_iterations: int = 50  # PyBullet constraint solver iterations
-    solver_residual: float = 1e-4  # solver stops early below this residual (PyBullet units)
+    solver_residual: float = 1e-7  # solver stops early below this residual (PyBullet default)
 
 
 @dataclass(frozen=True)

@@ -190,6 +190,7 @@ def run_contest(
                 record.frames.append(
                     Frame(stamp, grid_msg.data.copy(), true_pose, len(record.rows))
                 )
+            clock.lap("metrics")
             if tick == n_ticks:
                 record.stop_reason = "time_limit"
                 cmd = Twist()
