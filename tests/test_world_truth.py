@@ -140,6 +140,21 @@ def test_tilted_box_is_sliced_by_the_band():
     assert gt.obstacles[0].tall
 
 
+def test_visual_longer_than_collision_counts_too():
+    """A wall the camera sees beyond its collision shape is an obstacle there too."""
+    collision = box(0.0, 0.0, 0.25, 0.1, 3.66, 0.5)
+    visual = box(0.0, 0.0, 0.25, 0.1, 5.0, 0.5)
+    link = Link("l", Transform(), (collision,), (visual,))
+    ground = Model(
+        "ground",
+        True,
+        (Link("l", Transform(), (Geometry("plane", Transform(), (0, 0, 1, 9, 9)),)),),
+    )
+    w = World("t", "t.sdf", (ground, Model("wall", True, (link,))))
+    gt = ground_truth(w, resolution=RES)
+    assert gt.occupied.sum() * RES**2 == pytest.approx(0.5, abs=0.03)
+
+
 def test_visuals_used_when_model_has_no_collisions():
     """A model without collision shapes falls back to its visuals."""
     w = world_of(("ghost", box(0.0, 0.0, 0.25, 0.5, 0.5, 0.5)), visual_only=True)

@@ -1,9 +1,10 @@
 """Ground-truth occupancy of the floor band, for the metrics and the plots.
 
-Every collision shape (visuals when a model has none) whose vertical extent overlaps the
-band (default 0 .. 0.41 m: the robot's height) is cut to the band, projected on the floor
-and rasterised: a cell is occupied when its centre lies in a footprint. Shapes thinner than
-two cells also mark the cells their centre line crosses, so 2 cm walls stay closed lines.
+Every collision and visual shape (what the bumpers feel and the camera sees) whose vertical
+extent overlaps the band (default 0 .. 0.41 m: the robot's height) is cut to the band,
+projected on the floor and rasterised: a cell is occupied when its centre lies in a
+footprint. Shapes thinner than two cells also mark the cells their centre line crosses, so
+2 cm walls stay closed lines.
 Box and tilted-cylinder footprints are exact convex hulls of the band slice (tilted
 cylinders via a circumscribed 32-gon prism); upright cylinders and spheres are discs.
 Planes and meshes are ignored. The grid is ``[row, col] = [iy, ix]``, row 0 at the lowest y.
@@ -352,9 +353,11 @@ def ground_truth(
 
     per_model: list[tuple[str, list[Footprint], float, float]] = []
     for model in world.obstacles:
-        shapes = [g for link in model.links for g in link.collisions]
-        if not shapes:
-            shapes = [g for link in model.links for g in link.visuals]
+        # What the robot can perceive: the bumpers feel collision shapes, the camera sees
+        # visual ones. Gazebo worlds do not always keep the two equal (the 2021 "empty"
+        # world's border walls are 5 m long to the camera but 3.66 m to the physics), and a
+        # wall the camera sees closes the arena for the robot's map.
+        shapes = [g for link in model.links for g in (*link.collisions, *link.visuals)]
         fps: list[Footprint] = []
         bottoms: list[float] = []
         tops: list[float] = []
