@@ -183,6 +183,7 @@ class BandCuller:
         self._planes_a = np.vstack([self._frustum_a, rows])
         self._planes_b = np.concatenate([self._frustum_b, [0.0, 0.0]])
         self._shown = np.ones(len(parts), dtype=bool)  # what PyBullet currently draws
+        self._per_view = shortcuts.far or shortcuts.occluded  # classify parts at each render
         self._guess_hidden = np.zeros(len(parts), dtype=bool)
         self._duplicate = np.zeros(len(parts), dtype=bool)  # same corners as an earlier part
         if shortcuts.duplicates:
@@ -271,9 +272,12 @@ class BandCuller:
             self._show_floor(k, not self._floor_hidden(position, rotation, point, normal))
         if not self._parts:
             return
-        self._geo = self._classify(position, rotation)
-        never, _, _, _ = self._geo
-        want = ~never & ~self._guess_hidden & ~self._duplicate
+        if not self._per_view:  # only duplicates: the same every time
+            want = ~self._duplicate
+        else:
+            self._geo = self._classify(position, rotation)
+            never, _, _, _ = self._geo
+            want = ~never & ~self._guess_hidden & ~self._duplicate
         for i in np.flatnonzero(want != self._shown):
             self._show_part(int(i), bool(want[i]))
 
@@ -283,7 +287,7 @@ class BandCuller:
         Shows every hidden part that might reach a pixel of the band, and updates the guess
         of which parts to hide next time.
         """
-        if not self._parts:
+        if not self._parts or not self._per_view:
             return False
         never, c0, c1, zmin = self._geo
         d = np.asarray(buf, dtype=np.float64).reshape(-1, self._w).max(axis=0)
@@ -315,43 +319,27 @@ class BandCuller:
     def _classify(self, position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, ...]:
         """Per part: never visible; first/last column it may cover; nearest z-depth [m].
 
-        A box wholly in front of the camera and inside the view's columns is bounded by its
-        projected corners. Any other box is clipped to the band's view (near plane and the
-        side planes of its columns, with margins) by enumerating the vertices of the clipped
-        polytope (every triple of its 9 planes): it can only be drawn inside the columns
-        those vertices span and no nearer than their nearest.
+        Boxes wholly outside one plane of the band's view (near, sides, rows) are never
+        drawn. Every other box is clipped to the view of the band's columns (near plane and
+        side planes, with margins) by enumerating the vertices of the clipped polytope: it
+        can only be drawn inside the columns those vertices span, no nearer than their
+        nearest.
         """
         n = len(self._parts)
-        m = PIXEL_MARGIN
         top = self._w - 1
         q = (self._corners - position) @ rotation  # (n, 8, 3) forward, left, up [m]
-        f = q[..., 0]
-        fmin = f.min(axis=1)
-        # wholly outside one plane of the band's view (near, sides, rows): never drawn
         never = ((q @ self._planes_a.T - self._planes_b) > 0.0).all(axis=1).any(axis=1)
         c0 = np.zeros(n)
         c1 = np.full(n, float(top))
         zmin = np.full(n, self._near)
-        front = fmin > self._near_in
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = self._cx - self._fx * q[..., 1] / f  # column, right positive
-            v = self._cy - self._fy * q[..., 2] / f  # full-image row, down positive
-        umin, umax = u.min(axis=1), u.max(axis=1)
-        vmin, vmax = v.min(axis=1), v.max(axis=1)
-        off_rows = (vmax < self._row_lo - m) | (vmin > self._row_hi + m)
-        off_cols = (umax < -m) | (umin > top + m)
-        never |= front & (off_rows | off_cols)
-        inside = front & ~never & (umin >= -m) & (umax <= top + m)
-        c0[inside], c1[inside], zmin[inside] = umin[inside] - m, umax[inside] + m, fmin[inside]
-        clip = ~never & ~inside
-        if clip.any():
-            empty, cmin, cmax, zc = self._clipped(np.flatnonzero(clip), position, rotation)
-            idx = np.flatnonzero(clip)
+        idx = np.flatnonzero(~never)
+        if idx.size:
+            empty, cmin, cmax, zc = self._clipped(idx, position, rotation)
             never[idx[empty]] = True
             keep = idx[~empty]
+            m = PIXEL_MARGIN
             c0[keep], c1[keep], zmin[keep] = cmin[~empty] - m, cmax[~empty] + m, zc[~empty]
-        never |= _nearest(zmin) > self._far  # wholly beyond the far plane
-        never |= _nearest(zmin) >= self._max_depth  # NaN in the published depth
+        never |= _nearest(zmin) >= min(self._max_depth, self._far)  # NaN or clipped
         if not self.shortcuts.far:
             never[:] = False
         c0 = np.where(never, 0, np.clip(np.floor(c0), 0, top)).astype(np.int64)
