@@ -73,3 +73,29 @@ def test_key_obstacles_low_obstacles_and_false_free():
     occupied[:] = False
     occupied[10, 6] = True  # three cells above the box (0.15 m): too far to count
     assert scorer.score(free, occupied).key_obstacles_found == 0
+
+
+def test_obstacle_touching_a_wall_is_not_found_by_the_wall():
+    """Wall cells are credited to the wall: a brick against it needs cells of its own."""
+    occ = np.zeros((30, 30), bool)
+    walls = occ.copy()
+    walls[0, :] = walls[19, :] = walls[:20, 0] = walls[:20, 19] = True
+    brick = occ.copy()
+    brick[8:12, 1:4] = True  # touching the west wall from inside
+    outside = occ.copy()
+    outside[25:27, 10:12] = True  # a box beyond the north wall
+    obstacles = (
+        ObstacleTruth("walls", walls, 0.5, 0.0),
+        ObstacleTruth("brick", brick, 0.2, 0.0),
+        ObstacleTruth("outside", outside, 0.5, 0.0),
+    )
+    truth = GroundTruth(0.05, (0.0, 0.0), walls | brick | outside, obstacles)
+    scorer = Scorer(truth, (0.5, 0.5), (0.0, 0.0), 0.05, (30, 30))
+    assert scorer.skipped_obstacles == ("outside",)
+    free = np.zeros((30, 30), bool)
+    occupied = walls.copy()  # the whole wall mapped, nothing of the brick
+    s = scorer.score(free, occupied)
+    assert (s.key_obstacles_found, s.key_obstacles_total) == (1, 1)
+    assert (s.low_obstacles_found, s.low_obstacles_total) == (0, 1)
+    occupied[10, 4] = True  # a bump mark right on the brick's free side
+    assert scorer.score(free, occupied).low_obstacles_found == 1

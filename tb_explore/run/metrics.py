@@ -3,7 +3,9 @@
 - coverage: known-free map cells that are truly free, over the truly free cells of the region
   connected to the start;
 - key obstacles: obstacles (each model of the world) with a mapped occupied cell within
-  ``found_distance`` of their footprint;
+  ``found_distance`` of their footprint, credited to the nearest obstacle only; obstacles
+  that do not border the free region connected to the start (outside the arena) are not
+  scored;
 - false-free: mapped-free cells inside the footprint of an obstacle tall enough for the scan,
   as a share of all mapped-free cells;
 - low obstacles found: obstacles under the scan plane found the same way (only bumpers can).
@@ -31,16 +33,19 @@ class Scores:
     found_obstacles: tuple[str, ...]  # names of the obstacles found
 
 
-def _dilate(mask: np.ndarray, cells: int) -> np.ndarray:
-    """Square-free disc dilation of a boolean mask by ``cells`` cells."""
-    out = mask.copy()
+def _distance_within(mask: np.ndarray, cells: int) -> np.ndarray:
+    """Distance [cells] from each cell to the nearest cell of ``mask`` (0 inside), inf
+    beyond ``cells``."""
+    out = np.where(mask, 0.0, np.inf)
     h, w = mask.shape
     for dr in range(-cells, cells + 1):
         for dc in range(-cells, cells + 1):
-            if dr * dr + dc * dc > cells * cells or (dr == 0 and dc == 0):
+            d = float(np.hypot(dr, dc))
+            if d > cells or d == 0.0:
                 continue
+            dst = out[max(0, dr) : h + min(0, dr), max(0, dc) : w + min(0, dc)]
             src = mask[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
-            out[max(0, dr) : h - max(0, -dr), max(0, dc) : w - max(0, -dc)] |= src
+            np.minimum(dst, np.where(src, d, np.inf), out=dst)
     return out
 
 
@@ -74,7 +79,20 @@ class Scorer:
         self._region_idx = self._lookup[self.region]
         self._region_total = int(self.region.sum())
         cells = max(1, int(round(found_distance / truth.resolution)))
-        self._near = [(o, _dilate(o.mask, cells)) for o in truth.obstacles]
+        # Each map cell near obstacles is credited to the nearest one only, so an obstacle
+        # touching a wall is not "found" by the wall's cells. Obstacles that do not border
+        # the region the robot can reach (outside the arena) are not scored.
+        dists = [_distance_within(o.mask, cells) for o in truth.obstacles]
+        nearest = np.minimum.reduce(dists) if dists else np.zeros(truth.occupied.shape)
+        self._near = []
+        for obstacle, dist in zip(truth.obstacles, dists, strict=True):
+            if not (self.region & (dist <= 1.0)).any():
+                continue
+            credited = (dist <= cells) & (dist <= nearest)
+            self._near.append((obstacle, credited))
+        self.skipped_obstacles = tuple(
+            o.name for o in truth.obstacles if all(o is not n[0] for n in self._near)
+        )
         tall_any = np.zeros_like(truth.occupied)
         for o in truth.obstacles:
             if o.tall:
