@@ -81,6 +81,7 @@ class LimitsConfig:
     slow_down_distance: float = 0.3  # [m] from the robot's edge
     robot_radius: float = 0.178  # [m] Kobuki base radius (the edge used above)
     contact_linear: float = 0.08  # [m/s] cap while a bumper is pressed (contact pushes add)
+    contact_angular: float = 0.42  # [rad/s] cap while a bumper is pressed (0.8 x pi/6)
     contact_hold: float = 1.0  # [s] the contact cap lasts this long after the last press
 
 

@@ -175,9 +175,11 @@ def test_non_finite_command_stops():
 
 
 def test_contact_caps_speed_below_the_slow_limit():
-    """While a bumper is pressed the speed is capped at contact_linear, backwards too."""
+    """While a bumper is pressed speeds are capped at contact_linear / contact_angular."""
     gov = SpeedGovernor(LimitsConfig())
     free = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, Pose2D(), CAM)
     held = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, Pose2D(), CAM, in_contact=True)
     assert free.v == pytest.approx(-0.25 * 0.99)
     assert held.v == pytest.approx(-0.08 * 0.99)
+    turn = gov.limit(Twist.from_vw(0.0, -0.5), None, None, Pose2D(), CAM, in_contact=True)
+    assert turn.w == pytest.approx(-0.42 * 0.99)

@@ -99,8 +99,10 @@ class SpeedGovernor:
 
         ``pose`` is the robot pose in the grid's frame (odometry); ``camera_offset`` the
         static base -> camera transform. ``in_contact`` (a bumper is pressed or was moments
-        ago) caps the speed at ``contact_linear``: backing out of a contact, the obstacle's
-        push adds to the commanded speed, and the robot is as near an obstacle as it gets.
+        ago) caps the speeds at ``contact_linear`` and ``contact_angular``: backing or turning
+        out of a contact, the obstacle's push adds to the commanded motion (measured: about
+        +10% on a turn in place against a wall), and the robot is as near an obstacle as it
+        gets.
         """
         lim = self.limits
         self.clearance = min(
@@ -108,9 +110,10 @@ class SpeedGovernor:
         )
         self.near_obstacle = self.clearance <= lim.slow_down_distance
         v_cap = self.margin * (lim.slow_linear if self.near_obstacle else lim.max_linear)
+        w_cap = self.margin * lim.max_angular
         if in_contact:
             v_cap = min(v_cap, self.margin * lim.contact_linear)
-        w_cap = self.margin * lim.max_angular
+            w_cap = min(w_cap, self.margin * lim.contact_angular)
         v, w = float(cmd.v), float(cmd.w)
         if not (math.isfinite(v) and math.isfinite(w)):
             return Twist.from_vw(0.0, 0.0)
