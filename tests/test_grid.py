@@ -221,3 +221,14 @@ def test_to_msg_and_grid_masks(mapper: OccupancyMapper) -> None:
     assert (free == mapper.free_mask()).all()
     assert (occ == mapper.occupied_mask()).all()
     assert (unknown == ~(free | occ)).all()
+
+
+def test_map_cells_are_world_aligned_whatever_the_start():
+    """The origin is a whole number of cells, so maps line up with the ground-truth grid."""
+    from tb_explore.config import MapperConfig
+    from tb_explore.core.grid import OccupancyMapper
+
+    mapper = OccupancyMapper(MapperConfig(), center=(0.637452, -1.92654))
+    for v in mapper.origin:
+        assert abs(v / 0.05 - round(v / 0.05)) < 1e-9
+    assert abs(mapper.origin[0] + 8.0 - 0.637452) < 0.05

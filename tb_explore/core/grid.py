@@ -50,7 +50,14 @@ class OccupancyMapper:
         n = int(round(cfg.size / cfg.resolution))
         self.shape = (n, n)  # (H, W) [cells]
         half = n * self.resolution / 2.0
-        self.origin = (float(center[0]) - half, float(center[1]) - half)  # [m] lower-left
+        # The lower-left corner [m] snapped to whole cells of the world frame, so map cells
+        # line up with world-aligned grids (ground truth, other runs' maps) whatever the
+        # start pose: an unsnapped map is offset by a fraction of a cell, which moves every
+        # wall face by one cell on one side of the arena.
+        self.origin = (
+            math.floor((float(center[0]) - half) / self.resolution) * self.resolution,
+            math.floor((float(center[1]) - half) / self.resolution) * self.resolution,
+        )
         self.log_odds = np.zeros(self.shape, np.float32)
         self.observed = np.zeros(self.shape, bool)  # touched by any beam or bump
         self.bumped = np.zeros(self.shape, bool)  # marked by a bumper hit
