@@ -105,3 +105,11 @@ def test_unreadable_config_file(tmp_path):
     """A config path that does not exist is a one-line error."""
     proc = _run(["--world", "maze", "--config", str(Path(tmp_path) / "nope.yaml")], tmp_path)
     _assert_one_line_error(proc, "nope.yaml")
+
+
+def test_output_folder_that_cannot_be_created(tmp_path):
+    """An --out that is a file is refused before the run, in one line."""
+    blocker = tmp_path / "taken"
+    blocker.write_text("x")
+    proc = _run(["--world", "maze", "--out", str(blocker / "run"), "--quiet"], tmp_path)
+    _assert_one_line_error(proc, "taken")

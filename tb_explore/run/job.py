@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from tb_explore.config import Config, load_config, with_overrides
+from tb_explore.errors import TbExploreError
 from tb_explore.msgs import Pose2D
 
 
@@ -56,6 +57,10 @@ def run_job(
 
     cfg = job_config(spec)
     world = load_world(spec.world)
+    try:  # refuse an unusable output folder before simulating, not after
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TbExploreError(f"cannot write outputs to '{out_dir}': {exc.strerror}") from None
     time_limit = spec.time_limit if spec.time_limit is not None else cfg.run.time_limit
     start = Pose2D(*spec.start) if spec.start else (world.start or Pose2D())
     progress = (
