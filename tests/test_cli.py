@@ -113,3 +113,9 @@ def test_output_folder_that_cannot_be_created(tmp_path):
     blocker.write_text("x")
     proc = _run(["--world", "maze", "--out", str(blocker / "run"), "--quiet"], tmp_path)
     _assert_one_line_error(proc, "taken")
+
+
+def test_start_outside_the_world(tmp_path):
+    """A start pose far outside the world's extent is refused."""
+    proc = _run(["--world", "practice", "--start", "50", "50", "0", "--quiet"], tmp_path)
+    _assert_one_line_error(proc, "outside the world")

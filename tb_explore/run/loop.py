@@ -20,6 +20,7 @@ from tb_explore.control.base import Observation, Strategy
 from tb_explore.control.governor import SpeedGovernor
 from tb_explore.core.geometry import pose2d_compose, to_world
 from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper
+from tb_explore.errors import StartPoseError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
 from tb_explore.run.metrics import Scorer, Scores
 from tb_explore.world.model import World
@@ -128,6 +129,12 @@ def run_contest(
     governor = SpeedGovernor(cfg.limits)
     mapper = OccupancyMapper(cfg.mapper, center=(start.x, start.y))
     truth = ground_truth(world, resolution=cfg.mapper.resolution)
+    xmin, xmax, ymin, ymax = truth.extent
+    if not (xmin <= start.x <= xmax and ymin <= start.y <= ymax):
+        raise StartPoseError(
+            f"start pose ({start.x:g}, {start.y:g}) is outside the world "
+            f"(x {xmin:.2f}..{xmax:.2f}, y {ymin:.2f}..{ymax:.2f} m)"
+        )
     scorer = Scorer(truth, (start.x, start.y), mapper.origin, mapper.resolution, mapper.shape)
     record = RunRecord(world, truth, strategy_name, seed, start, time_limit, mapper=mapper)
     camera = sim.camera_offset()
