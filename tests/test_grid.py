@@ -232,3 +232,26 @@ def test_map_cells_are_world_aligned_whatever_the_start():
     for v in mapper.origin:
         assert abs(v / 0.05 - round(v / 0.05)) < 1e-9
     assert abs(mapper.origin[0] + 8.0 - 0.637452) < 0.05
+
+
+def test_incremental_msg_equals_full_recompute() -> None:
+    """The message kept up to date cell by cell equals round(p * 100) of the whole grid,
+    -1 where never observed, after every scan and bump; old messages never change."""
+    rng = np.random.default_rng(3)
+    m = OccupancyMapper(MapperConfig(size=8.0))
+    first = None
+    for k in range(60):
+        ranges = rng.uniform(0.3, 7.0, N_BEAMS)
+        ranges[rng.random(N_BEAMS) < 0.1] = np.nan
+        ranges[rng.random(N_BEAMS) < 0.05] = np.inf
+        pose = Pose2D(rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-math.pi, math.pi))
+        m.update(make_scan(ranges), pose)
+        if k % 7 == 0:
+            m.mark_bump(pose, None, 0.178, BUMPER_DIRECTIONS[k % 3])
+        msg = m.to_msg(float(k))
+        ref = np.rint(m.probabilities() * 100.0).astype(np.int8)
+        ref[~m.observed] = -1
+        assert np.array_equal(msg.data, ref)
+        if first is None:
+            first, first_copy = msg, msg.data.copy()
+    assert np.array_equal(first.data, first_copy)

@@ -65,6 +65,9 @@ class OccupancyMapper:
         self._l_free_thr = _logit(cfg.free_threshold)
         self._touched = np.zeros(n * n + 1, bool)  # scratch, last slot = "dropped"
         self._hit = np.zeros(n * n + 1, bool)
+        # OccupancyGrid values (-1 never observed, else round(p * 100)), kept up to date at
+        # the cells each update touches, so ``to_msg`` is a copy instead of a full pass.
+        self._data = np.full(self.shape, -1, np.int8)
 
     # ----------------------------------------------------------------- geometry
     @property
@@ -171,6 +174,8 @@ class OccupancyMapper:
         obs = self.observed.ravel()
         obs[free_idx] = True
         obs[hit_idx] = True
+        self._refresh(free_idx)
+        self._refresh(hit_idx)
 
     def _clip(
         self, sx: float, sy: float, dx: np.ndarray, dy: np.ndarray, lc: np.ndarray
@@ -255,11 +260,17 @@ class OccupancyMapper:
         lo[idx] = np.minimum(lo[idx] + self.cfg.l_bump, self.cfg.l_max)
         self.observed.ravel()[idx] = True
         self.bumped.ravel()[idx] = True
+        self._refresh(idx)
+
+    def _refresh(self, idx: np.ndarray) -> None:
+        """Recompute the OccupancyGrid values of the (observed) flat cells ``idx``."""
+        if idx.size:
+            self._data.ravel()[idx] = _grid_values(self.log_odds.ravel()[idx])
 
     # ----------------------------------------------------------------- queries
     def probabilities(self) -> np.ndarray:
         """Occupancy probability per cell (0.5 where unobserved), float32."""
-        return (1.0 / (1.0 + np.exp(-self.log_odds))).astype(np.float32)
+        return _probabilities(self.log_odds)
 
     def occupied_mask(self) -> np.ndarray:
         """True where p > occupied_threshold."""
@@ -274,9 +285,12 @@ class OccupancyMapper:
         return ~(self.occupied_mask() | self.free_mask())
 
     def to_msg(self, stamp: float, frame_id: str = "map") -> OccupancyGrid:
-        """The map as a ROS OccupancyGrid: -1 never observed, else round(p * 100)."""
-        data = np.rint(self.probabilities() * 100.0).astype(np.int8)
-        data[~self.observed] = -1
+        """The map as a ROS OccupancyGrid: -1 never observed, else round(p * 100).
+
+        The values are maintained cell by cell as scans and bumps arrive; the message gets
+        its own copy (later updates never change a message already handed out).
+        """
+        data = self._data.copy()
         info = MapMetaData(
             resolution=self.resolution,
             width=self.width,
@@ -284,6 +298,16 @@ class OccupancyMapper:
             origin=Pose2D(self.origin[0], self.origin[1], 0.0),
         )
         return OccupancyGrid(Header(stamp=float(stamp), frame_id=frame_id), info, data)
+
+
+def _probabilities(log_odds: np.ndarray) -> np.ndarray:
+    """Occupancy probabilities (float32) of float32 log-odds, elementwise."""
+    return (1.0 / (1.0 + np.exp(-log_odds))).astype(np.float32)
+
+
+def _grid_values(log_odds: np.ndarray) -> np.ndarray:
+    """OccupancyGrid values round(p * 100) (int8) of float32 log-odds, elementwise."""
+    return np.rint(_probabilities(log_odds) * 100.0).astype(np.int8)
 
 
 def grid_masks(
