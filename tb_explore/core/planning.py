@@ -148,27 +148,92 @@ def _line_families(h: int, w: int) -> tuple[tuple[np.ndarray, float], ...]:
     return tuple(fams)
 
 
-def _sweeps(passable: np.ndarray) -> tuple[list[tuple[np.ndarray, np.ndarray]], float]:
-    """Per directional sweep: (idx, off) with off = step*pos + run_id*big; and big.
+class _Sweeps:
+    """The directional sweeps of one wavefront: every run of passable cells along rows,
+    columns, diagonals and anti-diagonals relaxed both ways by prefix minima.
 
-    ``idx[pos, line]`` walks each line along axis 0. A prefix minimum of
-    ``d[idx] - off`` along each line, plus ``off``, gives
-    min over earlier cells j of the same passable run of d[j] + step*(i - j); values
-    leaking across a blocked cell come out >= big and are discarded at the end.
+    Along a line, ``off = step*pos + run*big`` with ``run`` the number of blocked cells
+    up to and including each cell: a prefix minimum of ``d - off``, plus ``off``, gives
+    min over earlier cells j of the same passable run of d[j] + step*(i - j). The reverse
+    direction takes a suffix minimum of ``d + off'`` less ``off'``, where ``off'`` counts
+    the blocked cells before each cell (a blocked cell must not pass values backwards
+    either). Values leaking across a blocked cell come out >= big and are discarded at
+    the end. Rows and columns work on the grid itself; the diagonals gather their lines
+    once per round (forward and reverse pass share the gather and the scatter).
     """
-    h, w = passable.shape
-    pflat = np.append(passable.ravel(), False)
-    n_max = h + w
-    big = SQRT2 * (float(passable.sum()) + n_max) + 1.0
-    out = []
-    for idx, step in _line_families(h, w):
-        lines_first = idx.T  # (pos, line): numpy accumulates fastest along axis 0
-        for rev in (False, True):
-            ii = np.ascontiguousarray(lines_first[::-1] if rev else lines_first)
-            run = np.cumsum(~pflat[ii], axis=0, dtype=np.float64)
+
+    def __init__(self, passable: np.ndarray) -> None:
+        h, w = passable.shape
+        self.shape = (h, w)
+        self.big = SQRT2 * (float(passable.sum()) + h + w) + 1.0
+        big = self.big
+        blocked = ~passable
+        # rows (lines along axis 1) and columns (along axis 0)
+        self.grid: list[tuple[int, np.ndarray, np.ndarray]] = []
+        for axis in (1, 0):
+            run = np.cumsum(blocked, axis=axis, dtype=np.float64)
+            n = w if axis == 1 else h
+            pos = np.arange(n, dtype=np.float64)
+            pos = pos[None, :] if axis == 1 else pos[:, None]
+            off = pos + run * big
+            off_r = off - blocked * big
+            self.grid.append((axis, off, np.ascontiguousarray(_flip(off_r, axis))))
+        # diagonals and anti-diagonals: gathered lines (pos, line), sentinel = blocked
+        pflat = np.append(passable.ravel(), False)
+        self.diag: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        for idx, step in _line_families(h, w)[2:]:
+            ii = np.ascontiguousarray(idx.T)
+            blk = ~pflat[ii]
+            run = np.cumsum(blk, axis=0, dtype=np.float64)
             off = step * np.arange(ii.shape[0], dtype=np.float64)[:, None] + run * big
-            out.append((ii, off))
-    return out, big
+            off_r = off - blk * big
+            self.diag.append((ii, off, np.ascontiguousarray(off_r[::-1])))
+
+    def round(self, d: np.ndarray) -> None:
+        """One round of all eight sweeps over ``d`` (flat, h*w + 1 with the sentinel)."""
+        h, w = self.shape
+        d2 = d[:-1].reshape(h, w)
+        for axis, off, off_rf in self.grid:
+            lines = _prefix_min(d2 - off, axis)
+            lines += off
+            back = _prefix_min(_flip(lines, axis) + off_rf, axis)
+            back -= off_rf
+            d2[...] = _flip(back, axis)
+        for ii, off, off_rf in self.diag:
+            lines = d[ii]
+            lines -= off
+            lines = _prefix_min(lines, 0)
+            lines += off
+            back = _prefix_min(lines[::-1] + off_rf, 0)
+            back -= off_rf
+            d[ii] = back[::-1]
+
+
+def _prefix_min(a: np.ndarray, axis: int) -> np.ndarray:
+    """Running minimum of ``a`` along ``axis`` (0 or 1), by log-step doubling.
+
+    ``a`` is overwritten; the result is ``a`` or a new array. About twice as fast as
+    ``np.minimum.accumulate`` here (its loop is not vectorised; this is log2(n) vector
+    passes), and bit-identical (a minimum is exact whatever the order).
+    """
+    n = a.shape[axis]
+    src, dst = a, np.empty_like(a)
+    k = 1
+    while k < n:
+        if axis == 0:
+            dst[:k] = src[:k]
+            np.minimum(src[k:], src[:-k], out=dst[k:])
+        else:
+            dst[:, :k] = src[:, :k]
+            np.minimum(src[:, k:], src[:, :-k], out=dst[:, k:])
+        src, dst = dst, src
+        k *= 2
+    return src
+
+
+def _flip(a: np.ndarray, axis: int) -> np.ndarray:
+    """``a`` reversed along ``axis`` (a view)."""
+    return a[:, ::-1] if axis == 1 else a[::-1]
 
 
 def wavefront_distance(
@@ -206,17 +271,13 @@ def wavefront_distance(
     r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
     p = np.ascontiguousarray(pas[r0:r1, c0:c1])
     ph, pw = p.shape
-    sweeps, big = _sweeps(p)
+    sweeps = _Sweeps(p)
+    big = sweeps.big
     d = np.full(ph * pw + 1, np.inf)  # + sentinel
     d[(starts[:, 0] - r0) * pw + (starts[:, 1] - c0)] = 0.0
     for _ in range(max_rounds):
         before = d.copy()
-        for idx, off in sweeps:
-            lines = d[idx]
-            lines -= off
-            np.minimum.accumulate(lines, axis=0, out=lines)
-            lines += off
-            d[idx] = lines
+        sweeps.round(d)
         real = d < big
         if not np.any(real & (before >= big)):  # nothing newly reached
             gain = before[real] - d[real]
@@ -325,6 +386,110 @@ def astar(
     path.append((sr, sc))
     path.reverse()
     return path
+
+
+class GuidedPlanner:
+    """Cheapest 8-connected paths from one start to many goals on one costmap.
+
+    Same moves, costs and rules as :func:`astar` (a move costs its length times the cost
+    of the cell it enters, no diagonal squeezing between two blocked cells, the start cell
+    always allowed). Each query searches from the goal back to the start, guided by
+    ``guide``: an estimate of the path length [cells] from the start, e.g. the frontier
+    search's wavefront over the cells the robot can use (inf where unknown: the octile
+    distance to the start is used there, and wherever it is larger). A guide that is a
+    lower bound keeps the paths optimal; the wavefront is one up to its tolerance and
+    unknown-cell shortcuts, so paths can cost a little more than A*'s, in exchange for a
+    few times fewer expansions. The grid is prepared once for all queries.
+    """
+
+    def __init__(self, cost: np.ndarray, start: Cell, guide: np.ndarray) -> None:
+        c = np.asarray(cost, np.float64)
+        h, w = c.shape
+        self.shape = (h, w)
+        self.start = (int(start[0]), int(start[1]))
+        sr, sc = self.start
+        self._wp = wp = w + 2
+        padded = np.full((h + 2, wp), np.inf)
+        padded[1:-1, 1:-1] = c
+        self._ok = 0 <= sr < h and 0 <= sc < w
+        self._s = (sr + 1) * wp + sc + 1
+        if self._ok and not math.isfinite(padded.flat[self._s]):
+            padded.flat[self._s] = 1.0
+        self._cl: list[float] = padded.ravel().tolist()
+        dr = np.abs(np.arange(h) - sr)[:, None]
+        dc = np.abs(np.arange(w) - sc)[None, :]
+        octile = np.maximum(dr, dc) + (SQRT2 - 1.0) * np.minimum(dr, dc)
+        g = np.asarray(guide, np.float64)
+        hv = np.zeros((h + 2, wp))
+        est = np.where(np.isfinite(g), np.maximum(g, octile), octile)
+        # ... plus what entering the cell itself costs beyond a free move (the last move of
+        # the remaining path enters it): fewer expansions beside walls and in unknown space
+        est += np.where(np.isfinite(c), np.maximum(c - 1.0, 0.0), 0.0)
+        hv[1:-1, 1:-1] = est
+        if self._ok:
+            hv.flat[self._s] = 0.0
+        self._hl: list[float] = hv.ravel().tolist()
+
+    def path_to(self, goal: Cell, max_expansions: int = 200_000) -> list[Cell] | None:
+        """Cells from the start to ``goal`` inclusive, or None (blocked, unreachable, or
+        more than ``max_expansions`` expansions)."""
+        h, w = self.shape
+        gr, gc = int(goal[0]), int(goal[1])
+        if not (self._ok and 0 <= gr < h and 0 <= gc < w):
+            return None
+        wp, s, cl, hl = self._wp, self._s, self._cl, self._hl
+        g = (gr + 1) * wp + gc + 1
+        inf = math.inf
+        if cl[g] == inf:
+            return None
+        if s == g:
+            return [self.start]
+        best: dict[int, float] = {g: 0.0}
+        parent: dict[int, int] = {}
+        straight = (1, -1, wp, -wp)
+        diagonal = ((wp + 1, 1, wp), (wp - 1, -1, wp), (-wp + 1, 1, -wp), (-wp - 1, -1, -wp))
+        heap: list[tuple[float, float, int]] = [(hl[g], 0.0, g)]
+        push, pop = heapq.heappush, heapq.heappop
+        get = best.get
+        expansions = 0
+        while heap:
+            _, gcost, node = pop(heap)
+            if node == s:
+                break
+            if gcost > best[node]:
+                continue
+            expansions += 1
+            if expansions > max_expansions:
+                return None
+            cn = cl[node]  # the forward move neighbour -> node enters node
+            ng = gcost + cn
+            for off in straight:
+                nb = node + off
+                if cl[nb] == inf:
+                    continue
+                if ng < get(nb, inf):
+                    best[nb] = ng
+                    parent[nb] = node
+                    push(heap, (ng + hl[nb], ng, nb))
+            ng = gcost + SQRT2 * cn
+            for off, o1, o2 in diagonal:
+                nb = node + off
+                if cl[nb] == inf or cl[node + o1] == inf or cl[node + o2] == inf:
+                    continue
+                if ng < get(nb, inf):
+                    best[nb] = ng
+                    parent[nb] = node
+                    push(heap, (ng + hl[nb], ng, nb))
+        else:
+            return None
+        path = []
+        node = s
+        while node != g:
+            r, cc = divmod(node, wp)
+            path.append((r - 1, cc - 1))
+            node = parent[node]
+        path.append((gr, gc))
+        return path
 
 
 def path_cost(cost: np.ndarray, path: list[Cell]) -> float:
