@@ -494,3 +494,23 @@ def test_face_point_on_the_robot_is_not_faced() -> None:
     ex._goal.centroid = (pose.x + 0.05, pose.y)
     ex._arrive(Observation(0.1, None, (), odom(pose), grid, CAM), pose)
     assert ex._face_point is None and ex.state != "face"
+
+
+def test_obstacle_memory_keeps_occupied_until_clearly_free() -> None:
+    """Remembered obstacles: set where a cell reads occupied, kept while it is unknown or
+    undecided, dropped once it reads below the forget level (int8 and int16 maps alike)."""
+    from tb_explore.msgs import Header, MapMetaData, OccupancyGrid
+
+    rng = np.random.default_rng(8)
+    cfg = FrontierConfig()
+    forget = 100.0 / (1.0 + math.exp(cfg.obstacle_memory))
+    for dtype in (np.int8, np.int16):
+        ex = make()
+        ref = np.zeros((30, 30), bool)
+        for _ in range(6):
+            data = rng.choice([-1, 0, 10, 26, 27, 40, 64, 65, 100], (30, 30)).astype(dtype)
+            info = MapMetaData(resolution=0.05, width=30, height=30, origin=Pose2D())
+            ex._set_grid(OccupancyGrid(Header(), info, data))
+            ref |= data >= 65
+            ref &= ~((data >= 0) & (data < forget))
+            assert np.array_equal(ex._memory, ref)

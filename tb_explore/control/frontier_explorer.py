@@ -547,7 +547,12 @@ class FrontierExplorer:
             self._bump_marks = np.zeros(data.shape, bool)
         forget = 100.0 / (1.0 + math.exp(self.cfg.obstacle_memory))  # p at -obstacle_memory
         self._memory |= data >= OCCUPIED
-        self._memory &= ~((data >= 0) & (data < forget))
+        if data.dtype == np.int8 and 0.0 < forget <= 127.0:
+            # known and below ``forget`` <=> 0 <= value < ceil(forget): one unsigned compare
+            # (-1 and every other negative value read >= 128 as uint8)
+            self._memory &= data.view(np.uint8) >= math.ceil(forget)
+        else:
+            self._memory &= ~((data >= 0) & (data < forget))
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
         return (
