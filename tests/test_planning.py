@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tb_explore.core.planning import (
+    AStarGrid,
     GuidedPlanner,
     astar,
     costmap,
@@ -229,3 +230,23 @@ def test_guided_planner_costs_equal_astar() -> None:
                 if r0 != r1 and c0 != c1:
                     assert np.isfinite(ref_cost[r0, c1]) and np.isfinite(ref_cost[r1, c0])
             assert path_cost(ref_cost, b) == pytest.approx(path_cost(ref_cost, a), rel=1e-9)
+
+
+def test_prepared_astar_grid_answers_like_fresh_astar() -> None:
+    """Many queries on one prepared grid give exactly the paths of separate A* calls,
+    also from a start inside a blocked cell (allowed, and not left open afterwards)."""
+    rng = np.random.default_rng(9)
+    occ = rng.random((35, 35)) < 0.07
+    unknown = rng.random((35, 35)) < 0.1
+    cost = costmap(occ, unknown, robot_radius_cells=1.2, margin_cells=1.0, unknown_cost=4.0)
+    grid = AStarGrid(cost)
+    blocked_start = tuple(int(v) for v in np.argwhere(np.isinf(cost))[0])
+    pairs = [(blocked_start, tuple(int(v) for v in rng.integers(0, 35, 2))) for _ in range(5)]
+    for _ in range(25):
+        a, b = (tuple(int(v) for v in rng.integers(0, 35, 2)) for _ in range(2))
+        pairs.append((a, b))
+    for start, goal in pairs:
+        assert grid.path(start, goal, max_expansions=5000) == astar(
+            cost, start, goal, max_expansions=5000
+        )
+    assert grid.path((0, 0), blocked_start) is None  # the blocked start was restored

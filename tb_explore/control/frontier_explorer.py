@@ -11,7 +11,7 @@ start) and the robot's own OccupancyGrid. Every ``replan_period`` of simulated t
    allowed at ``unknown_cost``;
 3. finds the reachable frontiers (``core.frontier``) and scores each
    ``distance_weight * path [m] - gain_weight * min(size [m], max_gain)
-   + turn_weight * |initial turn| [rad]``, planning a path (A*'s costs) to the best few;
+   + turn_weight * |initial turn| [rad]``, planning A* to the best few;
 4. keeps the current goal unless a new one beats it clearly (below ``commit_ratio`` of
    its recomputed cost and by ``switch_margin``) or it vanished (no flip-flop);
 5. blacklists goals that are unreachable, make no progress for ``no_progress_timeout``
@@ -42,7 +42,7 @@ from tb_explore.config import FrontierConfig, LimitsConfig
 from tb_explore.control.base import Observation
 from tb_explore.core.frontier import Frontier, frontier_search
 from tb_explore.core.geometry import angle_diff, to_world, wrap_angle
-from tb_explore.core.planning import GuidedPlanner, costmap, path_length, smooth_path
+from tb_explore.core.planning import AStarGrid, costmap, path_length, smooth_path
 from tb_explore.msgs import BumperEvent, BumperState, OccupancyGrid, Pose2D, Twist
 
 log = logging.getLogger(__name__)
@@ -66,8 +66,7 @@ class _Maps:
     cost: np.ndarray
     passable: np.ndarray
     robot: tuple[int, int]  # robot cell, local
-    guide: np.ndarray | None = None  # [cells] frontier wavefront from the robot cell
-    planner: GuidedPlanner | None = None  # paths from the robot cell (made when first needed)
+    planner: AStarGrid | None = None  # the costmap prepared for A* (made when first needed)
 
 
 @dataclass
@@ -200,7 +199,7 @@ class FrontierExplorer:
 
         ok: follow the new path; none (no frontier reachable): confirmation spin, which
         ends in done if still none; blocked (no passable cell at the robot) or
-        unplannable (frontiers but no path): recovery; nomap: look around.
+        unplannable (frontiers but no A* path): recovery; nomap: look around.
         """
         if status == "ok":
             self._state = "navigate"
@@ -686,11 +685,10 @@ class FrontierExplorer:
         return np.concatenate(out)
 
     def _evaluate(self, maps: _Maps, pose: Pose2D, cand: _Candidate) -> bool:
-        """Plan a path to a candidate; update its cost from the real path. False: unreachable."""
-        if maps.planner is None:
-            assert maps.guide is not None
-            maps.planner = GuidedPlanner(maps.cost, maps.robot, maps.guide)
-        path = maps.planner.path_to(cand.target, max_expansions=60_000)
+        """Plan A* to a candidate; update its cost from the real path. False: unreachable."""
+        if maps.planner is None:  # one prepared grid for every candidate of this replan
+            maps.planner = AStarGrid(maps.cost)
+        path = maps.planner.path(maps.robot, cand.target, max_expansions=60_000)
         if path is None:
             return False
         cand.path = path
@@ -720,7 +718,6 @@ class FrontierExplorer:
             return "blocked"
         if fs.start != maps.robot:
             maps.robot = fs.start
-        maps.guide = fs.distance  # guides the path searches (one prepared grid for all)
         self.last_frontiers = fs.frontiers
         cands: list[_Candidate] = []
         skipped = 0

@@ -306,86 +306,120 @@ def astar(
     cell is always allowed; with ``allow_unknown=False`` the ``unknown`` cells are
     blocked. Returns the cells from start to goal inclusive, or None.
     """
-    c = np.asarray(cost, np.float64)
-    h, w = c.shape
-    sr, sc = int(start[0]), int(start[1])
-    gr, gc = int(goal[0]), int(goal[1])
-    if not (0 <= sr < h and 0 <= sc < w and 0 <= gr < h and 0 <= gc < w):
-        return None
-    wp = w + 2
-    padded = np.full((h + 2, wp), np.inf)
-    padded[1:-1, 1:-1] = c
-    if unknown is not None and not allow_unknown:
-        padded[1:-1, 1:-1][np.asarray(unknown, bool)] = np.inf
-    s = (sr + 1) * wp + sc + 1
-    g = (gr + 1) * wp + gc + 1
-    if not math.isfinite(padded.flat[g]):
-        return None
-    if s == g:
-        return [(sr, sc)]
-    if not math.isfinite(padded.flat[s]):
-        padded.flat[s] = 1.0
-    cl = padded.ravel().tolist()
-    n = len(cl)
-    inf = math.inf
-    best = [inf] * n
-    parent = [-1] * n
-    best[s] = 0.0
-    goal_r, goal_c = gr + 1, gc + 1
-    k = SQRT2 - 2.0
-    straight = (1, -1, wp, -wp)
-    diagonal = ((wp + 1, 1, wp), (wp - 1, -1, wp), (-wp + 1, 1, -wp), (-wp - 1, -1, -wp))
-    heap: list[tuple[float, float, int]] = [(0.0, 0.0, s)]
-    push, pop = heapq.heappush, heapq.heappop
-    expansions = 0
-    while heap:
-        _, gcost, node = pop(heap)
-        if node == g:
-            break
-        if gcost > best[node]:
-            continue
-        expansions += 1
-        if expansions > max_expansions:
+    grid = AStarGrid(cost, unknown=unknown, allow_unknown=allow_unknown)
+    return grid.path(start, goal, max_expansions=max_expansions)
+
+
+class AStarGrid:
+    """One costmap prepared for many :func:`astar` queries (same results, less setup).
+
+    The padded cost list is built once; each query only touches the cells it expands.
+    """
+
+    def __init__(
+        self,
+        cost: np.ndarray,
+        *,
+        unknown: np.ndarray | None = None,
+        allow_unknown: bool = True,
+    ) -> None:
+        c = np.asarray(cost, np.float64)
+        h, w = c.shape
+        self.shape = (h, w)
+        self._wp = w + 2
+        padded = np.full((h + 2, self._wp), np.inf)
+        padded[1:-1, 1:-1] = c
+        if unknown is not None and not allow_unknown:
+            padded[1:-1, 1:-1][np.asarray(unknown, bool)] = np.inf
+        self._cl: list[float] = padded.ravel().tolist()
+
+    def path(self, start: Cell, goal: Cell, max_expansions: int = 200_000) -> list[Cell] | None:
+        """The cells from start to goal inclusive, or None (see :func:`astar`)."""
+        h, w = self.shape
+        sr, sc = int(start[0]), int(start[1])
+        gr, gc = int(goal[0]), int(goal[1])
+        if not (0 <= sr < h and 0 <= sc < w and 0 <= gr < h and 0 <= gc < w):
             return None
-        for off in straight:
-            nb = node + off
-            cn = cl[nb]
-            if cn == inf:
+        wp = self._wp
+        cl = self._cl
+        s = (sr + 1) * wp + sc + 1
+        g = (gr + 1) * wp + gc + 1
+        if not math.isfinite(cl[g]):
+            return None
+        if s == g:
+            return [(sr, sc)]
+        start_cost = cl[s]
+        if not math.isfinite(start_cost):
+            cl[s] = 1.0  # the start is always allowed (restored below)
+        try:
+            return self._search(s, g, sr, sc, gr, gc, max_expansions)
+        finally:
+            cl[s] = start_cost
+
+    def _search(
+        self, s: int, g: int, sr: int, sc: int, gr: int, gc: int, max_expansions: int
+    ) -> list[Cell] | None:
+        wp = self._wp
+        cl = self._cl
+        inf = math.inf
+        best: dict[int, float] = {s: 0.0}
+        parent: dict[int, int] = {}
+        get = best.get
+        goal_r, goal_c = gr + 1, gc + 1
+        k = SQRT2 - 2.0
+        straight = (1, -1, wp, -wp)
+        diagonal = ((wp + 1, 1, wp), (wp - 1, -1, wp), (-wp + 1, 1, -wp), (-wp - 1, -1, -wp))
+        heap: list[tuple[float, float, int]] = [(0.0, 0.0, s)]
+        push, pop = heapq.heappush, heapq.heappop
+        expansions = 0
+        while heap:
+            _, gcost, node = pop(heap)
+            if node == g:
+                break
+            if gcost > best[node]:
                 continue
-            ng = gcost + cn
-            if ng < best[nb]:
-                best[nb] = ng
-                parent[nb] = node
-                r, cc = divmod(nb, wp)
-                dr = r - goal_r if r > goal_r else goal_r - r
-                dc = cc - goal_c if cc > goal_c else goal_c - cc
-                push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
-        for off, o1, o2 in diagonal:
-            nb = node + off
-            cn = cl[nb]
-            if cn == inf or cl[node + o1] == inf or cl[node + o2] == inf:
-                continue
-            ng = gcost + SQRT2 * cn
-            if ng < best[nb]:
-                best[nb] = ng
-                parent[nb] = node
-                r, cc = divmod(nb, wp)
-                dr = r - goal_r if r > goal_r else goal_r - r
-                dc = cc - goal_c if cc > goal_c else goal_c - cc
-                push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
-    else:
-        return None
-    if parent[g] < 0:
-        return None
-    path = []
-    node = g
-    while node != s:
-        r, cc = divmod(node, wp)
-        path.append((r - 1, cc - 1))
-        node = parent[node]
-    path.append((sr, sc))
-    path.reverse()
-    return path
+            expansions += 1
+            if expansions > max_expansions:
+                return None
+            for off in straight:
+                nb = node + off
+                cn = cl[nb]
+                if cn == inf:
+                    continue
+                ng = gcost + cn
+                if ng < get(nb, inf):
+                    best[nb] = ng
+                    parent[nb] = node
+                    r, cc = divmod(nb, wp)
+                    dr = r - goal_r if r > goal_r else goal_r - r
+                    dc = cc - goal_c if cc > goal_c else goal_c - cc
+                    push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
+            for off, o1, o2 in diagonal:
+                nb = node + off
+                cn = cl[nb]
+                if cn == inf or cl[node + o1] == inf or cl[node + o2] == inf:
+                    continue
+                ng = gcost + SQRT2 * cn
+                if ng < get(nb, inf):
+                    best[nb] = ng
+                    parent[nb] = node
+                    r, cc = divmod(nb, wp)
+                    dr = r - goal_r if r > goal_r else goal_r - r
+                    dc = cc - goal_c if cc > goal_c else goal_c - cc
+                    push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
+        else:
+            return None
+        if g not in parent:
+            return None
+        path = []
+        node = g
+        while node != s:
+            r, cc = divmod(node, wp)
+            path.append((r - 1, cc - 1))
+            node = parent[node]
+        path.append((sr, sc))
+        path.reverse()
+        return path
 
 
 class GuidedPlanner:
@@ -400,6 +434,8 @@ class GuidedPlanner:
     lower bound keeps the paths optimal; the wavefront is one up to its tolerance and
     unknown-cell shortcuts, so paths can cost a little more than A*'s, in exchange for a
     few times fewer expansions. The grid is prepared once for all queries.
+    Not used by the frontier explorer (yet): among equal-cost paths it picks other ones
+    than A*, and those measurably changed exploration of the 2021 practice world.
     """
 
     def __init__(self, cost: np.ndarray, start: Cell, guide: np.ndarray) -> None:
