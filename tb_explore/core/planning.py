@@ -362,9 +362,10 @@ class AStarGrid:
         wp = self._wp
         cl = self._cl
         inf = math.inf
-        best: dict[int, float] = {s: 0.0}
-        parent: dict[int, int] = {}
-        get = best.get
+        n = len(cl)
+        best = [inf] * n
+        parent = [-1] * n
+        best[s] = 0.0
         goal_r, goal_c = gr + 1, gc + 1
         k = SQRT2 - 2.0
         straight = (1, -1, wp, -wp)
@@ -387,7 +388,7 @@ class AStarGrid:
                 if cn == inf:
                     continue
                 ng = gcost + cn
-                if ng < get(nb, inf):
+                if ng < best[nb]:
                     best[nb] = ng
                     parent[nb] = node
                     r, cc = divmod(nb, wp)
@@ -400,7 +401,7 @@ class AStarGrid:
                 if cn == inf or cl[node + o1] == inf or cl[node + o2] == inf:
                     continue
                 ng = gcost + SQRT2 * cn
-                if ng < get(nb, inf):
+                if ng < best[nb]:
                     best[nb] = ng
                     parent[nb] = node
                     r, cc = divmod(nb, wp)
@@ -409,7 +410,7 @@ class AStarGrid:
                     push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
         else:
             return None
-        if g not in parent:
+        if parent[g] < 0:
             return None
         path = []
         node = g
