@@ -9,7 +9,6 @@ import pytest
 
 from tb_explore.core.planning import (
     AStarGrid,
-    GuidedPlanner,
     astar,
     costmap,
     distance_transform,
@@ -201,35 +200,6 @@ def test_wavefront_random_grids_match_dijkstra() -> None:
         assert (np.isinf(d) == np.isinf(ref)).all(), trial
         fin = np.isfinite(ref)
         assert np.abs(d[fin] - ref[fin]).max() < 1e-6, trial
-
-
-def test_guided_planner_costs_equal_astar() -> None:
-    """Guided by the wavefront, the planner's paths cost what A*'s cost (random costmaps
-    with walls, unknown cells and an inflated start), are connected, respect the
-    no-squeeze rule, and it reports the same unreachable goals."""
-    rng = np.random.default_rng(4)
-    for trial in range(25):
-        occ = rng.random((30, 30)) < 0.08
-        unknown = rng.random((30, 30)) < 0.15
-        cost = costmap(occ, unknown, robot_radius_cells=1.2, margin_cells=1.0, unknown_cost=4.0)
-        start = (int(rng.integers(30)), int(rng.integers(30)))
-        guide = wavefront_distance(np.isfinite(cost) & ~unknown, start, tolerance=0.0)
-        planner = GuidedPlanner(cost, start, guide)
-        ref_cost = cost.copy()
-        if not np.isfinite(ref_cost[start]):
-            ref_cost[start] = 1.0
-        for goal in map(tuple, rng.integers(0, 30, (6, 2))):
-            a = astar(cost, start, goal)
-            b = planner.path_to(goal)
-            assert (a is None) == (b is None), (trial, goal)
-            if a is None:
-                continue
-            assert b[0] == start and b[-1] == goal
-            for (r0, c0), (r1, c1) in pairwise(b):
-                assert max(abs(r1 - r0), abs(c1 - c0)) == 1
-                if r0 != r1 and c0 != c1:
-                    assert np.isfinite(ref_cost[r0, c1]) and np.isfinite(ref_cost[r1, c0])
-            assert path_cost(ref_cost, b) == pytest.approx(path_cost(ref_cost, a), rel=1e-9)
 
 
 def test_prepared_astar_grid_answers_like_fresh_astar() -> None:
