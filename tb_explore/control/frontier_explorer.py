@@ -42,6 +42,7 @@ from tb_explore.config import FrontierConfig, LimitsConfig
 from tb_explore.control.base import Observation
 from tb_explore.core.frontier import Frontier, frontier_search
 from tb_explore.core.geometry import angle_diff, to_world, wrap_angle
+from tb_explore.core.grid import bump_point
 from tb_explore.core.planning import AStarGrid, costmap, path_length, smooth_path
 from tb_explore.msgs import BumperEvent, BumperState, OccupancyGrid, Pose2D, Twist
 
@@ -51,7 +52,6 @@ OCCUPIED = 65  # grid value at or above which a cell is occupied (map_saver's ru
 FREE = 19.6  # grid value below which a known cell is free (free_thresh 0.196)
 ESCAPE_COST = 40.0  # cost of lethal cells around the robot, so it can plan its way out
 # Bumper sector centres [rad] from the heading, where a hit without a contact point lies.
-BUMP_DIRECTIONS = {0: math.radians(60.0), 1: 0.0, 2: math.radians(-60.0)}
 
 
 @dataclass
@@ -278,11 +278,7 @@ class FrontierExplorer:
         if self._grid is None or self._bump_marks is None:
             return
         rad = self.limits.robot_radius
-        if event.contact is not None:
-            bx, by = event.contact
-        else:
-            d = BUMP_DIRECTIONS.get(int(event.bumper), 0.0)
-            bx, by = rad * math.cos(d), rad * math.sin(d)
+        bx, by = bump_point(event.contact, event.bumper, rad)
         n = math.hypot(bx, by)
         if n < 1e-6:
             return

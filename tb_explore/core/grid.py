@@ -37,6 +37,17 @@ log = logging.getLogger(__name__)
 BUMPER_DIRECTIONS = {0: math.radians(60.0), 1: 0.0, 2: math.radians(-60.0)}
 
 
+def bump_point(
+    contact: tuple[float, float] | None, bumper: int, robot_radius: float
+) -> tuple[float, float]:
+    """Base-frame point [m] of a bumper hit: the contact point when the simulator gave one,
+    else the robot's edge in the direction of the bumper that fired."""
+    if contact is not None:
+        return float(contact[0]), float(contact[1])
+    d = BUMPER_DIRECTIONS.get(int(bumper), 0.0)
+    return robot_radius * math.cos(d), robot_radius * math.sin(d)
+
+
 def _logit(p: float) -> float:
     return math.log(p / (1.0 - p))
 

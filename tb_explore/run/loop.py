@@ -19,7 +19,7 @@ from tb_explore.config import Config
 from tb_explore.control.base import Observation, Strategy
 from tb_explore.control.governor import SpeedGovernor
 from tb_explore.core.geometry import pose2d_compose, to_world
-from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper
+from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.errors import StartPoseError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
 from tb_explore.run.metrics import Scorer, Scores
@@ -175,12 +175,8 @@ def run_contest(
                         cfg.limits.robot_radius,
                         direction=BUMPER_DIRECTIONS[event.bumper],
                     )
-                    bx, by = _bump_point(
-                        pose,
-                        event.contact,
-                        cfg.limits.robot_radius,
-                        BUMPER_DIRECTIONS[event.bumper],
-                    )
+                    base_xy = bump_point(event.contact, event.bumper, cfg.limits.robot_radius)
+                    bx, by = to_world(pose, *base_xy)
                     record.bumps.append((stamp, bx, by, int(event.bumper)))
             if frame.scan is not None or frame.bumper_events:
                 grid_msg = mapper.to_msg(stamp)
@@ -259,13 +255,3 @@ def run_contest(
         )
     record.scores = scorer.score(mapper.free_mask(), mapper.occupied_mask())
     return record
-
-
-def _bump_point(
-    pose: Pose2D, contact: tuple[float, float] | None, radius: float, direction: float
-) -> tuple[float, float]:
-    """World (x, y) [m] of a bumper contact (on the robot's edge towards ``direction`` [rad]
-    in the base frame when the contact point is unknown)."""
-    if contact is None:
-        contact = (radius * math.cos(direction), radius * math.sin(direction))
-    return to_world(pose, *contact)
