@@ -2,9 +2,9 @@
 
 import pytest
 
-from tb_explore.worldgen.generate import KINDS, generate_world, write_worlds
 from tb_explore.world.sdf import load_world
 from tb_explore.world.truth import footprint_hits, ground_truth, reachable_free
+from tb_explore.worldgen.generate import KINDS, generate_world, write_worlds
 
 
 @pytest.mark.parametrize("kind", KINDS)
