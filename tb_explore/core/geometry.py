@@ -82,11 +82,6 @@ def to_world_array(pose: Pose2D, xy: np.ndarray) -> np.ndarray:
     return out
 
 
-def heading_to(pose: Pose2D, x: float, y: float) -> float:
-    """The signed turn [rad] from the pose's heading to face the point (x, y)."""
-    return angle_diff(math.atan2(y - pose.y, x - pose.x), pose.theta)
-
-
 def distance(ax: float, ay: float, bx: float, by: float) -> float:
     """Euclidean distance [m] between two points."""
     return math.hypot(bx - ax, by - ay)
