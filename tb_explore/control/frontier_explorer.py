@@ -41,8 +41,8 @@ import numpy as np
 from tb_explore.config import FrontierConfig, LimitsConfig
 from tb_explore.control.base import Observation
 from tb_explore.core.frontier import Frontier, frontier_search
-from tb_explore.core.geometry import angle_diff, to_world, wrap_angle
-from tb_explore.core.grid import bump_point
+from tb_explore.core.geometry import angle_diff, wrap_angle
+from tb_explore.core.grid import bump_patch, bump_point
 from tb_explore.core.planning import AStarGrid, costmap, path_length, smooth_path
 from tb_explore.msgs import BumperEvent, BumperState, OccupancyGrid, Pose2D, Twist
 
@@ -277,23 +277,15 @@ class FrontierExplorer:
         """
         if self._grid is None or self._bump_marks is None:
             return
-        rad = self.limits.robot_radius
-        bx, by = bump_point(event.contact, event.bumper, rad)
-        n = math.hypot(bx, by)
-        if n < 1e-6:
-            return
-        ux, uy = bx / n, by / n
-        out = n + 0.5 * self._res
-        hw = self.cfg.bump_mark_halfwidth
+        point = bump_point(event.contact, event.bumper, self.limits.robot_radius)
+        pts = bump_patch(
+            pose, point, self.cfg.bump_mark_halfwidth, self.cfg.bump_mark_depth, self._res
+        )
         h, w = self._bump_marks.shape
-        step = 0.5 * self._res
-        depths = np.arange(0.0, self.cfg.bump_mark_depth + 1e-9, step) + out
-        for o in np.linspace(-hw, hw, int(math.ceil(2 * hw / step)) + 1):
-            for d in depths:
-                x, y = to_world(pose, ux * d - uy * o, uy * d + ux * o)
-                r, c = self._cell(x, y)
-                if 0 <= r < h and 0 <= c < w:
-                    self._bump_marks[r, c] = True
+        for x, y in pts:
+            r, c = self._cell(float(x), float(y))
+            if 0 <= r < h and 0 <= c < w:
+                self._bump_marks[r, c] = True
 
     def _free_behind(self, pose: Pose2D, distance: float) -> float:
         """How far [m] (up to ``distance``) the robot can reverse without its footprint

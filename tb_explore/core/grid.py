@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from tb_explore.config import MapperConfig
-from tb_explore.core.geometry import to_world
+from tb_explore.core.geometry import to_world_array
 from tb_explore.msgs import Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
 
 log = logging.getLogger(__name__)
@@ -46,6 +46,29 @@ def bump_point(
         return float(contact[0]), float(contact[1])
     d = BUMPER_DIRECTIONS.get(int(bumper), 0.0)
     return robot_radius * math.cos(d), robot_radius * math.sin(d)
+
+
+def bump_patch(
+    pose: Pose2D, point_base: tuple[float, float], halfwidth: float, depth: float, res: float
+) -> np.ndarray:
+    """World points (N, 2) [m] covering a bumper hit at ``point_base`` (base frame).
+
+    The contact is pushed half a cell outwards so it lands in the obstacle; the patch spans
+    ``halfwidth`` either side along the robot's edge and ``depth`` further out, sampled at
+    half a cell. Empty when the point is at the robot's centre.
+    """
+    bx, by = float(point_base[0]), float(point_base[1])
+    rad = math.hypot(bx, by)
+    if rad < 1e-9:
+        return np.zeros((0, 2))
+    ux, uy = bx / rad, by / rad
+    step = 0.5 * res
+    n_side = int(math.ceil(halfwidth / step))
+    offsets = np.linspace(-halfwidth, halfwidth, 2 * n_side + 1) if n_side > 0 else np.zeros(1)
+    depths = np.arange(0.0, depth + 1e-9, step) + (rad + step)
+    o, d = np.meshgrid(offsets, depths)
+    local = np.column_stack([(ux * d - uy * o).ravel(), (uy * d + ux * o).ravel()])
+    return to_world_array(pose, local)
 
 
 def _logit(p: float) -> float:
@@ -248,20 +271,13 @@ class OccupancyMapper:
         too (what was hit is a surface, not a point).
         """
         if contact_xy_base is None:
-            bx, by = robot_radius * math.cos(direction), robot_radius * math.sin(direction)
+            point = (robot_radius * math.cos(direction), robot_radius * math.sin(direction))
         else:
-            bx, by = float(contact_xy_base[0]), float(contact_xy_base[1])
-        rad = math.hypot(bx, by)
-        if rad < 1e-9:
+            point = (float(contact_xy_base[0]), float(contact_xy_base[1]))
+        pts = bump_patch(pose, point, self.cfg.bump_halfwidth, 0.0, self.resolution)
+        if len(pts) == 0:
             return
-        ux, uy = bx / rad, by / rad
-        out = rad + 0.5 * self.resolution
-        hw = self.cfg.bump_halfwidth
-        n_side = int(math.ceil(hw / (0.5 * self.resolution)))
-        offsets = np.linspace(-hw, hw, 2 * n_side + 1) if n_side > 0 else np.zeros(1)
-        pts = [to_world(pose, ux * out - uy * o, uy * out + ux * o) for o in offsets]
-        xs = np.array([p[0] for p in pts])
-        ys = np.array([p[1] for p in pts])
+        xs, ys = pts[:, 0], pts[:, 1]
         r, c = self.world_to_cell(xs, ys)
         ok = self.in_bounds(r, c)
         if not ok.any():
