@@ -93,6 +93,12 @@ def setup_logging(quiet: bool, verbose: bool) -> None:
         logging.getLogger(noisy).setLevel(max(level, logging.WARNING))
 
 
+def bar(frac: float, width: int) -> str:
+    """A text bar ``[####....]`` filled to ``frac`` (0..1) of ``width`` characters."""
+    filled = int(max(0.0, min(1.0, frac)) * width)
+    return f"[{'#' * filled}{'.' * (width - filled)}]"
+
+
 class ProgressBar:
     """A one-line progress bar over simulated time on stderr (a terminal only)."""
 
@@ -106,11 +112,9 @@ class ProgressBar:
         if not self.enabled:
             return
         frac = min(1.0, t / self.total) if self.total else 1.0
-        width = 28
-        filled = int(frac * width)
         rate = t / max(1e-9, time.perf_counter() - self._wall0)
         sys.stderr.write(
-            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {t:5.0f}/{self.total:.0f} s"
+            f"\r{self.label} {bar(frac, 28)} {t:5.0f}/{self.total:.0f} s"
             f"  coverage {100 * coverage:5.1f}%  {state:<10.10} {rate:5.1f}x  "
         )
         sys.stderr.flush()

@@ -20,6 +20,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from tb_explore.cli import bar
 from tb_explore.errors import TbExploreError
 from tb_explore.run.job import JobSpec, run_job
 from tb_explore.sweep.spec import Sweep, SweepRun
@@ -114,10 +115,8 @@ class RunCounter:
         self.done += 1
         self.failed += 0 if ok else 1
         if self.enabled:
-            width = 30
-            filled = int(width * self.done / max(1, self.total))
             sys.stderr.write(
-                f"\rsweep [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs"
+                f"\rsweep {bar(self.done / max(1, self.total), 30)} {self.done}/{self.total} runs"
                 f"  ({self.failed} failed) "
             )
             sys.stderr.flush()

@@ -224,6 +224,11 @@ def _geometry(
     return []
 
 
+def _relative_to(pose_elem: ET.Element | None) -> str:
+    """The frame a ``<pose>`` is expressed in (its ``relative_to``), '' for the default."""
+    return (pose_elem.get("relative_to") or "").strip() if pose_elem is not None else ""
+
+
 def _shapes(ctx: FileCtx, link: ET.Element, tag: str, where: str) -> list[RawGeom]:
     out: list[RawGeom] = []
     for i, elem in enumerate(link.findall(tag)):
@@ -232,7 +237,7 @@ def _shapes(ctx: FileCtx, link: ET.Element, tag: str, where: str) -> list[RawGeo
         ctx.count_shape(at)
         pose_elem = elem.find("pose")
         pose = parse_pose(ctx, pose_elem, f"{at}/pose")
-        rel = (pose_elem.get("relative_to") or "").strip() if pose_elem is not None else ""
+        rel = _relative_to(pose_elem)
         rgba = _material(ctx, elem, at) if tag == "visual" else None
         for kind, size, mesh, offset in _geometry(ctx, elem, at, name):
             out.append(RawGeom(name, kind, size, pose @ offset, rel, mesh, rgba))
@@ -256,7 +261,7 @@ def _link(ctx: FileCtx, elem: ET.Element, where: str, index: int) -> tuple[RawLi
     ctx.count_entity(at)
     pose_elem = elem.find("pose")
     pose = parse_pose(ctx, pose_elem, f"{at}/pose")
-    rel = (pose_elem.get("relative_to") or "").strip() if pose_elem is not None else ""
+    rel = _relative_to(pose_elem)
     link = RawLink(
         name=name,
         pose=pose,
@@ -327,7 +332,7 @@ def parse_model(ctx: FileCtx, elem: ET.Element, where: str, depth: int, index: i
             logger.info("%s: %s: robot model %r inside a model ignored", ctx.label, at, sub.name)
             continue
         rel_elem = child.find("pose")
-        rel = (rel_elem.get("relative_to") or "").strip() if rel_elem is not None else ""
+        rel = _relative_to(rel_elem)
         model.children.append(sub)
         child_rel.append(rel)
         frames.add(sub.name, rel, sub.pose)
@@ -335,7 +340,7 @@ def parse_model(ctx: FileCtx, elem: ET.Element, where: str, depth: int, index: i
         fpose_elem = frame.find("pose")
         fname = _name(frame, f"frame_{i}")
         fpose = parse_pose(ctx, fpose_elem, f"{at}/frame {quote(fname)}/pose")
-        frel = (fpose_elem.get("relative_to") or "").strip() if fpose_elem is not None else ""
+        frel = _relative_to(fpose_elem)
         frames.add(fname, frel or (frame.get("attached_to") or "").strip(), fpose)
     # Resolve relative_to: links and nested models into the model frame, shapes into links.
     for link, rel in zip(model.links, link_rel, strict=True):
