@@ -220,3 +220,77 @@ def test_prepared_astar_grid_answers_like_fresh_astar() -> None:
             cost, start, goal, max_expansions=5000
         )
     assert grid.path((0, 0), blocked_start) is None  # the blocked start was restored
+
+
+def reference_astar(cost: np.ndarray, start: tuple[int, int], goal: tuple[int, int]):
+    """Plain heapq A* with the planner's rules (octile heuristic, (f, g, cell) order,
+    no corner cutting, start always allowed): the compiled kernel must match it exactly."""
+    h, w = cost.shape
+    inf = math.inf
+    sqrt2 = math.sqrt(2.0)
+    k = sqrt2 - 2.0
+
+    def c(r: int, col: int) -> float:
+        if (r, col) == start:
+            return 1.0 if not math.isfinite(cost[start]) else float(cost[start])
+        return float(cost[r, col]) if 0 <= r < h and 0 <= col < w else inf
+
+    if not math.isfinite(cost[goal]):
+        return None
+    if start == goal:
+        return [start]
+    # cell ids are the kernel's padded flat indices, so equal (f, g) ties break alike
+    wp = w + 2
+
+    def cid(r: int, col: int) -> int:
+        return (r + 1) * wp + col + 1
+
+    best = {start: 0.0}
+    parent: dict[tuple[int, int], tuple[int, int]] = {}
+    heap = [(0.0, 0.0, cid(*start), start)]
+    while heap:
+        _, g, _, node = heapq.heappop(heap)
+        if node == goal:
+            break
+        if g > best.get(node, inf):
+            continue
+        r, col = node
+        moves = [((r, col + 1), 1.0, ()), ((r, col - 1), 1.0, ()), ((r + 1, col), 1.0, ())]
+        moves.append(((r - 1, col), 1.0, ()))
+        for dr, dc in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            moves.append(((r + dr, col + dc), sqrt2, ((r, col + dc), (r + dr, col))))
+        for nb, step, sides in moves:
+            cn = c(*nb)
+            if cn == inf or any(c(*sd) == inf for sd in sides):
+                continue
+            ng = g + (cn if step == 1.0 else sqrt2 * cn)
+            if ng < best.get(nb, inf):
+                best[nb] = ng
+                parent[nb] = node
+                ddr, ddc = abs(nb[0] - goal[0]), abs(nb[1] - goal[1])
+                f = ng + ddr + ddc + k * min(ddr, ddc)
+                heapq.heappush(heap, (f, ng, cid(*nb), nb))
+    else:
+        return None
+    path = [goal]
+    while path[-1] != start:
+        path.append(parent[path[-1]])
+    return path[::-1]
+
+
+def test_compiled_astar_matches_reference_exactly() -> None:
+    """Same paths as a plain heapq A*, ties included (rounded costs make many)."""
+    rng = np.random.default_rng(4)
+    for trial in range(60):
+        h, w = (int(v) for v in rng.integers(8, 45, 2))
+        occ = rng.random((h, w)) < rng.uniform(0.0, 0.1)
+        unknown = rng.random((h, w)) < 0.3
+        cost = costmap(occ, unknown, robot_radius_cells=1.5, margin_cells=1.0)
+        if trial % 2:
+            cost = np.round(cost)
+        grid = AStarGrid(cost)
+        for _ in range(4):
+            start, goal = (
+                tuple(int(v) for v in (rng.integers(0, h), rng.integers(0, w))) for _ in range(2)
+            )
+            assert grid.path(start, goal) == reference_astar(cost, start, goal), trial
