@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tb_explore.core._grid_kernels import label_rowmajor
 from tb_explore.core.planning import wavefront_distance
 
 Cell = tuple[int, int]
@@ -57,47 +58,14 @@ class FrontierSearch:
 def label_components(mask: np.ndarray, connectivity: int = 8) -> tuple[np.ndarray, int]:
     """Connected components of a bool mask: (labels int32, -1 outside, 0..n-1; n).
 
-    Labels are numbered in row-major order of each component's first cell. Works on
-    the set cells only (edge list + min-label hooking with pointer jumping), so the
-    cost follows the number of set cells, not the grid size.
+    Labels are numbered in row-major order of each component's first cell
+    (``connectivity`` 8 or 4; a compiled flood fill).
     """
-    m = np.asarray(mask, bool)
-    h, w = m.shape
-    labels = np.full((h, w), -1, np.int32)
-    cells = np.flatnonzero(m)
-    n = cells.size
-    if n == 0:
-        return labels, 0
-    index = np.full(h * w, -1, np.int64)
-    index[cells] = np.arange(n)
-    rows, cols = np.divmod(cells, w)
-    offsets = [(0, 1), (1, 0)] + ([(1, 1), (1, -1)] if connectivity == 8 else [])
-    ea, eb = [], []
-    for dr, dc in offsets:
-        rr, cc = rows + dr, cols + dc
-        ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-        nb = np.where(ok, rr * w + cc, 0)
-        ok &= m.ravel()[nb]
-        ea.append(np.flatnonzero(ok))
-        eb.append(index[nb[ok]])
-    a = np.concatenate(ea)
-    b = np.concatenate(eb)
-    lab = np.arange(n)
-    while a.size:
-        la, lb = lab[a], lab[b]
-        if np.array_equal(la, lb):
-            break
-        lo = np.minimum(la, lb)
-        np.minimum.at(lab, la, lo)
-        np.minimum.at(lab, lb, lo)
-        while True:  # pointer jumping: every label points at its root
-            nxt = lab[lab]
-            if np.array_equal(nxt, lab):
-                break
-            lab = nxt
-    _, dense = np.unique(lab, return_inverse=True)
-    labels.ravel()[cells] = dense.astype(np.int32)
-    return labels, int(dense.max()) + 1
+    if connectivity not in (4, 8):
+        raise ValueError(f"connectivity must be 4 or 8, not {connectivity}")
+    m = np.ascontiguousarray(mask, dtype=bool)
+    labels, n = label_rowmajor(m, connectivity == 8)
+    return labels, int(n)
 
 
 def _shift(a: np.ndarray, dr: int, dc: int, fill: float) -> np.ndarray:

@@ -14,6 +14,7 @@ from itertools import pairwise
 import numpy as np
 
 from tb_explore.core._astar_kernel import astar_search
+from tb_explore.core._grid_kernels import relax_lines
 
 SQRT2 = math.sqrt(2.0)
 Cell = tuple[int, int]
@@ -159,82 +160,56 @@ class _Sweeps:
     direction takes a suffix minimum of ``d + off'`` less ``off'``, where ``off'`` counts
     the blocked cells before each cell (a blocked cell must not pass values backwards
     either). Values leaking across a blocked cell come out >= big and are discarded at
-    the end. Rows and columns work on the grid itself; the diagonals gather their lines
-    once per round (forward and reverse pass share the gather and the scatter).
+    the end. Every family is kept as index and offset arrays ``[line, pos]`` (diagonals
+    padded with a blocked sentinel) and relaxed by the compiled :func:`relax_lines`.
     """
 
     def __init__(self, passable: np.ndarray) -> None:
         h, w = passable.shape
         self.shape = (h, w)
+        self.sentinel = h * w
         self.big = SQRT2 * (float(passable.sum()) + h + w) + 1.0
         big = self.big
         blocked = ~passable
-        # rows (lines along axis 1) and columns (along axis 0)
-        self.grid: list[tuple[int, np.ndarray, np.ndarray]] = []
-        for axis in (1, 0):
+        flat = np.arange(h * w).reshape(h, w)
+        # Each family as (idx[line, pos], off[line, pos], off_r[line, pos]).
+        self.families: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        for axis in (1, 0):  # rows (lines along axis 1), then columns (along axis 0)
             run = np.cumsum(blocked, axis=axis, dtype=np.float64)
             n = w if axis == 1 else h
             pos = np.arange(n, dtype=np.float64)
             pos = pos[None, :] if axis == 1 else pos[:, None]
             off = pos + run * big
             off_r = off - blocked * big
-            self.grid.append((axis, off, np.ascontiguousarray(_flip(off_r, axis))))
-        # diagonals and anti-diagonals: gathered lines (pos, line), sentinel = blocked
+            if axis == 0:
+                self.families.append(_lines(flat.T, off.T, off_r.T))
+            else:
+                self.families.append(_lines(flat, off, off_r))
+        # diagonals and anti-diagonals, padded with the sentinel (blocked)
         pflat = np.append(passable.ravel(), False)
-        self.diag: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         for idx, step in _line_families(h, w)[2:]:
             ii = np.ascontiguousarray(idx.T)
             blk = ~pflat[ii]
             run = np.cumsum(blk, axis=0, dtype=np.float64)
             off = step * np.arange(ii.shape[0], dtype=np.float64)[:, None] + run * big
             off_r = off - blk * big
-            self.diag.append((ii, off, np.ascontiguousarray(off_r[::-1])))
+            self.families.append(_lines(idx, off.T, off_r.T))
 
     def round(self, d: np.ndarray) -> None:
         """One round of all eight sweeps over ``d`` (flat, h*w + 1 with the sentinel)."""
-        h, w = self.shape
-        d2 = d[:-1].reshape(h, w)
-        for axis, off, off_rf in self.grid:
-            lines = _prefix_min(d2 - off, axis)
-            lines += off
-            back = _prefix_min(_flip(lines, axis) + off_rf, axis)
-            back -= off_rf
-            d2[...] = _flip(back, axis)
-        for ii, off, off_rf in self.diag:
-            lines = d[ii]
-            lines -= off
-            lines = _prefix_min(lines, 0)
-            lines += off
-            back = _prefix_min(lines[::-1] + off_rf, 0)
-            back -= off_rf
-            d[ii] = back[::-1]
+        for idx, off, off_r in self.families:
+            relax_lines(d, idx, off, off_r, self.sentinel)
 
 
-def _prefix_min(a: np.ndarray, axis: int) -> np.ndarray:
-    """Running minimum of ``a`` along ``axis`` (0 or 1), by log-step doubling.
-
-    ``a`` is overwritten; the result is ``a`` or a new array. About twice as fast as
-    ``np.minimum.accumulate`` here (its loop is not vectorised; this is log2(n) vector
-    passes), and bit-identical (a minimum is exact whatever the order).
-    """
-    n = a.shape[axis]
-    src, dst = a, np.empty_like(a)
-    k = 1
-    while k < n:
-        if axis == 0:
-            dst[:k] = src[:k]
-            np.minimum(src[k:], src[:-k], out=dst[k:])
-        else:
-            dst[:, :k] = src[:, :k]
-            np.minimum(src[:, k:], src[:, :-k], out=dst[:, k:])
-        src, dst = dst, src
-        k *= 2
-    return src
-
-
-def _flip(a: np.ndarray, axis: int) -> np.ndarray:
-    """``a`` reversed along ``axis`` (a view)."""
-    return a[:, ::-1] if axis == 1 else a[::-1]
+def _lines(
+    idx: np.ndarray, off: np.ndarray, off_r: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A line family as contiguous arrays for :func:`relax_lines`."""
+    return (
+        np.ascontiguousarray(idx, dtype=np.int64),
+        np.ascontiguousarray(off, dtype=np.float64),
+        np.ascontiguousarray(off_r, dtype=np.float64),
+    )
 
 
 def wavefront_distance(
