@@ -11,7 +11,8 @@ from conftest import arena_world, box_model, cylinder_model
 
 from tb_explore.config import Config
 from tb_explore.msgs import Pose2D
-from tb_explore.sim.culling import Shortcuts, _nearest
+from tb_explore.sim import _cull_kernel as kern
+from tb_explore.sim.culling import CLIP_TOL, Shortcuts, _nearest
 from tb_explore.sim.quiet import pybullet
 from tb_explore.world.model import Model
 
@@ -173,3 +174,200 @@ def test_lean_robot_refused_under_an_overhang(make_sim) -> None:
     sim = make_sim(arena_world(3.0, (table,)))
     assert sim.lean is None
     assert make_sim(arena_world(3.0)).lean is not None
+
+
+# ---------------------------------------------------------------- reference bounds (3D)
+def _distinct_axes(planes: tuple[int, ...]) -> bool:
+    faces = [x for x in planes if x < 6]
+    return len({x % 3 for x in faces}) == len(faces)
+
+
+TRIPLES = np.array(
+    [
+        (i, j, k)
+        for i in range(9)
+        for j in range(i + 1, 9)
+        for k in range(j + 1, 9)
+        if _distinct_axes((i, j, k)) and (i, j, k) != (6, 7, 8)
+    ]
+)  # the triples of a clipped box's 9 planes (faces 0-5, near/left/right 6-8) that can meet
+
+
+def reference_bounds(corners: np.ndarray, pos: np.ndarray, rot: np.ndarray, k: np.ndarray):
+    """(outside, empty, cmin, cmax, zc) by enumerating the vertices of each clipped 3D box.
+
+    The box's 6 faces and the 3 planes of the columns' view (near, left, right), meeting
+    three at a time; a vertex counts when it satisfies all 9 planes.
+    """
+    near_in, left, right = k[kern.K_NEAR_IN], k[kern.K_LEFT], k[kern.K_RIGHT]
+    fa = np.array([[-1.0, 0.0, 0.0], [-left, 1.0, 0.0], [right, -1.0, 0.0]])
+    fb = np.array([-near_in, 0.0, 0.0])
+    rows = np.array([[-k[kern.K_UP], 0.0, 1.0], [k[kern.K_DOWN], 0.0, -1.0]])
+    q = (corners - pos) @ rot
+    planes = np.vstack([fa, rows])
+    outside = ((q @ planes.T - np.r_[fb, 0.0, 0.0]) > 0.0).all(axis=1).any(axis=1)
+    edges = np.stack([q[:, 4] - q[:, 0], q[:, 2] - q[:, 0], q[:, 1] - q[:, 0]], axis=1)
+    length = np.linalg.norm(edges, axis=2)
+    axes = edges / np.where(length > 0, length, 1.0)[..., None]  # rows: unit box axes
+    c = np.einsum("ijk,ik->ij", axes, q.mean(axis=1))
+    half = length / 2.0
+    n = len(corners)
+    a = np.empty((n, 9, 3))
+    b = np.empty((n, 9))
+    a[:, 0:3], b[:, 0:3] = axes, c + half
+    a[:, 3:6], b[:, 3:6] = -axes, half - c
+    a[:, 6:], b[:, 6:] = fa, fb
+    t = TRIPLES
+    m3 = np.stack([a[:, t[:, 0]], a[:, t[:, 1]], a[:, t[:, 2]]], axis=2)  # (n, 84, 3, 3)
+    rhs = np.stack([b[:, t[:, 0]], b[:, t[:, 1]], b[:, t[:, 2]]], axis=2)
+    det = np.linalg.det(m3)
+    ok = np.abs(det) > 1e-12
+    m3[~ok] = np.eye(3)
+    x = np.linalg.solve(m3, rhs[..., None])[..., 0]  # (n, 84, 3)
+    slack = np.einsum("ntj,nkj->ntk", x, a) - b[:, None, :]
+    ok &= (slack <= 1e-9 * (1.0 + np.abs(b[:, None, :]))).all(axis=2)
+    empty = ~ok.any(axis=1)
+    fx = np.where(ok, x[..., 0], 1.0)
+    u = k[kern.K_CX] - k[kern.K_FX] * x[..., 1] / fx
+    cmin = np.where(ok, u, np.inf).min(axis=1)
+    cmax = np.where(ok, u, -np.inf).max(axis=1)
+    zc = np.where(ok, x[..., 0], np.inf).min(axis=1)
+    return outside, empty, cmin, cmax, zc
+
+
+def random_boxes(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 8, 3) corners of boxes of random size, place and attitude (a third upright)."""
+    out = np.empty((n, 8, 3))
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    for i in range(n):
+        half = rng.uniform(0.005, 1.5, 3)
+        if i % 3 == 0:
+            yaw = rng.uniform(-math.pi, math.pi)
+            quat = np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+        else:
+            quat = rng.normal(size=4)
+        rot = np.array(pybullet.getMatrixFromQuaternion(quat / np.linalg.norm(quat))).reshape(3, 3)
+        centre = np.r_[rng.uniform(-4.0, 4.0, 2), rng.uniform(-0.5, 1.5)]
+        out[i] = (signs * half) @ rot.T + centre
+    return out
+
+
+def random_camera(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A camera near the origin at 0.3 m, any heading, tilted by up to 0.3 rad."""
+    pos = np.r_[rng.uniform(-0.5, 0.5, 2), 0.3]
+    roll, pitch = rng.uniform(-0.3, 0.3, 2) * (rng.uniform() < 0.7)
+    quat = pybullet.getQuaternionFromEuler([roll, pitch, rng.uniform(-math.pi, math.pi)])
+    return pos, np.array(pybullet.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+def test_kernel_bounds_equal_the_3d_vertex_enumeration(make_sim) -> None:
+    """The 2D clipping gives the same columns and nearest depth as clipping the 3D box."""
+    cul = make_sim(arena_world(3.0))._culler
+    rng = np.random.default_rng(7)
+    n = 60
+    zeros = np.zeros(n, dtype=bool)
+    outs = [np.zeros(n, dtype=bool), np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n)]
+    raw = np.zeros((n, 3))
+    want = np.zeros(n, dtype=bool)
+    clipped = empty_seen = 0
+    for _ in range(40):
+        corners = random_boxes(rng, n)
+        pos, rot = random_camera(rng)
+        kern.classify(
+            corners,
+            pos,
+            rot,
+            cul._k,
+            kern.EDGES,
+            cul._plane_data,
+            cul._corner_rays,
+            zeros,
+            zeros,
+            zeros,
+            *outs,
+            raw,
+            want,
+            np.zeros(1, dtype=bool),
+        )
+        outside, empty, cmin, cmax, zc = reference_bounds(corners, pos, rot, cul._k)
+        assert (np.isinf(raw[outside]).all()) and (outs[0][outside]).all()
+        inside = ~outside
+        np.testing.assert_array_equal(np.isinf(raw[inside, 2]), empty[inside])
+        both = inside & ~empty
+        for got, ref in ((raw[:, 0], cmin), (raw[:, 1], cmax)):  # [px]
+            np.testing.assert_allclose(got[both], ref[both], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(raw[both, 2], zc[both], rtol=0, atol=1e-9)  # [m]
+        clipped += int(both.sum())
+        empty_seen += int((inside & empty).sum())
+    assert clipped > 300 and empty_seen > 10  # both cases exercised
+
+
+def test_kernel_bounds_are_conservative_at_the_tolerance(make_sim) -> None:
+    """A box just touching the view is kept (the tolerance accepts, never rejects)."""
+    cul = make_sim(arena_world(3.0))._culler
+    k = cul._k
+    # a thin box whose near face lies exactly on the left boundary ray, 2 m ahead
+    left = k[kern.K_LEFT]
+    d = np.array([1.0, left, 0.0]) / math.hypot(1.0, left)  # along the left boundary
+    normal = np.array([-d[1], d[0], 0.0])  # points out of the view
+    signs = np.array([[sx, sy, sz] for sx in (0, 1) for sy in (0, 1) for sz in (-1, 1)])
+    corners = (
+        2.0 * d
+        + signs[:, :1] * 0.5 * d
+        + signs[:, 1:2] * 0.3 * normal
+        + signs[:, 2:] * np.array([0.0, 0.0, 0.2])
+    )[None]
+    assert CLIP_TOL > 0
+    zeros = np.zeros(1, dtype=bool)
+    outs = [np.zeros(1, dtype=bool), np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1)]
+    raw = np.zeros((1, 3))
+    kern.classify(
+        corners,
+        np.zeros(3),
+        np.eye(3),
+        k,
+        kern.EDGES,
+        cul._plane_data,
+        cul._corner_rays,
+        zeros,
+        zeros,
+        zeros,
+        *outs,
+        raw,
+        np.zeros(1, dtype=bool),
+        np.zeros(1, dtype=bool),
+    )
+    assert not outs[0][0] and outs[1][0] == 0  # kept, at the left edge
+    assert raw[0, 2] == pytest.approx(2.0 * d[0], abs=1e-9)
+
+
+def test_occlusion_kernel_matches_a_plain_computation(make_sim) -> None:
+    """Reveal and guess from the kernel equal a direct numpy computation on random data."""
+    cul = make_sim(arena_world(3.0))._culler
+    k = cul._k
+    rng = np.random.default_rng(2)
+    near, far, w, n = k[kern.K_CLIP_NEAR], k[kern.K_CLIP_FAR], 640, 30
+    for _ in range(30):
+        buf = rng.uniform(0.9, 1.0, (10, w))
+        buf[:, rng.integers(0, w, 100)] = 1.0  # background columns
+        c0 = rng.integers(0, w, n)
+        c1 = np.minimum(c0 + rng.integers(0, 200, n), w - 1)
+        zmin = rng.uniform(0.5, 12.0, n)
+        never, dup, shown = rng.uniform(size=(3, n)) < [[0.2], [0.1], [0.5]]
+        reveal = np.zeros(n, np.int64)
+        guess = np.zeros(n, dtype=bool)
+        count = kern.occlusion(buf, c0, c1, zmin, never, dup, shown, k, np.zeros(w), reveal, guess)
+        d = buf.max(axis=0)
+        col = np.where(d >= 1 - 1e-6, np.inf, far * near / (far - (far - near) * d))
+        want_reveal, want_guess = [], np.zeros(n, dtype=bool)
+        for i in range(n):
+            if never[i] or dup[i]:
+                continue
+            limit = _nearest(zmin[i])
+            hidden = col[c0[i] : c1[i] + 1].max() < limit
+            if not hidden and not shown[i]:
+                want_reveal.append(i)
+            g = col[max(c0[i] - 40, 0) : min(c1[i] + 40, w - 1) + 1].max()
+            want_guess[i] = hidden and g < limit - 0.05
+        assert reveal[:count].tolist() == want_reveal
+        np.testing.assert_array_equal(guess, want_guess)
