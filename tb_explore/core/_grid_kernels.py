@@ -2,12 +2,12 @@
 
 Both reproduce the numpy formulations they replace bit for bit:
 
-- :func:`relax_lines` is one family of a wavefront round of
-  :class:`tb_explore.core.planning._Sweeps`: along each line a running minimum of
-  ``d - off`` plus ``off`` (forward), then a running minimum of that plus ``off_r``, less
-  ``off_r`` (backward). The same IEEE operations on the same operands give the same
-  values on every passable cell; the sentinel index (outside the grid) reads as inf and
-  is never written.
+- :func:`wavefront_rounds` runs the directional sweeps of
+  :func:`tb_explore.core.planning.wavefront_distance`: along each line a running minimum
+  of ``d - off`` plus ``off`` (forward), then a running minimum of that plus ``off_r``,
+  less ``off_r`` (backward), round after round. The same IEEE operations on the same
+  operands as the numpy formulation it replaced give the same value on every passable
+  cell; the sentinel index (outside the grid) reads as inf and is never written.
 - :func:`label_rowmajor` numbers the components of a mask in row-major order of their
   first cell, the numbering :func:`tb_explore.core.frontier.label_components` documents.
 """
@@ -19,30 +19,79 @@ from numba import njit
 
 
 @njit(cache=True)
-def relax_lines(  # type: ignore[no-untyped-def]
-    d: np.ndarray, idx: np.ndarray, off: np.ndarray, off_r: np.ndarray, sentinel: int
+def _relax_family(  # type: ignore[no-untyped-def]
+    d, passable, idx, step, big, sentinel, fwd, off_r
 ) -> None:
-    """Relax every line ``idx[line, :]`` (flat indices into ``d``) both ways, in place."""
+    """One family of a wavefront round: every line ``idx[line, :]`` relaxed both ways.
+
+    Offsets as the numpy formulation builds them: ``off = step*pos + run*big`` with
+    ``run`` the blocked cells up to and including ``pos``, ``off_r = off - big`` on
+    blocked cells (``off`` elsewhere).
+    """
     nlines, npos = idx.shape
     inf = np.inf
-    fwd = np.empty(npos)
     for li in range(nlines):
         m = inf
+        run = 0.0
         for p in range(npos):
             k = idx[li, p]
+            blocked = k == sentinel or not passable[k]
+            if blocked:
+                run += 1.0
+            off = step * p + run * big
+            off_r[p] = off - big if blocked else off
             v = inf if k == sentinel else d[k]
-            x = v - off[li, p]
+            x = v - off
             if x < m:
                 m = x
-            fwd[p] = m + off[li, p]
+            fwd[p] = m + off
         m = inf
         for p in range(npos - 1, -1, -1):
-            x = fwd[p] + off_r[li, p]
+            x = fwd[p] + off_r[p]
             if x < m:
                 m = x
             k = idx[li, p]
             if k != sentinel:
-                d[k] = m - off_r[li, p]
+                d[k] = m - off_r[p]
+
+
+@njit(cache=True)
+def wavefront_rounds(  # type: ignore[no-untyped-def]
+    d, passable, families, steps, big, max_rounds, tolerance
+) -> None:
+    """Sweep rounds over ``d`` (flat, one sentinel slot at the end) until converged.
+
+    A round relaxes the families in order (rows, columns, diagonals, anti-diagonals).
+    Stops after a round that reaches no new cell and shortens no reached distance by
+    more than ``tolerance`` (+1e-9), or after ``max_rounds``. Values >= ``big`` are
+    leaks across blocked cells, not distances.
+    """
+    n = d.shape[0]
+    sentinel = n - 1
+    longest = 0
+    for idx in families:
+        longest = max(longest, idx.shape[1])
+    fwd = np.empty(longest)
+    off_r = np.empty(longest)
+    before = np.empty(n)
+    for _ in range(max_rounds):
+        before[:] = d
+        for f in range(len(families)):
+            _relax_family(d, passable, families[f], steps[f], big, sentinel, fwd, off_r)
+        newly = False
+        gain = -np.inf
+        any_real = False
+        for i in range(n):
+            if d[i] < big:
+                any_real = True
+                if before[i] >= big:
+                    newly = True
+                    break
+                g = before[i] - d[i]
+                if g > gain:
+                    gain = g
+        if not newly and (not any_real or gain <= tolerance + 1e-9):
+            break
 
 
 @njit(cache=True)
@@ -79,3 +128,76 @@ def label_rowmajor(mask: np.ndarray, eight: bool) -> tuple[np.ndarray, int]:  # 
                             top += 1
             n += 1
     return labels, n
+
+
+@njit(cache=True)
+def squared_distances(obs: np.ndarray, reach: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Squared distance [cells^2] to the nearest obstacle within ``reach`` columns.
+
+    The vertical distance in each column (capped by a large sentinel where a column has
+    no obstacle on one side) squared, then the minimum over columns ``c +- dc``,
+    ``dc <= reach`` of ``g2 + dc^2``: exact integers in float64, so the same values as
+    the numpy version whatever the order. A cell stops looking further once ``dc^2``
+    alone exceeds its best.
+    """
+    h, w = obs.shape
+    big = float(h + w) * 4.0
+    g2 = np.empty((h, w))
+    for c in range(w):
+        last = -big
+        for r in range(h):
+            if obs[r, c]:
+                last = float(r)
+            g2[r, c] = r - last
+        nxt = 2.0 * big
+        for r in range(h - 1, -1, -1):
+            if obs[r, c]:
+                nxt = float(r)
+            down = nxt - r
+            if down < g2[r, c]:
+                g2[r, c] = down
+            g2[r, c] = g2[r, c] * g2[r, c]
+    d2 = np.empty((h, w))
+    for r in range(h):
+        for c in range(w):
+            best = g2[r, c]
+            for dc in range(1, reach + 1):
+                add = float(dc * dc)
+                if add >= best:
+                    break
+                if c - dc >= 0:
+                    v = g2[r, c - dc] + add
+                    if v < best:
+                        best = v
+                if c + dc < w:
+                    v = g2[r, c + dc] + add
+                    if v < best:
+                        best = v
+            d2[r, c] = best
+    return d2
+
+
+@njit(cache=True)
+def segment_clear(cost: np.ndarray, r0: int, c0: int, r1: int, c1: int, max_cost: float) -> bool:  # type: ignore[no-untyped-def]
+    """True if every cell sampled along the segment is inside and costs <= ``max_cost``.
+
+    Samples as ``np.linspace(0, 1, n)`` with ``n = ceil(3 * max(|dr|, |dc|)) + 1``; the
+    cell of a sample is ``floor(start + 0.5 + t * delta)`` per axis.
+    """
+    h, w = cost.shape
+    span = max(abs(r1 - r0), abs(c1 - c0))
+    n = int(np.ceil(span * 3)) + 1
+    step = 1.0 / (n - 1) if n > 1 else 0.0
+    br = r0 + 0.5
+    bc = c0 + 0.5
+    dr = float(r1 - r0)
+    dc = float(c1 - c0)
+    for i in range(n):
+        t = 1.0 if (i == n - 1 and n > 1) else i * step
+        r = int(np.floor(br + t * dr))
+        c = int(np.floor(bc + t * dc))
+        if r < 0 or c < 0 or r >= h or c >= w:
+            return False
+        if not cost[r, c] <= max_cost:
+            return False
+    return True

@@ -14,7 +14,7 @@ from itertools import pairwise
 import numpy as np
 
 from tb_explore.core._astar_kernel import astar_search
-from tb_explore.core._grid_kernels import relax_lines
+from tb_explore.core._grid_kernels import segment_clear, squared_distances, wavefront_rounds
 
 SQRT2 = math.sqrt(2.0)
 Cell = tuple[int, int]
@@ -70,20 +70,8 @@ def distance_transform(obstacles: np.ndarray, max_dist: float | None = None) -> 
     cap = float(max_dist) if max_dist is not None else math.inf
     if not obs.any():
         return np.full(obs.shape, cap, np.float64)
-    rows = np.arange(h, dtype=np.float64)[:, None]
-    big = float(h + w) * 4.0
-    above = np.where(obs, rows, -big)
-    above = np.maximum.accumulate(above, axis=0)
-    below = np.where(obs, rows, 2 * big)
-    below = np.minimum.accumulate(below[::-1], axis=0)[::-1]
-    g = np.minimum(rows - above, below - rows)  # vertical distance in the column
-    g2 = g * g
     reach = w - 1 if max_dist is None else min(int(math.ceil(cap)), w - 1)
-    d2 = g2.copy()
-    for dc in range(1, reach + 1):
-        add = float(dc * dc)
-        np.minimum(d2[:, dc:], g2[:, :-dc] + add, out=d2[:, dc:])
-        np.minimum(d2[:, :-dc], g2[:, dc:] + add, out=d2[:, :-dc])
+    d2 = squared_distances(np.ascontiguousarray(obs), reach)
     d = np.sqrt(d2)
     if max_dist is not None:
         np.minimum(d, cap, out=d)
@@ -146,70 +134,8 @@ def _line_families(h: int, w: int) -> tuple[tuple[np.ndarray, float], ...]:
     fams.append((np.ascontiguousarray(flat.T), 1.0))  # columns
     for col in ((line + pos) - (h - 1), line - pos):  # diagonals, anti-diagonals
         valid = (col >= 0) & (col < w)
-        fams.append((np.where(valid, pos * w + col, sentinel), SQRT2))
+        fams.append((np.ascontiguousarray(np.where(valid, pos * w + col, sentinel)), SQRT2))
     return tuple(fams)
-
-
-class _Sweeps:
-    """The directional sweeps of one wavefront: every run of passable cells along rows,
-    columns, diagonals and anti-diagonals relaxed both ways by prefix minima.
-
-    Along a line, ``off = step*pos + run*big`` with ``run`` the number of blocked cells
-    up to and including each cell: a prefix minimum of ``d - off``, plus ``off``, gives
-    min over earlier cells j of the same passable run of d[j] + step*(i - j). The reverse
-    direction takes a suffix minimum of ``d + off'`` less ``off'``, where ``off'`` counts
-    the blocked cells before each cell (a blocked cell must not pass values backwards
-    either). Values leaking across a blocked cell come out >= big and are discarded at
-    the end. Every family is kept as index and offset arrays ``[line, pos]`` (diagonals
-    padded with a blocked sentinel) and relaxed by the compiled :func:`relax_lines`.
-    """
-
-    def __init__(self, passable: np.ndarray) -> None:
-        h, w = passable.shape
-        self.shape = (h, w)
-        self.sentinel = h * w
-        self.big = SQRT2 * (float(passable.sum()) + h + w) + 1.0
-        big = self.big
-        blocked = ~passable
-        flat = np.arange(h * w).reshape(h, w)
-        # Each family as (idx[line, pos], off[line, pos], off_r[line, pos]).
-        self.families: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        for axis in (1, 0):  # rows (lines along axis 1), then columns (along axis 0)
-            run = np.cumsum(blocked, axis=axis, dtype=np.float64)
-            n = w if axis == 1 else h
-            pos = np.arange(n, dtype=np.float64)
-            pos = pos[None, :] if axis == 1 else pos[:, None]
-            off = pos + run * big
-            off_r = off - blocked * big
-            if axis == 0:
-                self.families.append(_lines(flat.T, off.T, off_r.T))
-            else:
-                self.families.append(_lines(flat, off, off_r))
-        # diagonals and anti-diagonals, padded with the sentinel (blocked)
-        pflat = np.append(passable.ravel(), False)
-        for idx, step in _line_families(h, w)[2:]:
-            ii = np.ascontiguousarray(idx.T)
-            blk = ~pflat[ii]
-            run = np.cumsum(blk, axis=0, dtype=np.float64)
-            off = step * np.arange(ii.shape[0], dtype=np.float64)[:, None] + run * big
-            off_r = off - blk * big
-            self.families.append(_lines(idx, off.T, off_r.T))
-
-    def round(self, d: np.ndarray) -> None:
-        """One round of all eight sweeps over ``d`` (flat, h*w + 1 with the sentinel)."""
-        for idx, off, off_r in self.families:
-            relax_lines(d, idx, off, off_r, self.sentinel)
-
-
-def _lines(
-    idx: np.ndarray, off: np.ndarray, off_r: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A line family as contiguous arrays for :func:`relax_lines`."""
-    return (
-        np.ascontiguousarray(idx, dtype=np.int64),
-        np.ascontiguousarray(off, dtype=np.float64),
-        np.ascontiguousarray(off_r, dtype=np.float64),
-    )
 
 
 def wavefront_distance(
@@ -247,18 +173,24 @@ def wavefront_distance(
     r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
     p = np.ascontiguousarray(pas[r0:r1, c0:c1])
     ph, pw = p.shape
-    sweeps = _Sweeps(p)
-    big = sweeps.big
+    # Along a line, off = step*pos + run*big with run the number of blocked cells up to
+    # and including each cell: a prefix minimum of d - off, plus off, gives the minimum
+    # over earlier cells j of the same passable run of d[j] + step*(i - j); the reverse
+    # pass uses off less big on blocked cells (a blocked cell passes nothing back).
+    # Values leaking across a blocked cell come out >= big and are dropped at the end.
+    big = SQRT2 * (float(p.sum()) + ph + pw) + 1.0
     d = np.full(ph * pw + 1, np.inf)  # + sentinel
     d[(starts[:, 0] - r0) * pw + (starts[:, 1] - c0)] = 0.0
-    for _ in range(max_rounds):
-        before = d.copy()
-        sweeps.round(d)
-        real = d < big
-        if not np.any(real & (before >= big)):  # nothing newly reached
-            gain = before[real] - d[real]
-            if gain.size == 0 or float(gain.max()) <= tolerance + 1e-9:
-                break
+    fams = _line_families(ph, pw)
+    wavefront_rounds(
+        d,
+        p.ravel(),
+        tuple(idx for idx, _ in fams),
+        np.array([step for _, step in fams]),
+        big,
+        int(max_rounds),
+        float(tolerance),
+    )
     d = d[:-1].reshape(ph, pw)
     d[(d >= big) | ~p] = np.inf
     dist[r0:r1, c0:c1] = d
@@ -356,28 +288,13 @@ def path_length(path: list[Cell]) -> float:
 
 
 # --------------------------------------------------------------------------- smoothing
-def line_cells(a: Cell, b: Cell) -> np.ndarray:
-    """Cells (N, 2) a straight segment from cell centre a to cell centre b crosses."""
-    r0, c0 = a
-    r1, c1 = b
-    n = int(math.ceil(max(abs(r1 - r0), abs(c1 - c0)) * 3)) + 1
-    t = np.linspace(0.0, 1.0, n)
-    rr = np.floor(r0 + 0.5 + t * (r1 - r0)).astype(np.int64)
-    cc = np.floor(c0 + 0.5 + t * (c1 - c0)).astype(np.int64)
-    cells = np.stack([rr, cc], axis=1)
-    keep = np.ones(n, bool)
-    keep[1:] = np.any(cells[1:] != cells[:-1], axis=1)
-    return cells[keep]
-
-
 def line_of_sight(cost: np.ndarray, a: Cell, b: Cell, max_cost: float) -> bool:
-    """True if every cell the segment a-b crosses has a cost <= max_cost (and is inside)."""
-    cells = line_cells(a, b)
-    h, w = cost.shape
-    r, c = cells[:, 0], cells[:, 1]
-    if r.min() < 0 or c.min() < 0 or r.max() >= h or c.max() >= w:
-        return False
-    return bool(np.all(cost[r, c] <= max_cost))
+    """True if every cell the segment a-b crosses has a cost <= max_cost (and is inside).
+
+    The segment runs between the cell centres, sampled three times per cell of its
+    longer axis (see :func:`tb_explore.core._grid_kernels.segment_clear`).
+    """
+    return bool(segment_clear(cost, int(a[0]), int(a[1]), int(b[0]), int(b[1]), float(max_cost)))
 
 
 def smooth_path(
