@@ -43,7 +43,13 @@ from tb_explore.control.base import Observation
 from tb_explore.core.frontier import Frontier, frontier_search
 from tb_explore.core.geometry import angle_diff, wrap_angle
 from tb_explore.core.grid import bump_patch, bump_point
-from tb_explore.core.planning import AStarGrid, costmap, path_length, smooth_path
+from tb_explore.core.planning import (
+    AStarGrid,
+    costmap,
+    load_compiled_kernels,
+    path_length,
+    smooth_path,
+)
 from tb_explore.msgs import BumperEvent, BumperState, OccupancyGrid, Pose2D, Twist
 
 log = logging.getLogger(__name__)
@@ -110,6 +116,7 @@ class FrontierExplorer:
         self.cfg = cfg
         self.limits = limits
         self.rng = rng
+        load_compiled_kernels()
         self._state = "start"
         self._done = False
         self.done_time: float | None = None

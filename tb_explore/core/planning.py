@@ -14,7 +14,12 @@ from itertools import pairwise
 import numpy as np
 
 from tb_explore.core._astar_kernel import astar_search
-from tb_explore.core._grid_kernels import segment_clear, squared_distances, wavefront_rounds
+from tb_explore.core._grid_kernels import (
+    label_rowmajor,
+    segment_clear,
+    squared_distances,
+    wavefront_rounds,
+)
 
 SQRT2 = math.sqrt(2.0)
 Cell = tuple[int, int]
@@ -346,3 +351,18 @@ def smooth_path(
         i = good
     out.extend(path[n:])
     return out
+
+
+def load_compiled_kernels() -> None:
+    """Load (or, the first time after install, compile) every numba kernel now.
+
+    Otherwise that cost (about 0.5 s from numba's cache, seconds when it compiles) falls
+    on the first replan of a run. Called when a strategy that plans is created.
+    """
+    tiny = np.zeros((3, 3), bool)
+    tiny[1, 1] = True
+    wavefront_distance(~tiny, (0, 0))
+    cost = costmap(tiny, tiny, robot_radius_cells=0.5, margin_cells=0.5)
+    AStarGrid(cost).path((0, 0), (2, 2))
+    line_of_sight(cost, (0, 0), (2, 2), 10.0)
+    label_rowmajor(tiny, True)
