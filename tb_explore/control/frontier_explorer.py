@@ -692,6 +692,22 @@ class FrontierExplorer:
         cand.cost = self._frontier_cost(pose, cand.frontier, path_length(path) * self._res, turn)
         return True
 
+    def _switch_margin(self, current: _Candidate) -> float:
+        """How much cheaper than the current goal a new one must be to take over."""
+        return (1.0 - self.cfg.commit_ratio) * abs(current.cost) + self.cfg.switch_margin
+
+    def _can_prune(self) -> bool:
+        """Lower bounds hold only when distance and turns never lower a cost."""
+        return self.cfg.distance_weight >= 0.0 and self.cfg.turn_weight >= 0.0
+
+    def _lower_bound(self, maps: _Maps, cand: _Candidate) -> float:
+        """The least cost a candidate's plan can have: an octile path, no turn."""
+        dr = abs(cand.target[0] - maps.robot[0])
+        dc = abs(cand.target[1] - maps.robot[1])
+        octile = max(dr, dc) + (math.sqrt(2.0) - 1.0) * min(dr, dc)  # [cells]
+        gain = min(cand.frontier.size * self._res, self.cfg.max_gain)
+        return self.cfg.distance_weight * octile * self._res - self.cfg.gain_weight * gain
+
     def _replan(self, obs: Observation, pose: Pose2D, force: bool) -> str:
         """Search frontiers and (re)choose the goal. Returns 'ok', 'none' or 'blocked'."""
         self._next_plan = obs.stamp + self.cfg.replan_period
@@ -752,27 +768,42 @@ class FrontierExplorer:
                 if d <= best_d:
                     best_d = d
                     current = k
+        if current is not None and not self._evaluate(maps, pose, current):
+            current = None
+        # With a current goal, a candidate whose cost cannot drop below the switching
+        # threshold even on a straight path is not planned: it could never be chosen.
+        threshold = math.inf  # [cost] no current goal: plan every candidate
+        if current is not None and self._can_prune():
+            threshold = current.cost - self._switch_margin(current)
         evaluated: list[_Candidate] = []
+        planned = 0
         for k in cands:
-            if len(evaluated) >= self.cfg.candidates_planned:
+            if planned >= self.cfg.candidates_planned:
                 break
-            if self._evaluate(maps, pose, k):
+            if k is current:
                 evaluated.append(k)
+                planned += 1
+            elif self._lower_bound(maps, k) >= threshold:
+                planned += 1  # counted as planned: it could only lose to the current goal
+            elif self._evaluate(maps, pose, k):
+                evaluated.append(k)
+                planned += 1
             else:
                 tx, ty = self._world(k.target[0] + maps.r0, k.target[1] + maps.c0)
                 self._blacklist_point(obs.stamp, tx, ty, "no path")
-        if current is not None and current.path is None and not self._evaluate(maps, pose, current):
-            current = None
         if not evaluated and current is None:
             self._goal = None
             return "unplannable"
         best = min(evaluated, key=lambda k: (k.cost, k.target)) if evaluated else current
         assert best is not None
         choice = best
-        if current is not None and current.path is not None and best is not current:
-            margin = (1.0 - self.cfg.commit_ratio) * abs(current.cost) + self.cfg.switch_margin
-            if not best.cost < current.cost - margin:
-                choice = current
+        if (
+            current is not None
+            and current.path is not None
+            and best is not current
+            and not best.cost < current.cost - self._switch_margin(current)
+        ):
+            choice = current
         self._commit(obs, maps, pose, choice, keep=choice is current and goal is not None)
         return "ok"
 
