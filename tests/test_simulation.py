@@ -214,6 +214,34 @@ def test_real_pybullet_warning_is_logged(caplog: pytest.LogCaptureFixture) -> No
     assert "URDF_GEOM_PLANE" in caplog.text
 
 
+def test_capture_reports_each_block_once_and_restores_the_descriptors(
+    caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """Each capture reads back only what its own block wrote; fds 1 and 2 come back intact."""
+    import ctypes
+    import os
+
+    from tb_explore.sim.quiet import captured
+
+    libc = ctypes.CDLL(None)
+    with caplog.at_level("WARNING", logger="tb_explore.sim.pybullet"):
+        with captured():
+            libc.printf(b"b3Warning: cannot find first.obj\n")  # buffered C stdio
+            os.write(2, b"error: second thing failed\n")
+        first = caplog.text
+        caplog.clear()
+        with captured():
+            pass  # nothing written: nothing read back
+        assert caplog.text == ""
+        with captured(), captured():  # nested: the outer block captures
+            os.write(1, b"missing third.png\n")
+        third = caplog.text
+    assert "first.obj" in first and "second thing" in first
+    assert "third.png" in third and "first.obj" not in third
+    os.write(1, b"after\n")
+    assert capfd.readouterr().out == "after\n"
+
+
 def run_tool(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, str(REPO / "tools" / args[0]), *args[1:]],
@@ -310,3 +338,49 @@ def test_meshes_multi_shape_links_and_dynamic_models(make_sim, tmp_path: Path) -
     crate = next(b for b, n in sim.built.names.items() if n == "crate/link")
     (x, _, _), _ = pybullet.getBasePositionAndOrientation(crate, physicsClientId=sim.client)
     assert x > 0.7  # pushed along
+
+
+def _reference_view_matrix(position: np.ndarray, rotation: np.ndarray) -> list[float]:
+    """The view matrix as first written (column_stack / eye): the fast one must equal it."""
+    forward, left, up = rotation[:, 0], rotation[:, 1], rotation[:, 2]
+    gl = np.column_stack((-left, up, -forward))
+    v = np.eye(4)
+    v[:3, :3] = gl.T
+    v[:3, 3] = -gl.T @ np.asarray(position, dtype=float)
+    return v.T.ravel().tolist()
+
+
+def test_view_matrix_is_bit_identical_to_the_reference() -> None:
+    """Every float of the view matrix equals the straightforward construction, bit for bit."""
+    from tb_explore.sim.camera import mount_rotation, view_matrix
+    from tb_explore.sim.quiet import pybullet
+
+    rng = np.random.default_rng(4)
+    for _ in range(500):
+        quat = rng.normal(size=4)
+        rot = np.asarray(pybullet.getMatrixFromQuaternion(quat / np.linalg.norm(quat)))
+        rot = rot.reshape(3, 3) @ mount_rotation(0.0, rng.uniform(-0.1, 0.1))
+        pos = rng.uniform(-5.0, 5.0, 3)
+        got, want = view_matrix(pos, rot), _reference_view_matrix(pos, rot)
+        assert np.array_equal(np.array(got).view(np.int64), np.array(want).view(np.int64))
+
+
+def test_true_twist_is_bit_identical_to_the_numpy_formula(make_sim) -> None:
+    """The plain-float ground-truth twist equals lin + ang x arm computed with np.cross."""
+    from tb_explore.sim.quiet import pybullet
+
+    sim = make_sim(arena_world(), start=Pose2D(-1.0, 0.2, 0.4))
+    checked = 0
+    for k in range(40):
+        sim.apply(Twist.from_vw(0.25 if k % 10 < 7 else -0.1, 0.5 if k % 6 < 3 else -0.4))
+        sim.advance(0.1)
+        lin, ang = pybullet.getBaseVelocity(sim.body, physicsClientId=sim.client)
+        com, _ = pybullet.getBasePositionAndOrientation(sim.body, physicsClientId=sim.client)
+        pos, orn = sim._footprint()
+        vel = np.asarray(lin) + np.cross(ang, np.subtract(pos, com))
+        yaw = math.atan2(2.0 * (orn[3] * orn[2] + orn[0] * orn[1]),
+                         1.0 - 2.0 * (orn[1] ** 2 + orn[2] ** 2))  # fmt: skip
+        want = (float(vel[0] * math.cos(yaw) + vel[1] * math.sin(yaw)), float(ang[2]))
+        assert sim.true_twist() == want
+        checked += want[0] != 0.0
+    assert checked > 30

@@ -23,6 +23,8 @@ from tb_explore.msgs import CameraInfo, DepthImage, Header
 from tb_explore.sim.quiet import pybullet
 
 FRAME_ID = "camera_depth_frame"
+_GL_AXES = [1, 2, 0]  # camera axes (left, up, forward) -> OpenGL (x, y, -z) ...
+_GL_SIGNS = np.array([-1.0, 1.0, -1.0])  # ... with these signs
 
 
 def camera_info(cfg: CameraConfig) -> CameraInfo:
@@ -56,12 +58,12 @@ def view_matrix(position: np.ndarray, rotation: np.ndarray) -> list[float]:
 
     ``rotation`` has the camera frame's axes as columns, in world coordinates.
     """
-    forward, left, up = rotation[:, 0], rotation[:, 1], rotation[:, 2]
-    gl = np.column_stack((-left, up, -forward))  # OpenGL camera: x right, y up, looks along -z
-    v = np.eye(4)
-    v[:3, :3] = gl.T
-    v[:3, 3] = -gl.T @ np.asarray(position, dtype=float)
-    return v.T.ravel().tolist()
+    # OpenGL camera: x right, y up, looks along -z; columns (-left, up, -forward), C order
+    gl = np.empty((3, 3))
+    np.multiply(np.asarray(rotation, dtype=float)[:, _GL_AXES], _GL_SIGNS, out=gl)
+    t = (-gl.T @ np.asarray(position, dtype=float)).tolist()
+    r0, r1, r2 = gl.tolist()  # the rows of gl are the columns of the view's rotation gl.T
+    return [*r0, 0.0, *r1, 0.0, *r2, 0.0, *t, 1.0]
 
 
 def mount_rotation(yaw: float, pitch: float) -> np.ndarray:

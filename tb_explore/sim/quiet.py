@@ -19,7 +19,7 @@ import re
 import sys
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable
 
 log = logging.getLogger("tb_explore.sim.pybullet")
 
@@ -36,29 +36,51 @@ _LOCATION = re.compile(r"^(b3Warning|b3Error)\[.*\]:?\s*$")
 
 _lock = threading.Lock()
 _depth = 0
-_libc: ctypes.CDLL | None = None
-_tmp = None  # one capture file per process, reused
+_tmp = None  # one capture file per process, reused (only its descriptor is used)
+_flush: Callable[[], None] | None = None  # flushes C stdio's stdout and stderr
 
 
-def _capture_file():
-    """The (emptied) capture file."""
+def _capture_fd() -> int:
+    """The descriptor of the capture file (empty, at offset 0, between captures)."""
     global _tmp
     if _tmp is None:
         _tmp = tempfile.TemporaryFile()  # noqa: SIM115  (kept open for the process, reused)
-    _tmp.seek(0)
-    _tmp.truncate()
-    return _tmp
+    return _tmp.fileno()
+
+
+def _make_flush() -> Callable[[], None]:
+    """A function flushing C stdio's stdout and stderr (all streams where they have no name).
+
+    ``fflush(NULL)`` walks and locks every open stream (about 7 us here); flushing the two
+    streams that write to descriptors 1 and 2 is all a capture needs.
+    """
+    try:
+        libc = ctypes.CDLL(None)
+    except OSError:  # pragma: no cover - exotic platforms
+        return lambda: None
+    fflush = libc.fflush
+    fflush.argtypes = [ctypes.c_void_p]
+    for names in (("stdout", "stderr"), ("__stdoutp", "__stderrp")):  # glibc/musl, BSD/macOS
+        try:
+            out, err = (ctypes.c_void_p.in_dll(libc, name).value for name in names)
+        except ValueError:
+            continue
+        if out and err:
+
+            def flush_two(out: int = out, err: int = err) -> None:
+                fflush(out)
+                fflush(err)
+
+            return flush_two
+    return lambda: fflush(None)  # pragma: no cover - no stream symbols
 
 
 def _flush_c_stdio() -> None:
     """Flush C stdio buffers so nothing buffered escapes after the descriptors are restored."""
-    global _libc
-    try:
-        if _libc is None:
-            _libc = ctypes.CDLL(None)
-        _libc.fflush(None)
-    except (OSError, AttributeError):  # pragma: no cover - exotic platforms
-        pass
+    global _flush
+    if _flush is None:
+        _flush = _make_flush()
+    _flush()
 
 
 def report(text: str) -> list[str]:
@@ -80,47 +102,76 @@ def report(text: str) -> list[str]:
     return problems
 
 
-@contextlib.contextmanager
-def captured(verbose: bool = False) -> Iterator[None]:
-    """Capture fds 1 and 2 for the block (no-op when verbose, nested or off the main thread)."""
-    global _depth
-    if verbose or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    with _lock:
-        nested = _depth > 0
-        _depth += 1
-    if nested:
+class captured:  # noqa: N801  (used like the function it replaced: ``with captured():``)
+    """Capture fds 1 and 2 for the block (no-op when verbose, nested or off the main thread).
+
+    A class rather than a generator context manager: it is entered once per ``advance``
+    (10 times per simulated second), so its cost counts; nothing is read back unless
+    something was written.
+    """
+
+    __slots__ = ("_on", "_saved")
+
+    def __init__(self, verbose: bool = False) -> None:
+        self._on = not verbose and threading.current_thread() is threading.main_thread()
+        self._saved: tuple[int, int] | None = None
+
+    def __enter__(self) -> None:
+        global _depth
+        if not self._on:
+            return
+        with _lock:
+            nested = _depth > 0
+            _depth += 1
+        if nested:
+            return
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        _flush_c_stdio()
+        fd = _capture_fd()
+        saved = (os.dup(1), os.dup(2))
+        self._saved = saved
         try:
-            yield
-        finally:
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+        except BaseException:
+            self._restore()
+            raise
+
+    def __exit__(self, *exc: object) -> None:
+        if self._on:
+            self._restore()
+
+    def _restore(self) -> None:
+        global _depth
+        saved = self._saved
+        self._saved = None
+        if saved is None:  # nested (or entered off): only the depth to undo
             with _lock:
                 _depth -= 1
-        return
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    _flush_c_stdio()
-    tmp = _capture_file()
-    saved = (os.dup(1), os.dup(2))
-    try:
-        os.dup2(tmp.fileno(), 1)
-        os.dup2(tmp.fileno(), 2)
+            return
         try:
-            yield
-        finally:
             _flush_c_stdio()
             os.dup2(saved[0], 1)
             os.dup2(saved[1], 2)
-    finally:
-        os.close(saved[0])
-        os.close(saved[1])
-        with _lock:
-            _depth -= 1
-        tmp.seek(0)
-        text = tmp.read().decode("utf-8", errors="replace")
-        if text:
-            report(text)
+        finally:
+            os.close(saved[0])
+            os.close(saved[1])
+            with _lock:
+                _depth -= 1
+            fd = _capture_fd()
+            size = os.lseek(fd, 0, os.SEEK_CUR)  # fds 1 and 2 shared this offset
+            if size > 0:
+                os.lseek(fd, 0, os.SEEK_SET)
+                chunks = []
+                while len(got := os.read(fd, 1 << 16)) > 0:
+                    chunks.append(got)
+                os.lseek(fd, 0, os.SEEK_SET)
+                os.ftruncate(fd, 0)
+                text = b"".join(chunks).decode("utf-8", errors="replace")
+                if text:
+                    report(text)
 
 
 with captured():

@@ -338,34 +338,38 @@ class Simulation:
         c = self._client
         clock = time.perf_counter
         physics = 0.0
+        sensors = 0.0
+        next_bumper = _nth(self._bumper_n, self._bumper_period)
+        next_scan = _nth(self._scan_n, self._scan_period)
         with captured(self.verbose):
             while self._step < target:
-                next_bumper = _nth(self._bumper_n, self._bumper_period)
-                next_scan = _nth(self._scan_n, self._scan_period)
                 stop = min(target, next_bumper, next_scan)
-                timeout = self._cmd_step + self._timeout_steps + 1
-                if self._cmd_active:
-                    stop = min(stop, timeout)
+                timeout = self._cmd_step + self._timeout_steps + 1 if self._cmd_active else -1
+                if 0 <= timeout < stop:
+                    stop = timeout
                 t0 = clock()
                 for _ in range(stop - self._step):
                     step(c)
                 physics += clock() - t0
                 self._step = stop
-                if self._cmd_active and stop == timeout:
+                if stop == timeout:
                     self._cmd_active = False
                     self._set_wheels(0.0, 0.0)
                 if stop == next_bumper:
                     t0 = clock()
                     self._bumper_n += 1
+                    next_bumper = _nth(self._bumper_n, self._bumper_period)
                     self._update_odom()
                     self._sample_bumpers()
-                    self._t_sensors += clock() - t0
+                    sensors += clock() - t0
                 if stop == next_scan:
                     self._scan_n += 1
+                    next_scan = _nth(self._scan_n, self._scan_period)
                     self._take_scan()
             if self._odom_step != self._step:
                 self._update_odom()
         self._t_physics += physics
+        self._t_sensors += sensors
 
     def timings(self) -> dict[str, float]:
         """Wall time [s] spent so far in physics, rendering, depth to scan and sensors."""
@@ -396,12 +400,13 @@ class Simulation:
         """Ground truth (forward speed of base_footprint [m/s], yaw rate [rad/s])."""
         p = pybullet
         lin, ang = p.getBaseVelocity(self.body, physicsClientId=self._client)
-        com, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self._client)
-        pos, orn = self._footprint()
-        arm = np.subtract(pos, com)
-        vel = np.asarray(lin) + np.cross(ang, arm)
+        com, com_orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self._client)
+        pos, orn = p.multiplyTransforms(com, com_orn, *self._inertial_inv)  # = _footprint()
+        ax, ay, az = pos[0] - com[0], pos[1] - com[1], pos[2] - com[2]  # [m] CoM -> footprint
+        vx = lin[0] + (ang[1] * az - ang[2] * ay)  # lin + ang x arm, as np.cross does it
+        vy = lin[1] + (ang[2] * ax - ang[0] * az)
         yaw = _yaw_of(orn)
-        return float(vel[0] * math.cos(yaw) + vel[1] * math.sin(yaw)), float(ang[2])
+        return float(vx * math.cos(yaw) + vy * math.sin(yaw)), float(ang[2])
 
     # ------------------------------------------------------------------ odometry
     def _read_encoders(self) -> tuple[float, float, float, float]:
@@ -474,6 +479,8 @@ class Simulation:
         floor = self.built.floor
         gap = bcfg.release_gap
         pts = [pt for pt in pts if pt[8] <= gap and pt[2] not in floor]
+        if not pts and not (self._pressed[0] or self._pressed[1] or self._pressed[2]):
+            return  # nothing touches and nothing was pressed: no event (the usual case)
         hits: list[tuple[float, float] | None] = [None, None, None]  # (bearing, distance)
         if pts:
             pos, orn = self._footprint()
