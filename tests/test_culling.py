@@ -371,3 +371,16 @@ def test_occlusion_kernel_matches_a_plain_computation(make_sim) -> None:
             want_guess[i] = hidden and g < limit - 0.05
         assert reveal[:count].tolist() == want_reveal
         np.testing.assert_array_equal(guess, want_guess)
+
+
+def test_tiny_near_plane_turns_per_view_culling_off(make_sim) -> None:
+    """With clip_near under a millimetre the view's margin plane would sit behind the camera:
+    the culler then classifies nothing per view (and the band still matches)."""
+    cfg = Config()
+    cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, clip_near=0.001))
+    world = cluttered_world()
+    plain = make_sim(world, config=cfg, shortcuts=Shortcuts.none())
+    cut = make_sim(world, config=cfg)
+    assert not cut._culler._per_view
+    for pose in poses(3):
+        np.testing.assert_array_equal(band_at(plain, pose), band_at(cut, pose))

@@ -63,13 +63,13 @@ N_CONSTANTS = 24
 EDGES = np.array([(a, a | b) for a in range(8) for b in (4, 2, 1) if not a & b], dtype=np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _nearest(z: float, k: np.ndarray) -> float:
     """The nearest depth [m] the renderer may report for a surface at true z-depth ``z``."""
     return z * (1.0 - k[K_DEPTH_REL]) - k[K_DEPTH_MARGIN]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def classify(
     corners: np.ndarray,  # (n, 8, 3) [m] world corners of each part's box
     pos: np.ndarray,  # (3,) [m] camera position
@@ -214,7 +214,7 @@ def classify(
     return changes
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _plane_hidden(
     plane: np.ndarray, pos: np.ndarray, rot: np.ndarray, rays: np.ndarray, k: np.ndarray
 ) -> bool:
@@ -234,7 +234,7 @@ def _plane_hidden(
     return _nearest(height / worst, k) >= k[K_MAX_DEPTH]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def occlusion(
     buf: np.ndarray,  # (rows, w) raw depth buffer of the band (0..1)
     c0: np.ndarray,  # (n,) int64 first column of each part
@@ -286,7 +286,7 @@ def occlusion(
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def floors(
     planes: np.ndarray,
     pos: np.ndarray,

@@ -132,7 +132,9 @@ class BandCuller:
         ).T  # (3, 4): the band's corner rays (forward, left, up), forward = 1
         self._k = self._kernel_constants()
         self._shown = np.ones(n, dtype=bool)  # what PyBullet currently draws
-        self._per_view = shortcuts.far or shortcuts.occluded  # classify parts at each render
+        # classify parts at each render (the view's near plane, less its margin, must lie
+        # ahead of the camera: always, unless clip_near is under a millimetre)
+        self._per_view = (shortcuts.far or shortcuts.occluded) and self._near_in > CLIP_TOL
         self._guess_hidden = np.zeros(n, dtype=bool)
         self._guess_next = np.zeros(n, dtype=bool)  # scratch: the next guess
         self._duplicate = np.zeros(n, dtype=bool)  # same corners as an earlier part
