@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tb_explore.config import MapperConfig
-from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, grid_masks
+from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_patch, grid_masks
 from tb_explore.msgs import Header, LaserScan, Pose2D
 
 N_BEAMS = 640
@@ -255,3 +255,153 @@ def test_incremental_msg_equals_full_recompute() -> None:
         if first is None:
             first, first_copy = msg, msg.data.copy()
     assert np.array_equal(first.data, first_copy)
+
+
+class ReferenceMapper:
+    """The mapper's beam rules written plainly (whole-grid masks, one level at a time):
+    what ``OccupancyMapper.update`` must reproduce bit for bit."""
+
+    def __init__(self, cfg: MapperConfig, center: tuple[float, float] = (0.0, 0.0)) -> None:
+        fast = OccupancyMapper(cfg, center)  # same layout and origin
+        self.cfg, self.res, self.shape, self.origin = cfg, fast.resolution, fast.shape, fast.origin
+        self.log_odds = np.zeros(self.shape, np.float32)
+        self.observed = np.zeros(self.shape, bool)
+        self.bumped = np.zeros(self.shape, bool)
+
+    def update(self, scan: LaserScan, pose: Pose2D) -> None:
+        cfg, res, (h, w) = self.cfg, self.res, self.shape
+        ranges = np.asarray(scan.ranges, np.float64)
+        nb = ranges.size
+        if nb == 0:
+            return
+        with np.errstate(invalid="ignore"):
+            usable = ~np.isnan(ranges) & (ranges >= scan.range_min)
+            hit = usable & np.isfinite(ranges) & (ranges <= cfg.usable_range)
+        theta = pose.theta + (scan.angle_min + scan.angle_increment * np.arange(nb))
+        dx, dy = np.cos(theta), np.sin(theta)
+        sx, sy = (pose.x - self.origin[0]) / res, (pose.y - self.origin[1]) / res
+        lc = np.where(usable, np.where(hit, ranges + cfg.hit_push, cfg.usable_range), 0.0) / res
+        t0, t1 = np.zeros(nb), lc.copy()  # slab clipping to the map
+        for s, d, hi in ((sx, dx, w), (sy, dy, h)):
+            inside = 0.0 <= s < hi
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ta, tb = (0.0 - s) / d, (hi - 1e-6 - s) / d
+            par = d == 0.0
+            t0 = np.maximum(t0, np.where(par, -np.inf if inside else np.inf, np.minimum(ta, tb)))
+            t1 = np.minimum(t1, np.where(par, np.inf if inside else -np.inf, np.maximum(ta, tb)))
+        hit_mask = np.zeros(self.shape, bool)
+        for i in np.flatnonzero(hit & (t1 >= lc)):
+            ex = int(np.floor(sx + dx[i] * lc[i]))
+            ey = int(np.floor(sy + dy[i] * lc[i]))
+            if 0 <= ex < w and 0 <= ey < h:
+                hit_mask[ey, ex] = True
+        end = np.where(usable & (t1 > t0), t1, 0.0)
+        if 0.0 <= sx < w and 0.0 <= sy < h:  # grouped beams, coarsest level first
+            va, vb, vth, parent = [], [], [], None
+            for s in (16, 8, 4, 2, 1):
+                g0 = np.arange(0, nb, s)
+                g1 = np.minimum(g0 + s, nb) - 1
+                if s > 1:
+                    with np.errstate(divide="ignore"):
+                        reach = 0.5 / ((g1 - g0 + 1) * abs(scan.angle_increment))
+                    stop = np.minimum(np.minimum.reduceat(end, g0), reach)
+                else:
+                    stop = end
+                start = np.zeros(g0.size) if parent is None else parent[g0]
+                stop = np.maximum(stop, start)
+                va.append(start)
+                vb.append(stop)
+                vth.append(0.5 * (theta[g0] + theta[g1]))
+                parent = np.repeat(stop, g1 - g0 + 1)
+            va, vb, vth = np.concatenate(va), np.concatenate(vb), np.concatenate(vth)
+        else:
+            va, vb, vth = np.maximum(t0, 0.0), end, theta
+        counts = np.ceil(np.maximum(vb - va, 0.0) / 0.5).astype(np.int64)
+        which = np.repeat(np.arange(counts.size), counts)
+        first = np.cumsum(counts) - counts
+        t = 0.5 * np.arange(counts.sum(), dtype=np.float64) + (va - 0.5 * first)[which]
+        ix = np.clip((sx + t * np.cos(vth)[which]).astype(np.int32), 0, w - 1)
+        iy = np.clip((sy + t * np.sin(vth)[which]).astype(np.int32), 0, h - 1)
+        touched = np.zeros(self.shape, bool)
+        touched[iy, ix] = True
+        free = touched & ~hit_mask
+        if cfg.bump_sticky:
+            free &= ~self.bumped
+        self.log_odds[free] = np.maximum(self.log_odds[free] + cfg.l_free, cfg.l_min)
+        self.log_odds[hit_mask] = np.minimum(self.log_odds[hit_mask] + cfg.l_occ, cfg.l_max)
+        self.observed |= free | hit_mask
+
+    def mark_bump(self, pose: Pose2D, direction: float, radius: float = 0.178) -> None:
+        """A bumper hit without contact point at ``direction`` [rad] (as the mapper's)."""
+        point = (radius * math.cos(direction), radius * math.sin(direction))
+        pts = bump_patch(pose, point, self.cfg.bump_halfwidth, 0.0, self.res)
+        c = np.floor((pts[:, 0] - self.origin[0]) / self.res).astype(np.int64)
+        r = np.floor((pts[:, 1] - self.origin[1]) / self.res).astype(np.int64)
+        ok = (r >= 0) & (r < self.shape[0]) & (c >= 0) & (c < self.shape[1])
+        cells = np.zeros(self.shape, bool)
+        cells[r[ok], c[ok]] = True
+        self.log_odds[cells] = np.minimum(self.log_odds[cells] + self.cfg.l_bump, self.cfg.l_max)
+        self.observed |= cells
+        self.bumped |= cells
+
+    def grid_values(self) -> np.ndarray:
+        p = (1.0 / (1.0 + np.exp(-self.log_odds))).astype(np.float32)
+        values = np.rint(p * 100.0).astype(np.int8)
+        values[~self.observed] = -1
+        return values
+
+
+def random_scan(rng: np.random.Generator, n: int, inc: float) -> LaserScan:
+    """Ranges [m] of every kind: NaN, +inf, too short, beyond the usable range, ordinary."""
+    r = rng.uniform(0.2, 7.5, n)
+    r[rng.random(n) < 0.1] = np.nan
+    r[rng.random(n) < 0.05] = np.inf
+    r[rng.random(n) < 0.05] = rng.uniform(0.45, 0.5)  # close walls
+    a_min = -0.5 * inc * (n - 1)
+    rr = r.astype(np.float32)
+    return LaserScan(Header(), a_min, a_min + inc * (n - 1), inc, 0.0, 0.1, 0.45, 10.0, rr)
+
+
+@pytest.mark.parametrize(
+    ("n_beams", "inc", "size", "spread"),
+    [
+        (640, INC, 16.0, 3.0),  # the Kinect scan in the middle of the map
+        (640, INC, 8.0, 5.0),  # beams leaving the map, sensors near and beyond its border
+        (100, 0.01, 6.0, 4.0),  # a beam count that is no multiple of the groups
+        (37, -0.02, 8.0, 3.0),  # clockwise beams
+        (1, 0.0, 8.0, 2.0),
+    ],
+)
+def test_update_bit_identical_to_plain_reference(
+    n_beams: int, inc: float, size: float, spread: float
+) -> None:
+    """Log-odds, observed cells and the OccupancyGrid values equal the plain reference's
+    exactly, scan after scan, bumps included."""
+    rng = np.random.default_rng(n_beams)
+    cfg = MapperConfig(size=size)
+    fast = OccupancyMapper(cfg, center=(0.31, -0.12))
+    ref = ReferenceMapper(cfg, center=(0.31, -0.12))
+    for k in range(40):
+        pose = Pose2D(*rng.uniform(-spread, spread, 2), rng.uniform(-math.pi, math.pi))
+        scan = random_scan(rng, n_beams, inc)
+        if k == 5:  # nothing usable at all
+            scan = LaserScan(Header(), 0.0, 0.0, inc, 0.0, 0.1, 0.45, 10.0, scan.ranges * np.nan)
+        fast.update(scan, pose)
+        ref.update(scan, pose)
+        if k % 6 == 2:
+            fast.mark_bump(pose, None, 0.178, BUMPER_DIRECTIONS[k % 3])
+            ref.mark_bump(pose, BUMPER_DIRECTIONS[k % 3])
+        assert np.array_equal(fast.log_odds.view(np.int32), ref.log_odds.view(np.int32)), k
+        assert np.array_equal(fast.observed, ref.observed), k
+        assert np.array_equal(fast.to_msg(0.0).data, ref.grid_values()), k
+
+
+def test_grid_values_equal_the_probability_formula() -> None:
+    """The in-place int8 conversion equals round(100 p) of the float32 probabilities for a
+    million log-odds values (every value a mapper can hold lies in [l_min, l_max])."""
+    from tb_explore.core.grid import _grid_values, _probabilities
+
+    lo = np.linspace(-6.0, 6.0, 1_000_001, dtype=np.float32)
+    lo = np.concatenate([lo, np.float32([-4.0, 4.0, 0.0, -0.0, 0.85, -0.4, 3.0])])
+    expected = np.rint(_probabilities(lo) * 100.0).astype(np.int8)
+    assert np.array_equal(_grid_values(lo), expected)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -71,6 +72,57 @@ def bump_patch(
     return to_world_array(pose, local)
 
 
+@dataclass(frozen=True)
+class _Fan:
+    """What every scan with the same beams (count, first angle, increment) shares: the
+    beam angles and the layout of the sample lines.
+
+    Lines, in order: the groups of 16 adjacent beams, of 8, 4 and 2 (the coarse lines,
+    each level counted as if the beams were padded to a multiple of 16), then the single
+    beams. A padded group (no real beam) gets a reach of 0, so it never gets a sample.
+    """
+
+    angles: np.ndarray  # [rad] (nb,) beam angles in the sensor frame
+    padded: int  # beams rounded up to a multiple of 16
+    levels: tuple[tuple[int, int], ...]  # line index range of each coarse level, 16 first
+    reach: np.ndarray  # [cells] (coarse,) range where a group's fan is half a cell wide
+    ends: np.ndarray  # (2, coarse) first and last beam of each group
+    parents: tuple[np.ndarray, ...]  # line index of the parent group, levels 8, 4, 2, 1
+
+    @property
+    def coarse(self) -> int:
+        """Number of coarse lines."""
+        return self.levels[-1][1]
+
+    @staticmethod
+    def build(nb: int, angle_min: float, inc: float) -> _Fan:
+        """The tables for ``nb`` beams from ``angle_min`` every ``inc`` [rad]."""
+        padded = -(-nb // 16) * 16
+        levels, reach, ends, parents = [], [], [], []
+        offset = 0
+        for s in (16, 8, 4, 2):
+            g0 = np.arange(0, padded, s)
+            g1 = np.minimum(g0 + s, nb) - 1
+            real = g0 < nb
+            width = (g1 - g0 + 1) * abs(inc)  # [rad] angular width of the group
+            with np.errstate(divide="ignore"):
+                reach.append(np.where(real, 0.5 / np.where(real, width, 1.0), 0.0))
+            ends.append(np.minimum(np.stack([g0, g1]), nb - 1))
+            if levels:
+                parents.append(levels[-1][0] + np.arange(g0.size) // 2)
+            levels.append((offset, offset + g0.size))
+            offset += g0.size
+        parents.append(levels[-1][0] + np.arange(nb) // 2)
+        return _Fan(
+            angles=angle_min + inc * np.arange(nb),
+            padded=padded,
+            levels=tuple(levels),
+            reach=np.concatenate(reach),
+            ends=np.concatenate(ends, axis=1),
+            parents=tuple(parents),
+        )
+
+
 def _logit(p: float) -> float:
     return math.log(p / (1.0 - p))
 
@@ -97,8 +149,11 @@ class OccupancyMapper:
         self.bumped = np.zeros(self.shape, bool)  # marked by a bumper hit
         self._l_occ_thr = _logit(cfg.occupied_threshold)
         self._l_free_thr = _logit(cfg.free_threshold)
-        self._touched = np.zeros(n * n + 1, bool)  # scratch, last slot = "dropped"
-        self._hit = np.zeros(n * n + 1, bool)
+        # Scratch: sampled-cell marks (all False between scans), half-cell steps [cells].
+        self._touched = np.zeros(n * n, bool)
+        self._bumped_cells = np.zeros(0, np.intp)  # flat indices where ``bumped``
+        self._steps = np.zeros(0)
+        self._fans: dict[tuple[int, float, float], _Fan] = {}
         # OccupancyGrid values (-1 never observed, else round(p * 100)), kept up to date at
         # the cells each update touches, so ``to_msg`` is a copy instead of a full pass.
         self._data = np.full(self.shape, -1, np.int8)
@@ -141,6 +196,8 @@ class OccupancyMapper:
         half a cell, and only up to the group's shortest beam; finer groups and finally
         the single beams take over beyond. The lines stay at most half a cell apart, so
         every cell inside the beam fan still gets a sample, at a third of the cost.
+
+        Only the cells the scan touches are visited (no pass over the whole grid).
         """
         cfg = self.cfg
         ranges = np.asarray(scan.ranges, dtype=np.float64)
@@ -149,67 +206,139 @@ class OccupancyMapper:
             return
         res = self.resolution
         h, w = self.shape
-        angles = scan.angle_min + scan.angle_increment * np.arange(nb)
-        with np.errstate(invalid="ignore"):
-            usable = ~np.isnan(ranges) & (ranges >= scan.range_min)
-            hit = usable & np.isfinite(ranges) & (ranges <= cfg.usable_range)
-        if not usable.any():
-            return
-        theta = sensor_pose.theta + angles  # [rad] world beam directions
-        dx, dy = np.cos(theta), np.sin(theta)
+        fan = self._fan(nb, float(scan.angle_min), float(scan.angle_increment))
+        nc, nl = fan.coarse, fan.coarse + nb
+        # Directions [rad] of the lines: a group's runs along the mean of its first and
+        # last beams' directions, a single beam's along the beam.
+        direction = np.empty(nl)
+        theta = direction[nc:]  # world beam directions
+        np.add(fan.angles, sensor_pose.theta, out=theta)
+        mean = theta.take(fan.ends)
+        np.add(mean[0], mean[1], out=direction[:nc])
+        direction[:nc] *= 0.5
+        # Per line: [0] its samples' offset (filled in ``_sample``), [1], [2] cos and sin
+        # of its direction.
+        lines = np.empty((3, nl))
+        np.cos(direction, out=lines[1])
+        np.sin(direction, out=lines[2])
+        dx, dy = lines[1, nc:], lines[2, nc:]
+        # NaN compares False: usable excludes NaN, hit excludes NaN and +inf.
+        usable = ranges >= scan.range_min
+        hit = usable & (ranges <= cfg.usable_range)
         # Cell units from here on: sensor at (sx, sy), lengths in cells.
         sx = (sensor_pose.x - self.origin[0]) / res
         sy = (sensor_pose.y - self.origin[1]) / res
+        sxy = np.array([[sx], [sy]])
         # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the beam
         # it lands in the cell whose centre is inside the obstacle, not in the free cell
         # in front of it (which would thicken every wall by half a cell on average).
         lc = np.where(usable, np.where(hit, ranges + cfg.hit_push, cfg.usable_range), 0.0) / res
-        t0, t1 = self._clip(sx, sy, dx, dy, lc)
-        dump = h * w  # flat index of the scratch slot that swallows dropped samples
-        touched, hit_mask = self._touched, self._hit
-        touched[:] = False
-        hit_mask[:] = False
-        end_inside = hit & (t1 >= lc)  # the endpoint lies inside the map
-        if end_inside.any():
-            ex = np.floor(sx + dx[end_inside] * lc[end_inside]).astype(np.int64)
-            ey = np.floor(sy + dy[end_inside] * lc[end_inside]).astype(np.int64)
-            ok = (ex >= 0) & (ex < w) & (ey >= 0) & (ey < h)
-            hit_mask[np.where(ok, ey * w + ex, dump)] = True
-        end = np.where(usable & (t1 > t0), t1, 0.0)  # [cells] free up to here
+        # Sensor farther than every beam from each border: no beam leaves the map and
+        # clipping would be the identity (the margin covers rounding).
+        interior = min(sx, sy, w - sx, h - sy) > float(lc.max()) + 2.0
+        cell = lines[1:, nc:] * lc
+        cell += sxy
+        if not interior:  # (inside the map the cast alone floors: coordinates are > 0)
+            np.floor(cell, out=cell)
+        cell = cell.astype(np.intp)
+        if not interior:
+            ok = (cell[0] >= 0) & (cell[0] < w) & (cell[1] >= 0) & (cell[1] < h)
+        flat = cell[1]
+        flat *= w
+        flat += cell[0]
+        if interior:
+            hits = flat[hit]  # flat cells of the endpoints (may repeat)
+            # [cells] free up to here: lc itself when no usable beam can be negative
+            nonneg = scan.range_min >= 0.0 and cfg.hit_push >= 0.0
+            end = lc if nonneg else np.where(lc > 0.0, lc, 0.0)
+            t0 = None
+        else:
+            t0, t1 = self._clip(sx, sy, dx, dy, lc)
+            end_inside = hit & (t1 >= lc)  # the endpoint lies inside the map
+            hits = flat[end_inside & ok]
+            end = np.where(usable & (t1 > t0), t1, 0.0)
         if 0.0 <= sx < w and 0.0 <= sy < h:
-            va, vb, vth = self._virtual_beams(end, theta, abs(scan.angle_increment))
-        else:  # sensor outside the map: plain beams entering the map at t0
-            va, vb, vth = np.maximum(t0, 0.0), end, theta
-        counts = np.ceil(np.maximum(vb - va, 0.0) / 0.5).astype(np.int64)
-        total = int(counts.sum())
-        if total > 0:
-            which = np.repeat(np.arange(counts.size), counts)
-            first = np.cumsum(counts) - counts  # index of each line's first sample
-            t = 0.5 * np.arange(total, dtype=np.float64) + (va - 0.5 * first)[which]
-            # Samples lie inside the map by construction (beams were clipped to it);
-            # the clip only absorbs rounding at the border.
-            ix = (sx + t * np.cos(vth)[which]).astype(np.int32)
-            iy = (sy + t * np.sin(vth)[which]).astype(np.int32)
-            np.clip(ix, 0, w - 1, out=ix)
-            np.clip(iy, 0, h - 1, out=iy)
-            iy *= w
-            iy += ix
-            touched[iy] = True
-        touched[dump] = False
-        hit_mask[dump] = False
-        free = touched[:dump] & ~hit_mask[:dump]
-        if cfg.bump_sticky:
-            free &= ~self.bumped.ravel()
+            starts, stops = self._virtual_beams(fan, end)
+        else:  # sensor outside the map: plain beams entering the map at t0, no groups
+            starts, stops = np.zeros(nl), np.zeros(nl)
+            np.maximum(t0, 0.0, out=starts[nc:])
+            np.maximum(end, starts[nc:], out=stops[nc:])  # stops never before starts
+        # Each touched cell once: endpoints occupied, the others free (bumped cells stay).
+        touched = self._touched
+        span = self._sample(starts, stops, lines, sxy, clip=not interior)
+        if span is None:
+            free_idx = np.zeros(0, np.intp)
+        else:
+            touched[hits] = False
+            if cfg.bump_sticky and self._bumped_cells.size:
+                touched[self._bumped_cells] = False
+            first, last = span
+            free_idx = np.flatnonzero(touched[first:last])
+            touched[first:last] = False
+            free_idx += first
+        nf = free_idx.size
+        cells = np.concatenate([free_idx, hits])
         lo = self.log_odds.ravel()
-        free_idx = np.flatnonzero(free)
-        hit_idx = np.flatnonzero(hit_mask[:dump])
-        lo[free_idx] = np.maximum(lo[free_idx] + cfg.l_free, cfg.l_min)
-        lo[hit_idx] = np.minimum(lo[hit_idx] + cfg.l_occ, cfg.l_max)
-        obs = self.observed.ravel()
-        obs[free_idx] = True
-        obs[hit_idx] = True
-        self._refresh(free_idx)
-        self._refresh(hit_idx)
+        value = lo[cells]
+        value[:nf] += cfg.l_free
+        value[nf:] += cfg.l_occ
+        np.maximum(value[:nf], cfg.l_min, out=value[:nf])
+        np.minimum(value[nf:], cfg.l_max, out=value[nf:])
+        lo[cells] = value  # (a repeated endpoint gets the same value each time)
+        self.observed.ravel()[cells] = True
+        self._data.ravel()[cells] = _grid_values(value)
+
+    def _fan(self, nb: int, angle_min: float, inc: float) -> _Fan:
+        """The scan-geometry tables for ``nb`` beams (cached: every scan has the same)."""
+        key = (nb, angle_min, inc)
+        fan = self._fans.get(key)
+        if fan is None:
+            fan = _Fan.build(nb, angle_min, inc)
+            self._fans[key] = fan
+        return fan
+
+    def _sample(
+        self,
+        starts: np.ndarray,
+        stops: np.ndarray,
+        lines: np.ndarray,
+        sxy: np.ndarray,
+        clip: bool,
+    ) -> tuple[int, int] | None:
+        """Mark in ``_touched`` the cells of the samples every half cell from ``starts`` to
+        ``stops`` [cells] along each line (directions in ``lines[1:]``) from the sensor
+        ``sxy``; the flat index range [first, last) holding them, None without samples."""
+        h, w = self.shape
+        counts = stops - starts  # >= 0: no line stops before it starts
+        counts /= 0.5
+        np.ceil(counts, out=counts)
+        counts = counts.astype(np.intp)
+        total = int(counts.sum())
+        if total == 0:
+            return None
+        if total > self._steps.size:
+            self._steps = 0.5 * np.arange(2 * total, dtype=np.float64)
+        first = np.cumsum(counts)
+        first -= counts  # index of each line's first sample
+        # Sample k (counted over all lines) of line j lies 0.5 k + starts[j] - 0.5 first[j]
+        # [cells] along it.
+        off = lines[0]
+        np.multiply(first, 0.5, out=off)
+        np.subtract(starts, off, out=off)
+        samples = np.repeat(lines, counts, axis=1)
+        t = samples[0]
+        t += self._steps[:total]
+        xy = samples[1:]
+        xy *= t
+        xy += sxy
+        cell = xy.astype(np.intp)  # truncated towards zero (intp: what indexing needs)
+        if clip:  # samples lie inside the map by construction; this absorbs rounding
+            np.clip(cell, 0, np.array([[w - 1], [h - 1]]), out=cell)
+        flat = cell[1]
+        flat *= w
+        flat += cell[0]
+        self._touched[flat] = True
+        return int(flat.min()), int(flat.max()) + 1
 
     def _clip(
         self, sx: float, sy: float, dx: np.ndarray, dy: np.ndarray, lc: np.ndarray
@@ -232,27 +361,34 @@ class OccupancyMapper:
         return t0, t1
 
     @staticmethod
-    def _virtual_beams(
-        end: np.ndarray, theta: np.ndarray, inc: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Sample lines (start, stop [cells], direction [rad]) for the grouped beams."""
-        nb = end.size
-        starts_a, stops_a, th_a = [], [], []
-        parent_stop: np.ndarray | None = None  # per beam: where the coarser level stopped
-        for s in (16, 8, 4, 2, 1):
-            g0 = np.arange(0, nb, s)
-            g1 = np.minimum(g0 + s, nb) - 1
-            gmin = np.minimum.reduceat(end, g0)
-            width = (g1 - g0 + 1) * inc  # [rad] angular width of the group
-            reach = 0.5 / width if s > 1 else np.inf  # [cells] group fan < half a cell
-            stop = np.minimum(gmin, reach) if s > 1 else end
-            start = np.zeros(g0.size) if parent_stop is None else parent_stop[g0]
-            stop = np.maximum(stop, start)
-            starts_a.append(start)
-            stops_a.append(stop)
-            th_a.append(0.5 * (theta[g0] + theta[g1]))
-            parent_stop = np.repeat(stop, g1 - g0 + 1)
-        return np.concatenate(starts_a), np.concatenate(stops_a), np.concatenate(th_a)
+    def _virtual_beams(fan: _Fan, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(start, stop) [cells] of every line of the grouped beams (the layout of
+        ``_Fan``), from the beams' free lengths ``end`` [cells]."""
+        nc = fan.coarse
+        stops = np.empty(nc + end.size)
+        starts = np.empty(nc + end.size)
+        # Group minima of the beams' free lengths, level by level (a group's minimum is the
+        # minimum of its halves'); the +inf padding leaves partial groups' minima unchanged.
+        if fan.padded == end.size:
+            cur = end
+        else:
+            cur = np.full(fan.padded, np.inf)
+            cur[: end.size] = end
+        for a, b in reversed(fan.levels):
+            np.minimum(cur[0::2], cur[1::2], out=stops[a:b])
+            cur = stops[a:b]
+        # A group stops where its shortest beam ends or its fan gets wider than half a
+        # cell, but never before its parent group stopped (where it starts). The coarsest
+        # groups start at the sensor (their stops are >= 0 already).
+        np.minimum(stops[:nc], fan.reach, out=stops[:nc])
+        a, b = fan.levels[0]
+        starts[a:b] = 0.0
+        for (a, b), parent in zip(fan.levels[1:], fan.parents[:-1], strict=True):
+            np.take(stops, parent, out=starts[a:b], mode="clip")  # (unbuffered)
+            np.maximum(stops[a:b], starts[a:b], out=stops[a:b])
+        np.take(stops, fan.parents[-1], out=starts[nc:], mode="clip")
+        np.maximum(end, starts[nc:], out=stops[nc:])
+        return starts, stops
 
     def mark_bump(
         self,
@@ -287,6 +423,7 @@ class OccupancyMapper:
         lo[idx] = np.minimum(lo[idx] + self.cfg.l_bump, self.cfg.l_max)
         self.observed.ravel()[idx] = True
         self.bumped.ravel()[idx] = True
+        self._bumped_cells = np.flatnonzero(self.bumped)
         self._refresh(idx)
 
     def _refresh(self, idx: np.ndarray) -> None:
@@ -333,8 +470,15 @@ def _probabilities(log_odds: np.ndarray) -> np.ndarray:
 
 
 def _grid_values(log_odds: np.ndarray) -> np.ndarray:
-    """OccupancyGrid values round(p * 100) (int8) of float32 log-odds, elementwise."""
-    return np.rint(_probabilities(log_odds) * 100.0).astype(np.int8)
+    """OccupancyGrid values round(p * 100) (int8) of float32 log-odds, elementwise: the
+    float32 operations of ``_probabilities`` done in place, then scaled and rounded."""
+    p = np.negative(log_odds)
+    np.exp(p, out=p)
+    p += 1.0
+    np.divide(1.0, p, out=p)
+    p *= 100.0
+    np.rint(p, out=p)
+    return p.astype(np.int8)
 
 
 def grid_masks(
