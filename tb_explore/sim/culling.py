@@ -30,9 +30,10 @@ depth test (or be overwritten by the same nearer fragment). Meshes and dynamic b
 never culled.
 
 The per-render work (classifying every part before a render, checking the hidden ones
-after it) runs in two compiled kernels, ``tb_explore.sim._cull_kernel``: about 0.03 ms per
-render for the 42 parts of the 2021 practice world, where the numpy version took 0.5 ms.
-Only visibility toggles go through PyBullet, and only for parts whose state changes.
+after it) runs in two compiled kernels, ``tb_explore.sim._cull_kernel``: for the 42 parts
+of the 2021 practice world about 0.02 ms per render in a tight loop and 0.05-0.1 ms inside a
+run (caches cold after the physics steps), where the numpy version took 0.5-0.9 ms. Only
+visibility toggles go through PyBullet, and only for parts whose state changes.
 """
 
 from __future__ import annotations
