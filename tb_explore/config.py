@@ -83,6 +83,9 @@ class LimitsConfig:
     contact_linear: float = 0.08  # [m/s] cap while a bumper is pressed (contact pushes add)
     contact_angular: float = 0.42  # [rad/s] cap while a bumper is pressed (0.8 x pi/6)
     contact_hold: float = 1.0  # [s] the contact cap lasts this long after the last press
+    angular_margin: float = 0.92  # share of max_angular commanded: a sudden change of the
+    # linear command makes the wheels slip for a moment and the base's yaw rate overshoot
+    # the commanded one by up to ~7% (measured on ground truth; linear speed does not)
 
 
 @dataclass(frozen=True)
@@ -176,6 +179,8 @@ class FrontierConfig:
     bump_turn_deg: float = 45.0  # [deg] turn away from a hit when there is no room behind
     watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
     watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
+    arc_check_time: float = 0.6  # [s] the followed arc is checked this far ahead (0: off)
+    arc_clearance: float = 0.02  # [m] gap to a remembered obstacle the arc must keep
 
 
 @dataclass(frozen=True)
@@ -204,7 +209,13 @@ class Config:
 
 # Values that must be strictly positive; everything numeric else must only be finite.
 _NON_POSITIVE_OK = {"l_free", "l_min", "deflection_weight", "min_deflection_deg"}
-_PROBABILITIES = {"scan_chance", "occupied_threshold", "free_threshold", "commit_ratio"}
+_PROBABILITIES = {
+    "scan_chance",
+    "occupied_threshold",
+    "free_threshold",
+    "commit_ratio",
+    "angular_margin",
+}
 
 
 def _suggest(key: str, valid: list[str], prefix: str = "") -> str:

@@ -16,7 +16,7 @@ CAM = Pose2D(-0.118, 0.0, 0.0)
 ORIGIN = Pose2D()
 V_FAST = 0.99 * LIM.max_linear
 V_SLOW = 0.99 * LIM.slow_linear
-W_MAX = 0.99 * LIM.max_angular
+W_MAX = LIM.angular_margin * LIM.max_angular  # the yaw-rate margin is the tighter one
 
 
 def make_scan(ranges: np.ndarray) -> LaserScan:
@@ -65,7 +65,8 @@ def make_grid(cells: list[tuple[int, int, int]], origin: Pose2D = GRID_ORIGIN) -
     ],
 )
 def test_caps_keep_sign_and_never_increase(v, w, ev, ew):
-    """Commands are capped at 0.99 x the limits with their signs kept; small ones pass."""
+    """Commands are capped inside the limits (0.99 x v, angular_margin x w) with their signs
+    kept; small ones pass."""
     gov = SpeedGovernor(LIM)
     out = gov.limit(Twist.from_vw(v, w), None, None, ORIGIN, CAM)
     assert out.v == pytest.approx(ev) and out.w == pytest.approx(ew)

@@ -508,7 +508,46 @@ class FrontierExplorer:
         if abs(w) > self.limits.max_angular:
             v *= self.limits.max_angular / abs(w)
             w = math.copysign(self.limits.max_angular, w)
+        if abs(alpha) > math.radians(self.cfg.face_tolerance_deg) and self._arc_blocked(pose, v, w):
+            # The arc would swing the base into a remembered obstacle (pure pursuit cuts
+            # corners): turn in place towards the path first (a round base turns freely).
+            return 0.0, self._turn_rate(alpha)
         return v, w
+
+    def _arc_blocked(self, pose: Pose2D, v: float, w: float) -> bool:
+        """True if driving (v [m/s], w [rad/s]) for ``arc_check_time`` brings the robot's
+        edge within ``arc_clearance`` of a remembered obstacle, and closer than now."""
+        horizon = self.cfg.arc_check_time
+        if horizon <= 0.0 or v <= 0.0 or self._grid is None or self._memory is None:
+            return False
+        res = self._res
+        rad = self.limits.robot_radius + 0.5 * res + self.cfg.arc_clearance  # [m] to centres
+        reach = rad + v * horizon + res
+        k = int(math.ceil(reach / res)) + 1
+        r, c = self._cell(pose.x, pose.y)
+        h, wd = self._memory.shape
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, wd)
+        if r0 >= r1 or c0 >= c1:
+            return False
+        win = self._memory[r0:r1, c0:c1] | (np.asarray(self._grid.data)[r0:r1, c0:c1] >= OCCUPIED)
+        if self._bump_marks is not None:
+            win = win | self._bump_marks[r0:r1, c0:c1]
+        rr, cc = np.nonzero(win)
+        if rr.size == 0:
+            return False
+        ox = self._origin[0] + (cc + c0 + 0.5) * res  # [m] obstacle cell centres
+        oy = self._origin[1] + (rr + r0 + 0.5) * res
+        now = float(np.hypot(ox - pose.x, oy - pose.y).min())
+        t = np.linspace(horizon / 6.0, horizon, 6)  # [s]
+        if abs(w) < 1e-6:
+            px = pose.x + v * t * math.cos(pose.theta)
+            py = pose.y + v * t * math.sin(pose.theta)
+        else:
+            th = pose.theta + w * t
+            px = pose.x + (v / w) * (np.sin(th) - math.sin(pose.theta))
+            py = pose.y - (v / w) * (np.cos(th) - math.cos(pose.theta))
+        ahead = float(np.hypot(ox[None, :] - px[:, None], oy[None, :] - py[:, None]).min())
+        return ahead < rad and ahead < now - 1e-3
 
     def _path_blocked(self, goal: _Goal) -> bool:
         """True if an obstacle of the latest map now lies on the next stretch of path."""

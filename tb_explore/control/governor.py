@@ -10,7 +10,8 @@ cell of the robot's own map (value >= 65) is. The map covers the camera's dead z
 (nothing closer than 0.45 m to the camera returns a range) and the sides outside the
 60 deg field of view.
 
-The caps are aimed at ``margin * cap`` (0.99) so the true base speed stays inside the caps
+The caps are aimed at ``margin * cap`` (0.99; ``limits.angular_margin``, 0.92, for the yaw
+rate, which overshoots a sudden command change) so the true base speed stays inside the caps
 despite tracking errors. A command is scaled down by one factor on both axes, so its
 signs and its curvature (w / v) are kept and no speed is ever increased.
 """
@@ -110,7 +111,7 @@ class SpeedGovernor:
         )
         self.near_obstacle = self.clearance <= lim.slow_down_distance
         v_cap = self.margin * (lim.slow_linear if self.near_obstacle else lim.max_linear)
-        w_cap = self.margin * lim.max_angular
+        w_cap = min(self.margin, lim.angular_margin) * lim.max_angular
         if in_contact:
             v_cap = min(v_cap, self.margin * lim.contact_linear)
             w_cap = min(w_cap, self.margin * lim.contact_angular)
