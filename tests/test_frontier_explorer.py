@@ -514,3 +514,46 @@ def test_obstacle_memory_keeps_occupied_until_clearly_free() -> None:
             ref |= data >= 65
             ref &= ~((data >= 0) & (data < forget))
             assert np.array_equal(ex._memory, ref)
+
+
+def test_arc_check_blocks_swinging_into_a_wall_but_not_away() -> None:
+    """A pursuit arc that would bring the base's edge to a known wall is refused (and the
+    follower then turns in place); driving away from the same wall is allowed."""
+    occ, free = room()
+    ex = FrontierExplorer(FrontierConfig(), LimitsConfig(), np.random.default_rng(0))
+    ex._set_grid(grid_msg(occ, free))
+    wall_x = 10.5 * RES  # [m] centre of the wall column 10
+    pose = Pose2D(wall_x + 0.235, 2.0, math.pi / 2)  # along the wall, edge 3 cm off the cell
+    assert ex._arc_blocked(pose, 0.25, 0.5)  # curving left: 2 cm towards the wall
+    assert not ex._arc_blocked(pose, 0.25, -0.5)  # curving right: away from it
+    assert not ex._arc_blocked(pose, 0.25, 0.0)  # straight along it: no closer
+    assert not ex._arc_blocked(Pose2D(1.5, 2.0, math.pi / 2), 0.25, 0.5)  # mid-room
+    assert not ex._arc_blocked(pose, 0.0, 0.5)  # turning in place is always allowed
+
+
+def test_lower_bound_never_exceeds_the_planned_cost() -> None:
+    """Pruning is safe only if the straight-line bound is below every real plan's cost."""
+    occ, free = room()
+    occ[30:60, 40] = True  # an inner wall to go around
+    free[30:60, 40] = False
+    ex = FrontierExplorer(FrontierConfig(), LimitsConfig(), np.random.default_rng(0))
+    ex._set_grid(grid_msg(occ, free))
+    pose = Pose2D(1.0, 2.0, 0.0)
+    maps = ex._prepare(pose)
+    assert maps is not None
+    from tb_explore.control.frontier_explorer import _Candidate
+    from tb_explore.core.frontier import Frontier
+
+    rng = np.random.default_rng(2)
+    checked = 0
+    for _ in range(40):
+        r, c = (int(v) for v in rng.integers(12, 68, 2))
+        if not maps.passable[r - maps.r0, c - maps.c0]:
+            continue
+        f = Frontier(np.array([[r, c]]), int(rng.integers(1, 80)), (r, c), (r, c), 0.0, (r, c), 0.0)
+        cand = _Candidate(f, (r - maps.r0, c - maps.c0), 0.0)
+        bound = ex._lower_bound(maps, cand)
+        if ex._evaluate(maps, pose, cand):
+            assert bound <= cand.cost + 1e-9
+            checked += 1
+    assert checked >= 10
