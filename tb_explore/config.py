@@ -128,7 +128,7 @@ class RandomWalkConfig:
     bumper_side_turn: float = math.pi / 4  # [rad] after a LEFT or RIGHT hit
     bumper_center_turn: float = math.pi / 2  # [rad] after a CENTER hit
     laser_dead_zone: float = 0.46  # [m] a nearest range below this counts as a contact
-    laser_far_border: float = 4.5  # [m] a NaN run whose valid neighbours are all this far is free
+    laser_far_border: float = 1.5  # [m] a NaN run whose valid neighbours are all this far is free
     far_range: float = 5.0  # [m] distance scored for a window with nothing in range
     range_from_front: bool = True  # measure free distance from the front edge (seed: camera)
     bumper_repeat_while_held: bool = True  # redo the bumper move if still pressed after it

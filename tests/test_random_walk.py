@@ -204,12 +204,16 @@ def test_dead_zone_run_blocks():
 
 
 def test_far_run_is_free_space():
-    """A NaN run bordered only by returns near the 5 m depth limit is open space."""
+    """A NaN run bordered only by returns beyond 1.5 m is open space (the view across a
+    6 m arena between obstacles 2-4 m away); a border at dead-zone distance is not."""
     ranges = np.full(N_BEAMS, 5.1)
     ranges[150:500] = np.nan  # the whole window and more
     w = summarize_window(make_scan(ranges), WINDOW)
     assert not w.blocked and w.nearest == math.inf and w.nan_share == 1.0
-    ranges[490:500] = 2.0  # a near object next to the run: the run may be the dead zone
+    ranges[140:150] = 2.4  # obstacles 2-4 m away either side: still open space
+    ranges[500:510] = 3.7
+    assert not summarize_window(make_scan(ranges), WINDOW).blocked
+    ranges[490:500] = 0.6  # a surface running into the dead zone next to the run
     assert summarize_window(make_scan(ranges), WINDOW).blocked
 
 

@@ -17,12 +17,16 @@ In this simulator an invalid beam is NaN, and NaN has three causes (see REFERENC
 
 Decision (documented, tested): NaN runs of length 1 are ignored (cause 1). A longer run
 is *near* unless every finite neighbour of it (looked up in the whole scan, not only in
-the window) is at least ``far_border`` [m] away; a run with no finite neighbour at all is
-near too. If any near run overlaps the window the window is BLOCKED and ``nearest = 0``
-(the seed's "dead zone counts as a contact"). A far run is free space: it does not lower
-``nearest``; a window made only of far NaN reads ``nearest = inf``. A doorway edge next to
->5 m space may be misread as near (a needless turn); a near obstacle is never misread as
-free, which is the error that would drive the robot into a wall.
+the window) is at least ``far_border`` [m] away (1.5 m: well beyond the ~0.45-0.6 m edge
+of a surface entering the dead zone); a run with no finite neighbour at all is near too.
+If any near run overlaps the window the window is BLOCKED and ``nearest = 0`` (the seed's
+"dead zone counts as a contact"). A far run is free space: it does not lower ``nearest``;
+a window made only of far NaN reads ``nearest = inf``. A border of 4.5 m (a continuous
+surface leaving the depth range) was tried first: in a 6 x 6 m arena the view from a
+corner across the room is NaN beyond 5 m between obstacles 2-4 m away, every such run
+read as near, and the walk stayed trapped in the corner for minutes. What 1.5 m can
+miss is a thin object inside the dead zone in front of a background farther than 1.5 m;
+the bumpers catch that.
 """
 
 from __future__ import annotations
@@ -99,7 +103,7 @@ def summarize_window(
     scan: LaserScan | None,
     half_width: float,
     dead_zone: float = 0.46,
-    far_border: float = 4.5,
+    far_border: float = 1.5,
     min_nan_run: int = 2,
 ) -> LaserWindow:
     """The nearest / average range in +/- half_width [rad] of the scan centre.
