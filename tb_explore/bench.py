@@ -31,6 +31,7 @@ from typing import Any
 PRACTICE_2021 = Path("/work/shared/gazebo_worlds/mie443_2021_practice.world")
 TARGET_RATIO = 1.3  # full run / plain floor, at most
 TARGET_RTF = 20.0  # simulated seconds per wall second, at least
+RSS_EVERY = 60.0  # [s] simulated between resident-memory samples
 
 # report rows: (key, label)
 ROWS = (
@@ -114,9 +115,13 @@ class _Interleaver:
     flips: int = 0
     slices: list[tuple[float, ...]] = field(default_factory=list)  # per-slice wall times
 
+    rss: list[tuple[float, float]] = field(default_factory=list)  # (sim t [s], RSS [MB])
+
     def __call__(self, t: float, coverage: float, state: str) -> None:
         t0 = time.perf_counter()
         self.catch_up()
+        if not self.rss or t - self.rss[-1][0] >= RSS_EVERY:
+            self.rss.append((t, current_rss_mb()))
         self.paused += time.perf_counter() - t0
 
     def catch_up(self) -> None:
@@ -125,6 +130,16 @@ class _Interleaver:
         self.flips += 1
         for loop in order:
             loop.run_to(self.full.step_count, self.full.wheel_log)
+
+
+def current_rss_mb() -> float:
+    """Resident memory of this process now [MB] (Linux /proc; else the peak so far)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as f:
+            pages = int(f.read().split()[1])
+        return pages * resource.getpagesize() / 2**20
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def run_bench(
@@ -222,6 +237,7 @@ def run_bench(
         "shortcuts": {k: bool(v) for k, v in vars(shortcuts).items()},
         "cull": vars(stats) if stats is not None else None,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "rss_mb": [(round(t, 1), round(m, 1)) for t, m in inter.rss],  # every RSS_EVERY s
         "coverage": record.scores.coverage if record.scores is not None else None,
         "targets": {"ratio_max": TARGET_RATIO, "rtf_min": TARGET_RTF, "rss_max_mb": 500.0},
     }
@@ -253,6 +269,8 @@ def format_table(res: dict[str, Any]) -> str:
         f"full / shortcut floor:       {res['ratio_full_to_shortcut_floor']:.2f}",
         f"real-time factor:            {res['rtf']:.1f} (target >= {TARGET_RTF:.0f})",
         f"peak RSS:                    {res['peak_rss_mb']:.0f} MB (target < 500; three clients)",
+        "RSS over the run [MB]:       "
+        + " ".join(f"{m:.0f}@{t:.0f}s" for t, m in res.get("rss_mb", [])),
         f"bare loops drove the same trajectory: {res['replay_exact']}",
     ]
     if res["cull"]:

@@ -29,6 +29,7 @@ def test_bench_json_smoke() -> None:
     assert all(v >= 0 for v in sections.values())
     assert sum(sections.values()) <= res["wall_time"] * 1.001 + 1e-6
     assert res["ratio_full_to_floor"] > 0 and res["peak_rss_mb"] > 0
+    assert res["rss_mb"] and all(0 < m <= res["peak_rss_mb"] + 1 for _, m in res["rss_mb"])
     assert res["outputs_time"] > 0
 
 
