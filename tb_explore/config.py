@@ -31,6 +31,10 @@ class SimConfig:
     bumper_hz: float = 50.0  # [Hz] bumper sampling (events on change only)
     cmd_timeout: float = 0.6  # [s] commands older than this are zeroed, as on the Kobuki
     wheel_max_force: float = 5.0  # [N*m] motor torque limit for velocity control
+    bumper_stop: bool = True  # a new bumper press stops the wheels at once (at the 50 Hz
+    # bumper sample), until the next command, as kobuki_safety_controller does on a real
+    # TurtleBot; without it the wheels push for up to a control tick and slip (odometry
+    # gains ~2.4 cm in a head-on hit at 0.25 m/s instead of ~0.4 cm)
     solver_iterations: int = 50  # PyBullet constraint solver iterations
     solver_residual: float = 1e-7  # solver stops early below this residual (PyBullet default)
 

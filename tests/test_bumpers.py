@@ -81,3 +81,32 @@ def test_low_box_bumps_but_never_shows_in_the_scan(make_sim) -> None:
     assert [(e.bumper, e.state) for e in events][:1] == [(Bumper.CENTER, BumperState.PRESSED)]
     # the only things in view are the arena walls, > 2 m away
     assert nearest > 2.0
+
+
+@pytest.mark.parametrize("stop", [True, False])
+def test_bumper_stop_halts_the_wheels_at_the_press(make_sim, stop: bool) -> None:
+    """With ``sim.bumper_stop`` a new press zeroes the wheels at the 50 Hz bumper sample
+    (until the next command): a head-on hit at 0.25 m/s then costs the odometry a few
+    millimetres of wheel slip; without it the wheels push on for the rest of the tick."""
+    from tb_explore.config import Config, with_overrides
+
+    cfg = with_overrides(Config(), {"sim.bumper_stop": stop})
+    sim = make_sim(wall_world(), start=Pose2D(-0.6, 0.0, 0.0), config=cfg)
+    before = None
+    for _ in range(60):
+        sim.apply(Twist.from_vw(0.25, 0.0))
+        sim.advance(0.1)
+        frame = sim.sense()
+        if any(e.state == BumperState.PRESSED for e in frame.bumper_events):
+            break
+        before = frame.odom.pose2d.x - (sim.true_pose().x + 0.6)  # [m] odometry error
+    else:
+        pytest.fail("no bumper press")
+    assert (sim._wheel_cmd == (0.0, 0.0)) is stop
+    sim.apply(Twist.from_vw(-0.08, 0.0))  # back off, as a controller would
+    sim.advance(0.3)
+    slip = sim.sense().odom.pose2d.x - (sim.true_pose().x + 0.6) - before  # [m]
+    if stop:
+        assert abs(slip) < 0.008
+    else:
+        assert slip > 0.012

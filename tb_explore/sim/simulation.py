@@ -225,6 +225,7 @@ class Simulation:
         self._scan_n = 0
         self._pressed = [False, False, False]
         self._events: list[BumperEvent] = []
+        self._new_press = False  # a PRESSED event since the last bumper sample
         self._odom_init()
         self._new_scan: tuple[LaserScan, DepthImage] | None = None
         self._latest_scan: LaserScan | None = None
@@ -361,6 +362,10 @@ class Simulation:
                     next_bumper = _nth(self._bumper_n, self._bumper_period)
                     self._update_odom()
                     self._sample_bumpers()
+                    if self._new_press:
+                        self._new_press = False
+                        if self.config.sim.bumper_stop:
+                            self._set_wheels(0.0, 0.0)  # until the next command
                     sensors += clock() - t0
                 if stop == next_scan:
                     self._scan_n += 1
@@ -531,6 +536,8 @@ class Simulation:
                     contact = (radius * math.cos(hit[0]), radius * math.sin(hit[0]))
                 state = BumperState.PRESSED if pressed else BumperState.RELEASED
                 self._events.append(BumperEvent(which, state, stamp, contact))
+                if pressed:
+                    self._new_press = True
 
     # ------------------------------------------------------------------ camera
     def camera_offset(self) -> Pose2D:
