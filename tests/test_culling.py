@@ -260,35 +260,42 @@ def random_camera(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return pos, np.array(pybullet.getMatrixFromQuaternion(quat)).reshape(3, 3)
 
 
+def classify_fresh(cul, corners: np.ndarray, pos: np.ndarray, rot: np.ndarray):
+    """The classify kernel on ``corners`` with nothing hidden, guessed or duplicated before:
+    returns its outputs (never, c0, c1, zmin) and the raw bounds (c0, c1, z) per part."""
+    n = corners.shape[0]
+    zeros = np.zeros(n, dtype=bool)
+    outs = [np.zeros(n, dtype=bool), np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n)]
+    raw = np.zeros((n, 3))
+    kern.classify(
+        corners,
+        pos,
+        rot,
+        cul._k,
+        kern.EDGES,
+        cul._plane_data,
+        cul._corner_rays,
+        zeros,
+        zeros,
+        zeros,
+        *outs,
+        raw,
+        np.zeros(n, dtype=bool),
+        np.zeros(1, dtype=bool),
+    )
+    return outs, raw
+
+
 def test_kernel_bounds_equal_the_3d_vertex_enumeration(make_sim) -> None:
     """The 2D clipping gives the same columns and nearest depth as clipping the 3D box."""
     cul = make_sim(arena_world(3.0))._culler
     rng = np.random.default_rng(7)
     n = 60
-    zeros = np.zeros(n, dtype=bool)
-    outs = [np.zeros(n, dtype=bool), np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n)]
-    raw = np.zeros((n, 3))
-    want = np.zeros(n, dtype=bool)
     clipped = empty_seen = 0
     for _ in range(40):
         corners = random_boxes(rng, n)
         pos, rot = random_camera(rng)
-        kern.classify(
-            corners,
-            pos,
-            rot,
-            cul._k,
-            kern.EDGES,
-            cul._plane_data,
-            cul._corner_rays,
-            zeros,
-            zeros,
-            zeros,
-            *outs,
-            raw,
-            want,
-            np.zeros(1, dtype=bool),
-        )
+        outs, raw = classify_fresh(cul, corners, pos, rot)
         outside, empty, cmin, cmax, zc = reference_bounds(corners, pos, rot, cul._k)
         assert (np.isinf(raw[outside]).all()) and (outs[0][outside]).all()
         inside = ~outside
@@ -318,25 +325,7 @@ def test_kernel_bounds_are_conservative_at_the_tolerance(make_sim) -> None:
         + signs[:, 2:] * np.array([0.0, 0.0, 0.2])
     )[None]
     assert CLIP_TOL > 0
-    zeros = np.zeros(1, dtype=bool)
-    outs = [np.zeros(1, dtype=bool), np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1)]
-    raw = np.zeros((1, 3))
-    kern.classify(
-        corners,
-        np.zeros(3),
-        np.eye(3),
-        k,
-        kern.EDGES,
-        cul._plane_data,
-        cul._corner_rays,
-        zeros,
-        zeros,
-        zeros,
-        *outs,
-        raw,
-        np.zeros(1, dtype=bool),
-        np.zeros(1, dtype=bool),
-    )
+    outs, raw = classify_fresh(cul, corners, np.zeros(3), np.eye(3))
     assert not outs[0][0] and outs[1][0] == 0  # kept, at the left edge
     assert raw[0, 2] == pytest.approx(2.0 * d[0], abs=1e-9)
 

@@ -9,7 +9,8 @@ import pytest
 
 from tb_explore.config import FrontierConfig, LimitsConfig, MapperConfig
 from tb_explore.control.base import Observation
-from tb_explore.control.frontier_explorer import FrontierExplorer
+from tb_explore.control.frontier_explorer import FrontierExplorer, _Candidate
+from tb_explore.core.frontier import Frontier
 from tb_explore.core.geometry import pose2d_compose
 from tb_explore.core.grid import OccupancyMapper
 from tb_explore.msgs import (
@@ -541,9 +542,6 @@ def test_lower_bound_never_exceeds_the_planned_cost() -> None:
     pose = Pose2D(1.0, 2.0, 0.0)
     maps = ex._prepare(pose)
     assert maps is not None
-    from tb_explore.control.frontier_explorer import _Candidate
-    from tb_explore.core.frontier import Frontier
-
     rng = np.random.default_rng(2)
     checked = 0
     for _ in range(40):

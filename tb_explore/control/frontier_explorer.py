@@ -299,19 +299,11 @@ class FrontierExplorer:
         meeting a remembered obstacle."""
         if self._grid is None or self._memory is None:
             return distance
-        obstacles = self._memory | (np.asarray(self._grid.data) >= OCCUPIED)
-        if self._bump_marks is not None:
-            obstacles = obstacles | self._bump_marks
-        h, w = obstacles.shape
         rad = self.limits.robot_radius + 0.5 * self._res + 0.01  # cell centres: half a cell
-        k = int(math.ceil((rad + distance) / self._res)) + 1
-        r, c = self._cell(pose.x, pose.y)
-        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-        rr, cc = np.nonzero(obstacles[r0:r1, c0:c1])
-        if rr.size == 0:
+        cx, cy = self._obstacle_centres(pose, int(math.ceil((rad + distance) / self._res)) + 1)
+        if cx.size == 0:
             return distance
-        ox = self._origin[0] + (cc + c0 + 0.5) * self._res - pose.x
-        oy = self._origin[1] + (rr + r0 + 0.5) * self._res - pose.y
+        ox, oy = cx - pose.x, cy - pose.y
         ct, st = math.cos(pose.theta), math.sin(pose.theta)
         fx, ly = ox * ct + oy * st, -ox * st + oy * ct  # base frame
         behind = fx < -0.02  # only these come closer when reversing
@@ -514,6 +506,22 @@ class FrontierExplorer:
             return 0.0, self._turn_rate(alpha)
         return v, w
 
+    def _obstacle_centres(self, pose: Pose2D, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """World centres [m] of the remembered obstacle cells (memory, occupied map cells,
+        bump marks) within ``k`` cells of the robot's cell; empty arrays if there are none."""
+        assert self._grid is not None and self._memory is not None
+        r, c = self._cell(pose.x, pose.y)
+        h, w = self._memory.shape
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+        if r0 >= r1 or c0 >= c1:
+            return np.zeros(0), np.zeros(0)
+        win = self._memory[r0:r1, c0:c1] | (np.asarray(self._grid.data)[r0:r1, c0:c1] >= OCCUPIED)
+        if self._bump_marks is not None:
+            win |= self._bump_marks[r0:r1, c0:c1]
+        rr, cc = np.nonzero(win)
+        res = self._res
+        return self._origin[0] + (cc + c0 + 0.5) * res, self._origin[1] + (rr + r0 + 0.5) * res
+
     def _arc_blocked(self, pose: Pose2D, v: float, w: float) -> bool:
         """True if driving (v [m/s], w [rad/s]) for ``arc_check_time`` brings the robot's
         edge within ``arc_clearance`` of a remembered obstacle, and closer than now."""
@@ -523,20 +531,9 @@ class FrontierExplorer:
         res = self._res
         rad = self.limits.robot_radius + 0.5 * res + self.cfg.arc_clearance  # [m] to centres
         reach = rad + v * horizon + res
-        k = int(math.ceil(reach / res)) + 1
-        r, c = self._cell(pose.x, pose.y)
-        h, wd = self._memory.shape
-        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, wd)
-        if r0 >= r1 or c0 >= c1:
+        ox, oy = self._obstacle_centres(pose, int(math.ceil(reach / res)) + 1)
+        if ox.size == 0:
             return False
-        win = self._memory[r0:r1, c0:c1] | (np.asarray(self._grid.data)[r0:r1, c0:c1] >= OCCUPIED)
-        if self._bump_marks is not None:
-            win = win | self._bump_marks[r0:r1, c0:c1]
-        rr, cc = np.nonzero(win)
-        if rr.size == 0:
-            return False
-        ox = self._origin[0] + (cc + c0 + 0.5) * res  # [m] obstacle cell centres
-        oy = self._origin[1] + (rr + r0 + 0.5) * res
         now = float(np.hypot(ox - pose.x, oy - pose.y).min())
         t = np.linspace(horizon / 6.0, horizon, 6)  # [s]
         if abs(w) < 1e-6:

@@ -64,26 +64,16 @@ def scan_figure(
     ax_d.set_ylabel("row v [px]")
 
     if truth is not None:
-        occ = np.where(truth.occupied, 1.0, np.nan)
-        ax_s.imshow(
-            occ,
-            origin="lower",
-            extent=truth.extent,
-            cmap="Greys",
-            vmin=0.0,
-            vmax=1.5,
-            interpolation="nearest",
-        )
-        low = np.where(truth.low_mask, 1.0, np.nan)
-        ax_s.imshow(
-            low,
-            origin="lower",
-            extent=truth.extent,
-            cmap="Oranges",
-            vmin=0.0,
-            vmax=1.5,
-            interpolation="nearest",
-        )
+        for mask, cmap in ((truth.occupied, "Greys"), (truth.low_mask, "Oranges")):
+            ax_s.imshow(
+                np.where(mask, 1.0, np.nan),
+                origin="lower",
+                extent=truth.extent,
+                cmap=cmap,
+                vmin=0.0,
+                vmax=1.5,
+                interpolation="nearest",
+            )
     pts = scan_points(scan, robot, camera)
     ax_s.plot(pts[:, 0], pts[:, 1], ".", ms=2.5, color="tab:red", label="scan endpoints")
     ax_s.add_patch(Circle((robot.x, robot.y), robot_radius, fill=False, color="tab:blue"))
