@@ -90,6 +90,9 @@ class LimitsConfig:
     angular_margin: float = 0.92  # share of max_angular commanded: a sudden change of the
     # linear command makes the wheels slip for a moment and the base's yaw rate overshoot
     # the commanded one by up to ~7% (measured on ground truth; linear speed does not)
+    linear_accel: float = 0.5  # [m/s^2] speed-ups of the linear command are ramped at
+    # this rate (a huge value: no ramp); a step from rest to 0.25 m/s makes the wheels spin
+    # ahead of the base and costs the odometry ~6 mm per start. Slowing down is immediate.
 
 
 @dataclass(frozen=True)
@@ -185,6 +188,9 @@ class FrontierConfig:
     watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
     arc_check_time: float = 0.6  # [s] the followed arc is checked this far ahead (0: off)
     arc_clearance: float = 0.02  # [m] gap to a remembered obstacle the arc must keep
+    interior_clearance: float = 0.3  # [m] unknown cells this near obstacles are "inside" them
+    interior_depth: float = 0.5  # [m] how far behind a frontier the unknown space is examined
+    interior_penalty: float = 8.0  # [m] cost added to a frontier leading only inside obstacles
 
 
 @dataclass(frozen=True)

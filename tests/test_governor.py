@@ -184,3 +184,45 @@ def test_contact_caps_speed_below_the_slow_limit():
     assert held.v == pytest.approx(-0.08 * 0.99)
     turn = gov.limit(Twist.from_vw(0.0, -0.5), None, None, Pose2D(), CAM, in_contact=True)
     assert turn.w == pytest.approx(-0.42 * 0.99)
+
+
+def ramped(period: float = 0.1) -> SpeedGovernor:
+    """A governor that ramps speed-ups at LIM.linear_accel (0.5 m/s^2) over 0.1 s ticks."""
+    return SpeedGovernor(LIM, control_period=period)
+
+
+def test_speed_ups_are_ramped_and_slowing_down_is_immediate():
+    """From rest the linear command grows by linear_accel x period per call up to the cap;
+    a lower command passes at once."""
+    gov = ramped()
+    step = LIM.linear_accel * 0.1
+    seen = [gov.limit(Twist.from_vw(0.25, 0.0), None, None, ORIGIN, CAM).v for _ in range(7)]
+    assert seen[:4] == pytest.approx([step, 2 * step, 3 * step, 4 * step])
+    assert seen[-1] == pytest.approx(V_FAST)
+    assert gov.limit(Twist.from_vw(0.02, 0.0), None, None, ORIGIN, CAM).v == pytest.approx(0.02)
+
+
+def test_ramp_keeps_the_arc_and_leaves_turns_in_place_alone():
+    """A ramped arc keeps its curvature; a turn in place is not delayed."""
+    gov = ramped()
+    out = gov.limit(Twist.from_vw(0.2, 0.4), None, None, ORIGIN, CAM)
+    assert out.v == pytest.approx(0.05) and out.w / out.v == pytest.approx(2.0)
+    spin = ramped().limit(Twist.from_vw(0.0, 0.5), None, None, ORIGIN, CAM)
+    assert spin.w == pytest.approx(W_MAX)
+
+
+def test_reversal_stops_for_one_tick_first():
+    """Going from reverse to forward, the first command is a stop, then the ramp."""
+    gov = ramped()
+    for _ in range(5):
+        gov.limit(Twist.from_vw(-0.1, 0.0), None, None, ORIGIN, CAM)
+    first = gov.limit(Twist.from_vw(0.1, 0.0), None, None, ORIGIN, CAM)
+    second = gov.limit(Twist.from_vw(0.1, 0.0), None, None, ORIGIN, CAM)
+    assert first.v == 0.0
+    assert second.v == pytest.approx(LIM.linear_accel * 0.1)
+
+
+def test_no_ramp_without_a_control_period():
+    """Without a control period (tools, tests) commands are only capped."""
+    out = SpeedGovernor(LIM).limit(Twist.from_vw(0.25, 0.0), None, None, ORIGIN, CAM)
+    assert out.v == pytest.approx(V_FAST)

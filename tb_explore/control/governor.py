@@ -10,6 +10,10 @@ cell of the robot's own map (value >= 65) is. The map covers the camera's dead z
 (nothing closer than 0.45 m to the camera returns a range) and the sides outside the
 60 deg field of view.
 
+With a ``control_period``, speed-ups of the linear command are ramped at
+``limits.linear_accel`` (a reversal first stops for one tick), as a velocity smoother would:
+a sudden step makes the wheels slip and the odometry drift. Slowing down is immediate.
+
 The caps are aimed at ``margin * cap`` (0.99; ``limits.angular_margin``, 0.92, for the yaw
 rate, which overshoots a sudden command change) so the true base speed stays inside the caps
 despite tracking errors. A command is scaled down by one factor on both axes, so its
@@ -32,11 +36,19 @@ class SpeedGovernor:
     """Caps velocity commands to the contest limits; remembers why for logging."""
 
     def __init__(
-        self, limits: LimitsConfig, margin: float = 0.99, keep_curvature: bool = True
+        self,
+        limits: LimitsConfig,
+        margin: float = 0.99,
+        keep_curvature: bool = True,
+        control_period: float | None = None,
     ) -> None:
         self.limits = limits
         self.margin = float(margin)  # share of each cap actually commanded
         self.keep_curvature = keep_curvature
+        # [m/s] largest speed-up of the linear command per call (inf: no ramp)
+        step = limits.linear_accel * control_period if control_period else 0.0
+        self._max_speed_up = step if step > 0.0 else math.inf
+        self._last_v = 0.0  # [m/s] linear speed of the last command handed out
         self.near_obstacle = False  # last call: an obstacle within slow_down_distance
         self.clearance = math.inf  # [m] last call: nearest obstacle to the robot's edge
 
@@ -120,7 +132,22 @@ class SpeedGovernor:
             return Twist.from_vw(0.0, 0.0)
         sv = v_cap / abs(v) if abs(v) > v_cap else 1.0
         sw = w_cap / abs(w) if abs(w) > w_cap else 1.0
+        sr = self._ramp_share(v * sv)
         if self.keep_curvature:
-            k = min(sv, sw)
-            return Twist.from_vw(v * k, w * k)
-        return Twist.from_vw(v * sv, w * sw)
+            k = min(sv * sr, sw)
+            out = Twist.from_vw(v * k, w * k)
+        else:
+            out = Twist.from_vw(v * sv * sr, w * sw)
+        self._last_v = float(out.v)
+        return out
+
+    def _ramp_share(self, v: float) -> float:
+        """Share [0..1] of the capped linear command ``v`` [m/s] allowed by the speed-up
+        ramp from the last command: 1 when slowing down, 0 on a reversal (stop first)."""
+        last = self._last_v
+        if v == 0.0 or math.isinf(self._max_speed_up):
+            return 1.0
+        if v * last < 0.0:
+            return 0.0
+        allowed = abs(last) + self._max_speed_up
+        return 1.0 if abs(v) <= allowed else allowed / abs(v)

@@ -126,7 +126,7 @@ def run_contest(
     """
     rng = np.random.default_rng(seed)
     strategy = make_strategy(strategy_name, cfg, rng)
-    governor = SpeedGovernor(cfg.limits)
+    governor = SpeedGovernor(cfg.limits, control_period=1.0 / cfg.sim.control_hz)
     mapper = OccupancyMapper(cfg.mapper, center=(start.x, start.y))
     truth = ground_truth(world, resolution=cfg.mapper.resolution)
     xmin, xmax, ymin, ymax = truth.extent
