@@ -99,3 +99,80 @@ def test_obstacle_touching_a_wall_is_not_found_by_the_wall():
     assert (s.low_obstacles_found, s.low_obstacles_total) == (0, 1)
     occupied[10, 4] = True  # a bump mark right on the brick's free side
     assert scorer.score(free, occupied).low_obstacles_found == 1
+
+
+# --------------------------------------------------------------- thin walls on real footprints
+
+
+def _thin_wall_truth(y_centre: float, thickness: float = 0.02):
+    """Ground truth of a 2 m long wall along x centred at ``y_centre`` [m] (plus a far box so
+    the grid is 5 cm cells around it), and the truth's row of each cell centre."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from conftest import box_model, ground_model
+
+    from tb_explore.world.model import World
+    from tb_explore.world.truth import ground_truth
+
+    wall = box_model("wall", 0.0, y_centre, 2.0, thickness, 0.6)
+    world = World("thin", "<test>", (ground_model(), wall))
+    return ground_truth(world, resolution=0.05, margin=0.5)
+
+
+def _rows_of(truth, y: float) -> int:
+    return int(np.floor((y - truth.origin[1]) / truth.resolution))
+
+
+@pytest.mark.parametrize("offset", [0.0, 2e-5, -2e-5])
+def test_wall_straddling_a_boundary_counts_where_the_map_has_it(offset: float) -> None:
+    """A 2 cm wall centred on a cell boundary (to within 20 um) puts 1 cm in each of two
+    cells; the map drawing it in either one is not false-free, a map without it is, and a
+    20 um shift of the world does not change the score."""
+    truth = _thin_wall_truth(0.5 + offset)  # y = 0.5 is a cell boundary
+    scorer = Scorer(truth, (0.0, 0.0), truth.origin, truth.resolution, truth.shape)
+    below, above = _rows_of(truth, 0.475), _rows_of(truth, 0.525)
+    h, w = truth.shape
+    cols = np.arange(w)
+    xs = truth.origin[0] + (cols + 0.5) * truth.resolution
+    along = cols[np.abs(xs) < 1.0]  # columns the wall crosses
+    for wall_row in (above, below):  # the robot is on the -y side (start at y = 0)
+        free = np.zeros((h, w), bool)
+        occ = np.zeros((h, w), bool)
+        free[:wall_row, :] = True  # free up to the row the map draws the wall in
+        occ[wall_row, along] = True
+        assert scorer.score(free, occ).false_free == 0.0
+    free = np.zeros((h, w), bool)
+    free[: above + 1, :] = True  # both straddled rows free: the wall is missing
+    occ = np.zeros((h, w), bool)
+    occ[above + 1, along] = True  # drawn a whole cell beyond
+    missing = scorer.score(free, occ).false_free
+    assert missing == pytest.approx(len(along) / free.sum())
+
+
+def test_wall_inside_one_cell_mapped_beyond_its_back_is_false_free() -> None:
+    """A 2 cm wall lying inside one cell row (y 0.50 .. 0.52): its cell mapped free and the
+    wall drawn in the next row (which it does not touch) is false-free, drawn in its own
+    row is not."""
+    truth = _thin_wall_truth(0.51)
+    scorer = Scorer(truth, (0.0, 0.0), truth.origin, truth.resolution, truth.shape)
+    own, beyond = _rows_of(truth, 0.51), _rows_of(truth, 0.49)
+    h, w = truth.shape
+    xs = truth.origin[0] + (np.arange(w) + 0.5) * truth.resolution
+    along = np.arange(w)[np.abs(xs) < 1.0]
+    free = np.zeros((h, w), bool)
+    free[own:, :] = True  # the robot is on the +y side
+    occ = np.zeros((h, w), bool)
+    occ[beyond, along] = True
+    assert scorer.score(free, occ).false_free == pytest.approx(len(along) / free.sum())
+    free[own, :] = False
+    occ[own, along] = True
+    assert scorer.score(free, occ).false_free == 0.0
+
+
+def test_thick_obstacles_keep_the_centre_rule() -> None:
+    """A 20 cm box has no centre-line cells: its partners list is empty."""
+    truth = _thin_wall_truth(0.5, thickness=0.2)
+    wall = next(o for o in truth.obstacles if o.name == "wall")
+    assert wall.partners.shape == (0, 2)

@@ -7,7 +7,10 @@
   that do not border the free region connected to the start (outside the arena) are not
   scored;
 - false-free: mapped-free cells inside the footprint of an obstacle tall enough for the scan,
-  as a share of all mapped-free cells;
+  as a share of all mapped-free cells. A cell that only a thin shape's centre line marks (its
+  centre lies outside the shape, see ``ObstacleTruth.partners``) does not count when the
+  neighbour across the shape, which holds the rest of it, is mapped occupied: the map has
+  that wall within the cell it straddles. A wall missing from the map still counts in full;
 - low obstacles found: obstacles under the scan plane found the same way (only bumpers can).
 """
 
@@ -93,11 +96,19 @@ class Scorer:
         self.skipped_obstacles = tuple(
             o.name for o in truth.obstacles if all(o is not n[0] for n in self._near)
         )
-        tall_any = np.zeros_like(truth.occupied)
+        tall_count = np.zeros(truth.occupied.shape, np.int32)
         for o in truth.obstacles:
             if o.tall:
-                tall_any |= o.mask
-        self._tall_idx = self._lookup[tall_any]
+                tall_count += o.mask
+        self._tall_idx = self._lookup[tall_count > 0]
+        # (cell, partner) map indices of thin-shape line cells that a mapped-occupied partner
+        # excuses; cells that another tall obstacle also marks are never excused
+        pairs = [o.partners for o in truth.obstacles if o.tall and len(o.partners)]
+        pairs_arr = np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64)
+        pairs_arr = pairs_arr[tall_count.ravel()[pairs_arr[:, 0]] == 1]
+        self._excuse_cell = pairs_arr[:, 0]  # truth flat indices
+        self._excuse_map = self._lookup.ravel()[pairs_arr[:, 0]]
+        self._excuse_partner = self._lookup.ravel()[pairs_arr[:, 1]]
 
     @staticmethod
     def _at(flat_mask: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -110,6 +121,14 @@ class Scorer:
         if self._region_total == 0:
             return 0.0
         return float(self._at(free.ravel(), self._region_idx).sum()) / self._region_total
+
+    def _excused(self, free_flat: np.ndarray, occ_flat: np.ndarray) -> int:
+        """Mapped-free thin-shape line cells whose partner across the shape is mapped
+        occupied (each truth cell counted once)."""
+        if self._excuse_cell.size == 0:
+            return 0
+        ok = self._at(free_flat, self._excuse_map) & self._at(occ_flat, self._excuse_partner)
+        return int(np.unique(self._excuse_cell[ok]).size)
 
     def score(self, free: np.ndarray, occupied: np.ndarray) -> Scores:
         """All scores of a map given its free and occupied masks (map shape)."""
@@ -126,7 +145,8 @@ class Scorer:
             if hit:
                 found.append(obstacle.name)
         n_free = int(free_flat.sum())
-        false_free = float(self._at(free_flat, self._tall_idx).sum()) / n_free if n_free else 0.0
+        wrong = int(self._at(free_flat, self._tall_idx).sum()) - self._excused(free_flat, occ_flat)
+        false_free = wrong / n_free if n_free else 0.0
         return Scores(
             coverage=self.coverage(free),
             key_obstacles_found=key_found,

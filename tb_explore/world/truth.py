@@ -4,7 +4,11 @@ Every collision and visual shape (what the bumpers feel and the camera sees) who
 extent overlaps the band (default 0 .. 0.41 m: the robot's height) is cut to the band,
 projected on the floor and rasterised: a cell is occupied when its centre lies in a
 footprint. Shapes thinner than two cells also mark the cells their centre line crosses, so
-2 cm walls stay closed lines.
+2 cm walls stay closed lines. Such a line cell whose centre lies outside the shape may hold only
+a sliver of it: the neighbour across the shape may hold as much or more (a 2 cm wall centred on a
+cell boundary puts 1 cm in each, and which of the two the line falls in is decided by 1e-5 m of
+rounding). ``ObstacleTruth.partners`` lists, for every such cell, the neighbours across the shape
+that the shape also overlaps: a map drawing the wall in either one has the wall where it is.
 Box and tilted-cylinder footprints are exact convex hulls of the band slice (tilted
 cylinders via a circumscribed 32-gon prism); upright cylinders and spheres are discs.
 Planes and meshes are ignored. The grid is ``[row, col] = [iy, ix]``, row 0 at the lowest y.
@@ -14,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -31,6 +35,7 @@ MAX_CELLS = 16_000_000  # cells in one grid, beyond that ground_truth refuses
 MAX_MASK_BYTES = 400_000_000  # [bytes] total of all per-obstacle masks
 _CYL_SIDES = 32  # polygon sides of a tilted cylinder's (circumscribed) prism
 _EPS = 1e-9
+_LINE_END_INSET = 1e-4  # [m] thin-shape centre lines stop this short of the shape's ends
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +88,10 @@ class ObstacleTruth:
     bottom_z: float  # [m] lowest point of its shapes
     scan_height: float = SCAN_HEIGHT  # [m] the scan plane used for ``tall``
     footprints: tuple[Footprint, ...] = ()  # exact footprints of its shapes in the band
+    # (K, 2) flat cell indices (cell, partner): ``cell`` is marked only by a thin shape's
+    # centre line (its centre lies outside every shape of this obstacle) and ``partner`` is
+    # its neighbour across that shape, which the shape also overlaps
+    partners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
 
     @property
     def tall(self) -> bool:
@@ -301,10 +310,76 @@ def _rasterise(fp: Footprint, mask: np.ndarray, origin: tuple[float, float], res
             mask[r0:r1, c0:c1] |= inside
         samples = _centre_line(fp.points, res)
     if len(samples):
-        cols = np.floor((samples[:, 0] - origin[0]) / res).astype(np.int64)
-        rows = np.floor((samples[:, 1] - origin[1]) / res).astype(np.int64)
-        ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-        mask[rows[ok], cols[ok]] = True
+        rows, cols = _cells_of(samples, origin, res, mask.shape)
+        mask[rows, cols] = True
+
+
+def _cells_of(
+    points: np.ndarray, origin: tuple[float, float], res: float, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the grid cells holding world points (N, 2) [m], those inside only."""
+    cols = np.floor((points[:, 0] - origin[0]) / res).astype(np.int64)
+    rows = np.floor((points[:, 1] - origin[1]) / res).astype(np.int64)
+    ok = (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
+    return rows[ok], cols[ok]
+
+
+def _inside(fp: Footprint, pts: np.ndarray) -> np.ndarray:
+    """Bool (M,) of points (M, 2) [m] inside (or on) the footprint (a sliver: none)."""
+    if fp.kind == "disc":
+        d = pts - fp.points[0]
+        return (d * d).sum(axis=1) <= fp.radius**2 + _EPS
+    if len(fp.points) < 3:
+        return np.zeros(len(pts), dtype=bool)
+    return _inside_convex(fp.points, pts)
+
+
+_OVERLAP_SAMPLES = 8  # per cell side: a thin shape overlaps a cell if one of these is inside
+_ALL_NEIGHBOURS = tuple((dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc)
+
+
+def _thin_partners(
+    fp: Footprint, origin: tuple[float, float], res: float, shape: tuple[int, int]
+) -> np.ndarray:
+    """(K, 2) flat (cell, partner) pairs of a thin footprint (see ``ObstacleTruth``).
+
+    ``cell``: marked by the centre line, centre outside the footprint. ``partner``: a
+    neighbour across the shape (the grid direction nearest its narrow axis; every direction
+    for a small disc) that the footprint overlaps, tested on an 8 x 8 lattice per cell.
+    """
+    none = np.zeros((0, 2), np.int64)
+    if fp.kind == "disc":
+        if fp.radius >= res:
+            return none
+        line, steps = fp.points, _ALL_NEIGHBOURS
+    else:
+        line = _centre_line(fp.points, res)
+        if len(line) == 0 or len(fp.points) < 3:
+            return none
+        rel = fp.points - fp.points.mean(axis=0)
+        minor = np.linalg.eigh(rel.T @ rel)[1][:, 0]  # unit vector across the shape
+        step = np.rint(minor / np.abs(minor).max()).astype(int)  # (dx, dy) in -1..1
+        steps = ((int(step[1]), int(step[0])), (-int(step[1]), -int(step[0])))
+    h, w = shape
+    rows, cols = _cells_of(line, origin, res, shape)
+    cells = np.unique(rows * w + cols)
+    rows, cols = cells // w, cells % w
+    centre = np.stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res], axis=1)
+    keep = ~_inside(fp, centre)
+    rows, cols = rows[keep], cols[keep]
+    offsets = (np.arange(_OVERLAP_SAMPLES) + 0.5) / _OVERLAP_SAMPLES
+    ox, oy = np.meshgrid(offsets, offsets)
+    lattice = np.stack([ox.ravel(), oy.ravel()], axis=1) * res  # [m] inside a cell
+    pairs = []
+    for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
+        for dr, dc in steps:
+            pr, pc = r + dr, c + dc
+            if not (0 <= pr < h and 0 <= pc < w):
+                continue
+            corner = np.array([origin[0] + pc * res, origin[1] + pr * res])
+            if _inside(fp, corner + lattice).any():
+                pairs.append((r * w + c, pr * w + pc))
+    return np.array(pairs, np.int64).reshape(-1, 2)
 
 
 def _centre_line(poly: np.ndarray, res: float) -> np.ndarray:
@@ -320,8 +395,13 @@ def _centre_line(poly: np.ndarray, res: float) -> np.ndarray:
     width = float(np.ptp(rel @ minor))
     if width >= 2.0 * res:
         return np.empty((0, 2))
-    n = max(2, int(math.ceil(float(np.ptp(t)) / (res / 4.0))) + 1)
-    line = centre + np.linspace(float(t.min()), float(t.max()), n)[:, None] * major
+    # The ends are pulled in by _LINE_END_INSET so a shape ending exactly on a cell boundary
+    # does not mark the cell beyond, which it only touches.
+    lo, hi = float(t.min()) + _LINE_END_INSET, float(t.max()) - _LINE_END_INSET
+    if hi < lo:
+        lo = hi = 0.5 * (lo + hi)
+    n = max(2, int(math.ceil((hi - lo) / (res / 4.0))) + 1)
+    line = centre + np.linspace(lo, hi, n)[:, None] * major
     if len(poly) >= 3:
         line = line[_inside_convex(poly, line, tol=1e-7)]
     return line if len(line) else centre[None, :]
@@ -401,8 +481,28 @@ def ground_truth(
         for fp in fps:
             _rasterise(fp, mask, origin, resolution)
         occupied |= mask
-        obstacles.append(ObstacleTruth(name, mask, top, bottom, scan_height, tuple(fps)))
+        partners = _obstacle_partners(fps, origin, resolution, (h, w))
+        obstacles.append(ObstacleTruth(name, mask, top, bottom, scan_height, tuple(fps), partners))
     return GroundTruth(resolution, origin, occupied, tuple(obstacles), (lo, hi), scan_height)
+
+
+def _obstacle_partners(
+    fps: list[Footprint], origin: tuple[float, float], res: float, shape: tuple[int, int]
+) -> np.ndarray:
+    """The (cell, partner) pairs of an obstacle's thin shapes, without cells whose centre
+    lies inside another of its shapes."""
+    pairs = [_thin_partners(fp, origin, res, shape) for fp in fps]
+    pairs = [p for p in pairs if len(p)]
+    if not pairs:
+        return np.zeros((0, 2), np.int64)
+    out = np.unique(np.concatenate(pairs), axis=0)
+    w = shape[1]
+    rows, cols = out[:, 0] // w, out[:, 0] % w
+    centre = np.stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res], axis=1)
+    inside = np.zeros(len(out), dtype=bool)
+    for fp in fps:
+        inside |= _inside(fp, centre)
+    return out[~inside]
 
 
 def _fill_runs(reached: np.ndarray, free: np.ndarray) -> np.ndarray:
