@@ -191,6 +191,10 @@ class FrontierConfig:
     interior_clearance: float = 0.3  # [m] unknown cells this near obstacles are "inside" them
     interior_depth: float = 0.5  # [m] how far behind a frontier the unknown space is examined
     interior_penalty: float = 8.0  # [m] cost added to a frontier leading only inside obstacles
+    interior_share: float = 0.0  # and obstacles make at least this share of the known
+    # cells around that space (0: not required; 0.5 spares shadows between free cells,
+    # but measured over 3 starts on 7 worlds it explored the 2020 world less well)
+    contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
 
 
 @dataclass(frozen=True)
@@ -218,13 +222,20 @@ class Config:
 
 
 # Values that must be strictly positive; everything numeric else must only be finite.
-_NON_POSITIVE_OK = {"l_free", "l_min", "deflection_weight", "min_deflection_deg"}
+_NON_POSITIVE_OK = {
+    "l_free",
+    "l_min",
+    "deflection_weight",
+    "min_deflection_deg",
+    "interior_share",
+}
 _PROBABILITIES = {
     "scan_chance",
     "occupied_threshold",
     "free_threshold",
     "commit_ratio",
     "angular_margin",
+    "interior_share",
 }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -75,13 +76,19 @@ def step_kinematic(p: Pose2D, cmd: Twist) -> Pose2D:
 
 
 def drive(
-    ex: FrontierExplorer, grid: OccupancyGrid, pose: Pose2D, t_max: float, t0: float = 0.0
+    ex: FrontierExplorer,
+    grid: OccupancyGrid | Callable[[float], OccupancyGrid],
+    pose: Pose2D,
+    t_max: float,
+    t0: float = 0.0,
 ) -> list[tuple[float, Pose2D, Twist, str]]:
-    """Run the explorer on a fixed map with ideal kinematics."""
+    """Run the explorer with ideal kinematics on a fixed map, or on the map
+    ``grid(stamp)`` of each tick."""
     hist = []
     stamp = t0
     while stamp <= t0 + t_max:
-        cmd = ex.step(Observation(stamp, None, (), odom(pose), grid, CAM))
+        now = grid(stamp) if callable(grid) else grid
+        cmd = ex.step(Observation(stamp, None, (), odom(pose), now, CAM))
         hist.append((stamp, pose, cmd, ex.state))
         if ex.done:
             break
@@ -157,6 +164,38 @@ def test_unreachable_gap_behind_wall_is_done() -> None:
     ex = make()
     drive(ex, grid_msg(occ, free), pose_at(40, 40), 60.0)
     assert ex.done
+
+
+def test_flickering_frontier_does_not_interrupt_the_confirmation_spin() -> None:
+    """A few wall cells flicker between free and occupied (scans grazing a thin wall): a
+    frontier seen in one replan and gone in the next does not end the confirmation spin,
+    which finishes and declares done."""
+    occ, free = room()
+    gap_occ, gap_free = occ.copy(), free.copy()
+    open_gap(gap_occ, gap_free, slice(30, 34), 69)
+    closed, flicker = grid_msg(occ, free), grid_msg(gap_occ, gap_free)
+
+    def grid_at(t: float):  # after the first spin, the gap shows every other second
+        return flicker if t > 13.0 and int(t) % 2 == 0 else closed
+
+    ex = make()
+    hist = drive(ex, grid_at, pose_at(40, 40), 60.0)
+    assert ex.done and ex.done_time < 30.0
+    assert "navigate" not in {h[3] for h in hist}
+
+
+def test_frontier_seen_twice_ends_the_confirmation_spin() -> None:
+    """A frontier that appears during the confirmation spin and stays is followed at the
+    second replan that sees it: never done while it is there."""
+    occ, free = room()
+    gap_occ, gap_free = occ.copy(), free.copy()
+    open_gap(gap_occ, gap_free, slice(30, 45), 69)
+    closed, opened = grid_msg(occ, free), grid_msg(gap_occ, gap_free)
+    ex = make()
+    hist = drive(ex, lambda t: opened if t > 15.0 else closed, pose_at(40, 40), 20.0)
+    assert not ex.done
+    first_nav = next(h[0] for h in hist if h[3] == "navigate")
+    assert 15.0 < first_nav <= 17.5
 
 
 # ------------------------------------------------------------------ goal choice
@@ -254,9 +293,8 @@ def test_only_blacklisted_frontiers_are_retried_not_done() -> None:
     assert not ex.done
 
 
-# ------------------------------------------------------------------ reactions
-def test_bump_backs_off_then_replans() -> None:
-    """A PRESSED bumper event: reverse about backoff_distance, then navigate again."""
+def navigating_in_gap_room() -> tuple[FrontierExplorer, OccupancyGrid, Pose2D]:
+    """An explorer that has planned towards the gap of the room (state navigate)."""
     occ, free = room()
     open_gap(occ, free, slice(30, 45), 69)
     ex = make()
@@ -264,6 +302,13 @@ def test_bump_backs_off_then_replans() -> None:
     pose = pose_at(40, 30)
     ex._state = "plan"
     ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+    return ex, grid, pose
+
+
+# ------------------------------------------------------------------ reactions
+def test_bump_backs_off_then_replans() -> None:
+    """A PRESSED bumper event: reverse about backoff_distance, then navigate again."""
+    ex, grid, pose = navigating_in_gap_room()
     hit = (BumperEvent(Bumper.CENTER, BumperState.PRESSED, 0.1),)
     cmd = ex.step(Observation(0.1, None, hit, odom(pose), grid, CAM))
     assert ex.state == "backoff" and cmd.v < 0 and cmd.w == 0.0
@@ -555,3 +600,140 @@ def test_lower_bound_never_exceeds_the_planned_cost() -> None:
             assert bound <= cand.cost + 1e-9
             checked += 1
     assert checked >= 10
+
+
+# ------------------------------------------------------------------ obstacle interiors, contact
+def _boxed_room() -> tuple[np.ndarray, np.ndarray]:
+    """The room with a thick box (outline known, inside unknown) whose top face has a
+    4-cell hole, and a gap in the right wall onto unknown space."""
+    occ, free = room()
+    free[30:38, 30:50] = False
+    occ[30, 30:50] = occ[37, 30:50] = True
+    occ[30:38, 30] = occ[30:38, 49] = True
+    occ[37, 43:47] = False  # the hole: free cells of the outline
+    free[37, 43:47] = True
+    open_gap(occ, free, slice(20, 28), 69)
+    return occ, free
+
+
+def test_frontier_into_an_obstacle_interior_is_flagged() -> None:
+    """Seen through a hole in its outline, a box's inside is a frontier, but all of it lies
+    within interior_clearance of the outline: flagged. The wall gap onto open unknown
+    space is not."""
+    occ, free = _boxed_room()
+    ex = make()
+    grid = grid_msg(occ, free)
+    pose = pose_at(44, 44)
+    ex._state = "plan"
+    ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+    maps = ex._prepare(pose)
+    assert maps is not None
+    flags = ex._interior(maps, ex.last_frontiers)
+    where = ["gap" if f.centroid[1] + maps.c0 > 60 else "hole" for f in ex.last_frontiers]
+    assert dict(zip(where, flags, strict=True)) == {"hole": True, "gap": False}
+    # a box too wide to be an obstacle's inside (a room seen through a door) is not flagged
+    wide = make(interior_clearance=0.1)
+    wide._set_grid(grid)
+    maps = wide._prepare(pose)
+    assert maps is not None
+    assert not any(wide._interior(maps, ex.last_frontiers))
+
+
+def test_unknown_sliver_between_free_cells_is_not_an_interior() -> None:
+    """A shadow: a one-cell unknown strip running from a pillar into free space, its far
+    end more than interior_clearance from the pillar: not an obstacle's inside."""
+    occ, free = room()
+    occ[38:41, 30:33] = True  # a small pillar
+    free[38:41, 30:33] = False
+    free[39, 33:40] = False  # the strip (unknown), 0.35 m long
+    pose = pose_at(25, 40)
+    for share in (FrontierConfig().interior_share, 0.5):
+        ex = make(interior_share=share)
+        ex._state = "plan"
+        ex.step(Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM))
+        maps = ex._prepare(pose)
+        assert maps is not None and len(ex.last_frontiers) == 1
+        assert ex._interior(maps, ex.last_frontiers) == [False]
+    # a slot between two walls, open at its end only, is the inside of an obstacle: flagged
+    occ, free = room()
+    occ[36:43, 30:33] = True
+    occ[36, 30:39] = occ[42, 30:39] = True
+    free[36:43, 30:39] = False
+    ex = make()
+    ex._state = "plan"
+    ex.step(Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM))
+    maps = ex._prepare(pose)
+    assert maps is not None and len(ex.last_frontiers) == 1
+    assert ex._interior(maps, ex.last_frontiers) == [True]
+
+
+def test_interior_frontier_is_visited_only_after_real_ones() -> None:
+    """The hole in the box is much nearer than the wall gap, yet the gap is chosen first;
+    with a negligible interior_penalty the nearer hole wins (the control)."""
+    occ, free = _boxed_room()
+    grid = grid_msg(occ, free)
+    pose = pose_at(44, 44, -math.pi / 2)
+    goals = {}
+    for penalty in (FrontierConfig().interior_penalty, 1e-3):
+        ex = make(interior_penalty=penalty)
+        ex._state = "plan"
+        ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+        assert ex._goal is not None
+        goals[penalty] = ex._goal.centroid[0]
+    assert goals[FrontierConfig().interior_penalty] > 60 * RES  # the wall gap (x ~ 3.5 m)
+    assert goals[1e-3] < 50 * RES  # the hole in the box (x ~ 2.25 m)
+
+
+def test_back_off_ignores_obstacle_cells_under_the_base() -> None:
+    """A remembered cell under the robot (odometry drift, an old bump mark) cannot be an
+    obstacle: it does not stop a back-off; one just behind the base does."""
+    occ, free = room()
+    ex = make()
+    ex._set_grid(grid_msg(occ, free))
+    pose = pose_at(40, 40)
+    assert ex._bump_marks is not None
+    ex._bump_marks[40, 37] = True  # 0.15 m behind the centre: under the base
+    assert ex._free_behind(pose, 0.15) == pytest.approx(0.15)
+    ex._bump_marks[40, 35] = True  # 0.25 m behind: just beyond the base's edge
+    assert ex._free_behind(pose, 0.15) < 0.1
+
+
+def test_bump_marks_under_the_base_are_forgotten() -> None:
+    """Where the robot stands there is no obstacle: marks under the footprint are
+    cleared each tick, marks beyond its edge are kept."""
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make()
+    grid = grid_msg(occ, free)
+    pose = pose_at(40, 40)
+    ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
+    assert ex._bump_marks is not None
+    ex._bump_marks[40, 42] = True  # 0.1 m ahead: under the base
+    ex._bump_marks[40, 45] = True  # 0.25 m ahead: beyond the edge
+    ex.step(Observation(0.1, None, (), odom(pose), grid, CAM))
+    assert not ex._bump_marks[40, 42] and ex._bump_marks[40, 45]
+
+
+def test_held_bumper_turns_away_instead_of_driving_on() -> None:
+    """While a bumper stays pressed the robot does not drive forward (it would push the
+    obstacle and its wheels would slip): it turns in place away from the contact, until
+    the bumper lets go or contact_turn_timeout passes."""
+    ex, grid, pose = navigating_in_gap_room()
+    assert ex.state == "navigate"
+    free_cmd = ex._follow(pose)
+    assert free_cmd[0] > 0.0
+    for bumper, sign in ((Bumper.LEFT, -1.0), (Bumper.RIGHT, 1.0)):
+        ex._held = {int(bumper): 0.0}
+        ex._now = 1.0
+        v, w = ex._follow(pose)
+        assert v == 0.0 and w == pytest.approx(sign * LimitsConfig().max_angular)
+        ex._now = FrontierConfig().contact_turn_timeout + 0.1  # held too long: drive on
+        assert ex._follow(pose)[0] > 0.0
+    # the RELEASED event ends it
+    ex._held = {}
+    press = (BumperEvent(Bumper.LEFT, BumperState.PRESSED, 0.1),)
+    ex.step(Observation(5.0, None, press, odom(pose), grid, CAM))
+    assert ex._held == {int(Bumper.LEFT): 5.0}
+    release = (BumperEvent(Bumper.LEFT, BumperState.RELEASED, 0.1),)
+    ex.step(Observation(5.1, None, release, odom(pose), grid, CAM))
+    assert ex._held == {}

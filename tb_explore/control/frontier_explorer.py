@@ -11,7 +11,9 @@ start) and the robot's own OccupancyGrid. Every ``replan_period`` of simulated t
    allowed at ``unknown_cost``;
 3. finds the reachable frontiers (``core.frontier``) and scores each
    ``distance_weight * path [m] - gain_weight * min(size [m], max_gain)
-   + turn_weight * |initial turn| [rad]``, planning A* to the best few;
+   + turn_weight * |initial turn| [rad]``, plus ``interior_penalty`` for a frontier that
+   only leads inside obstacles (unknown space hugging known obstacles, seen through a gap
+   in an outline: nothing the camera can ever see), planning A* to the best few;
 4. keeps the current goal unless a new one beats it clearly (below ``commit_ratio`` of
    its recomputed cost and by ``switch_margin``) or it vanished (no flip-flop);
 5. blacklists goals that are unreachable, make no progress for ``no_progress_timeout``
@@ -21,7 +23,9 @@ start) and the robot's own OccupancyGrid. Every ``replan_period`` of simulated t
 Between replans it follows the path with pure pursuit (turning in place when the heading
 error exceeds ``turn_in_place_deg``), re-checks the next ``path_check_distance`` of path
 against the latest map every tick, backs off ``backoff_distance`` after a bumper PRESSED
-event (the run loop marks the hit in the map) and replans, and recovers from being stuck
+event (the run loop marks the hit in the map) and replans, never drives forward while a
+bumper stays pressed (it turns away from the contact instead: pushing makes the wheels
+slip and odometry drift), and recovers from being stuck
 (back off, turn, blacklist). On arrival it turns to face the frontier, since the camera
 sees only 60 deg, and spins a full turn at the start and wherever much is unknown around
 it. It declares ``done`` only after a full confirmation spin without any reachable
@@ -46,11 +50,12 @@ from tb_explore.core.grid import bump_patch, bump_point
 from tb_explore.core.planning import (
     AStarGrid,
     costmap,
+    distance_transform,
     load_compiled_kernels,
     path_length,
     smooth_path,
 )
-from tb_explore.msgs import BumperEvent, BumperState, OccupancyGrid, Pose2D, Twist
+from tb_explore.msgs import Bumper, BumperEvent, BumperState, OccupancyGrid, Pose2D, Twist
 
 log = logging.getLogger(__name__)
 
@@ -105,6 +110,17 @@ class _Candidate:
     target: tuple[int, int]  # local cell
     cost: float
     path: list[tuple[int, int]] | None = None
+    interior: bool = False  # leads only into obstacle-bounded space (see _interior)
+
+
+def _grow4(m: np.ndarray) -> np.ndarray:
+    """A bool mask grown by one cell in the 4 directions."""
+    out = m.copy()
+    out[1:] |= m[:-1]
+    out[:-1] |= m[1:]
+    out[:, 1:] |= m[:, :-1]
+    out[:, :-1] |= m[:, 1:]
+    return out
 
 
 class FrontierExplorer:
@@ -118,6 +134,7 @@ class FrontierExplorer:
         self.rng = rng
         load_compiled_kernels()
         self._state = "start"
+        self._confirm_seen: tuple[float, float] | None = None  # [m] frontier centroid
         self._done = False
         self.done_time: float | None = None
         self._goal: _Goal | None = None
@@ -144,6 +161,8 @@ class FrontierExplorer:
         # stuck detection
         self._anchor: tuple[float, float, float, float] | None = None  # stamp, x, y, yaw
         self._last_cmd = (0.0, 0.0)
+        self._held: dict[int, float] = {}  # bumpers pressed now -> [s] when pressed
+        self._now = 0.0  # [s] this tick's stamp
         self.last_frontiers: list[Frontier] = []  # for inspection / visualisation
 
     # ----------------------------------------------------------------- protocol
@@ -161,10 +180,17 @@ class FrontierExplorer:
         """This tick's velocity command."""
         if self._done:
             return Twist()
+        self._now = obs.stamp
         pose = obs.odom.pose2d
         if obs.grid is not None:
             self._set_grid(obs.grid)
         pressed = [e for e in obs.bumper_events if e.state == BumperState.PRESSED]
+        for event in obs.bumper_events:
+            if event.state == BumperState.PRESSED:
+                self._held.setdefault(int(event.bumper), obs.stamp)
+            else:
+                self._held.pop(int(event.bumper), None)
+        self._clear_marks_under(pose)
         for event in pressed:
             self._mark_bump(pose, event)
         if pressed and self._state not in ("backoff", "recover"):
@@ -200,6 +226,7 @@ class FrontierExplorer:
 
     def _replan_and_go(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
         return self._handle(self._replan(obs, pose, force=True), obs, pose)
+        self._confirm_seen = None
 
     def _handle(self, status: str, obs: Observation, pose: Pose2D) -> tuple[float, float]:
         """Act on a replan's outcome.
@@ -231,22 +258,40 @@ class FrontierExplorer:
     def _do_spin(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
         self._spin_turned += abs(angle_diff(pose.theta, self._spin_last_yaw))
         self._spin_last_yaw = pose.theta
-        if self._spin_kind == "confirm" and obs.stamp >= self._next_plan:
-            status = self._replan(obs, pose, force=True)
-            if status == "ok":
-                return self._handle(status, obs, pose)
-        if self._spin_turned >= 2.0 * math.pi - 0.05:
+        complete = self._spin_turned >= 2.0 * math.pi - 0.05
+        if self._spin_kind == "confirm":
+            return self._confirm_step(obs, pose, complete)
+        if complete:
             self._last_spin = (obs.stamp, pose.x, pose.y)
-            if self._spin_kind == "confirm":
-                status = self._replan(obs, pose, force=True)
-                if status == "none":
-                    self._finish(obs.stamp)
-                    return 0.0, 0.0
-                if status == "nomap":  # keep looking; never done without a map
-                    self._start_spin("confirm", pose)
-                    return 0.0, self.limits.max_angular
-                return self._handle(status, obs, pose)
             return self._replan_and_go(obs, pose)
+        return 0.0, self.limits.max_angular
+
+    def _confirm_step(self, obs: Observation, pose: Pose2D, complete: bool) -> tuple[float, float]:
+        """One tick of the confirmation spin (no frontier was left): replan every period;
+        leave for a frontier found in two replans in a row (a single sighting is usually a
+        few wall cells flickering between free and occupied as the scans graze them), be
+        done when a whole turn found none."""
+        if obs.stamp < self._next_plan:
+            return 0.0, self.limits.max_angular
+        status = self._replan(obs, pose, force=True)
+        seen = self._goal.centroid if status == "ok" and self._goal is not None else None
+        previous, self._confirm_seen = self._confirm_seen, seen
+        repeated = (
+            seen is not None
+            and previous is not None
+            and math.hypot(seen[0] - previous[0], seen[1] - previous[1])
+            <= self.cfg.blacklist_radius
+        )
+        if status == "ok" and repeated:
+            return self._handle(status, obs, pose)
+        if complete and status == "none":
+            self._last_spin = (obs.stamp, pose.x, pose.y)
+            self._finish(obs.stamp)
+            return 0.0, 0.0
+        if complete and status not in ("ok", "nomap"):  # blocked, unplannable: recover
+            return self._handle(status, obs, pose)
+        # turning on: the spin is not complete, there is no map yet, or a frontier was seen
+        # once (the next replan, one period later, decides)
         return 0.0, self.limits.max_angular
 
     def _finish(self, stamp: float) -> None:
@@ -294,6 +339,27 @@ class FrontierExplorer:
             if 0 <= r < h and 0 <= c < w:
                 self._bump_marks[r, c] = True
 
+    def _clear_marks_under(self, pose: Pose2D) -> None:
+        """Forget bump marks under the base: where the robot stands there is no obstacle
+        (a mark there is an over-wide patch or an old one shifted by odometry)."""
+        if self._grid is None or self._bump_marks is None:
+            return
+        res = self._res
+        rad = self.limits.robot_radius - res  # [m] cell centres well inside the footprint
+        k = int(math.ceil(rad / res)) + 1
+        r, c = self._cell(pose.x, pose.y)
+        h, w = self._bump_marks.shape
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+        if r0 >= r1 or c0 >= c1:
+            return
+        win = self._bump_marks[r0:r1, c0:c1]
+        if not win.any():
+            return
+        rr, cc = np.mgrid[r0:r1, c0:c1]
+        x = self._origin[0] + (cc + 0.5) * res - pose.x
+        y = self._origin[1] + (rr + 0.5) * res - pose.y
+        win[x * x + y * y < rad * rad] = False
+
     def _free_behind(self, pose: Pose2D, distance: float) -> float:
         """How far [m] (up to ``distance``) the robot can reverse without its footprint
         meeting a remembered obstacle."""
@@ -306,7 +372,9 @@ class FrontierExplorer:
         ox, oy = cx - pose.x, cy - pose.y
         ct, st = math.cos(pose.theta), math.sin(pose.theta)
         fx, ly = ox * ct + oy * st, -ox * st + oy * ct  # base frame
-        behind = fx < -0.02  # only these come closer when reversing
+        # only cells behind come closer when reversing; a cell under the base now is a map
+        # error (odometry drift, an over-wide mark), not an obstacle
+        behind = (fx < -0.02) & (np.hypot(fx, ly) >= self.limits.robot_radius)
         fx, ly = fx[behind], ly[behind]
         step = 0.5 * self._res
         s = 0.0
@@ -500,11 +568,29 @@ class FrontierExplorer:
         if abs(w) > self.limits.max_angular:
             v *= self.limits.max_angular / abs(w)
             w = math.copysign(self.limits.max_angular, w)
+        if (
+            v > 0.0
+            and self._held
+            and self._now - min(self._held.values()) < (self.cfg.contact_turn_timeout)
+        ):
+            # A bumper is still pressed (no room to back off): driving on would push the
+            # obstacle, the wheels slip and odometry drifts. Turn in place away from the
+            # contact until it lets go.
+            return 0.0, self._away_from_contact(alpha)
         if abs(alpha) > math.radians(self.cfg.face_tolerance_deg) and self._arc_blocked(pose, v, w):
             # The arc would swing the base into a remembered obstacle (pure pursuit cuts
             # corners): turn in place towards the path first (a round base turns freely).
             return 0.0, self._turn_rate(alpha)
         return v, w
+
+    def _away_from_contact(self, alpha: float) -> float:
+        """Turn rate [rad/s] away from the pressed bumpers (towards the path, ``alpha``
+        [rad], when the contact is ahead or on both sides)."""
+        left = int(Bumper.LEFT) in self._held
+        right = int(Bumper.RIGHT) in self._held
+        if left != right:
+            return -self.limits.max_angular if left else self.limits.max_angular
+        return self.limits.max_angular if alpha >= 0.0 else -self.limits.max_angular
 
     def _obstacle_centres(self, pose: Pose2D, k: int) -> tuple[np.ndarray, np.ndarray]:
         """World centres [m] of the remembered obstacle cells (memory, occupied map cells,
@@ -686,13 +772,72 @@ class FrontierExplorer:
         r = self.cfg.blacklist_radius
         return any(math.hypot(b.x - x, b.y - y) <= r for b in self._blacklist)
 
-    def _frontier_cost(self, pose: Pose2D, f: Frontier, path_m: float, turn: float) -> float:
+    def _frontier_cost(
+        self, pose: Pose2D, f: Frontier, path_m: float, turn: float, interior: bool = False
+    ) -> float:
         gain = min(f.size * self._res, self.cfg.max_gain)
         return (
             self.cfg.distance_weight * path_m
             - self.cfg.gain_weight * gain
             + self.cfg.turn_weight * abs(turn)
+            + (self.cfg.interior_penalty if interior else 0.0)
         )
+
+    def _interior(self, maps: _Maps, frontiers: list[Frontier]) -> list[bool]:
+        """Which frontiers lead only into the inside of obstacles.
+
+        The unknown space behind a frontier is followed (4-connected, through unknown
+        cells) up to ``interior_depth``. It is an obstacle's inside, seen through a gap in
+        its outline, when none of it lies farther than ``interior_clearance`` from a known
+        obstacle and known obstacles make at least ``interior_share`` of the known cells
+        around it. The camera cannot see into such space from anywhere the robot can
+        stand (and it holds no floor worth mapping); an unknown sliver between free cells
+        (a shadow) is not inside anything.
+        """
+        res = self._res
+        k = self.cfg.interior_clearance / res  # [cells]
+        steps = int(round(self.cfg.interior_depth / res))
+        if not frontiers:
+            return []
+        space = maps.unknown & ~maps.obstacles
+        roomy = space & (distance_transform(maps.obstacles, max_dist=k + 1.0) > k)
+        known_free = maps.free & ~maps.obstacles
+        h, w = space.shape
+        flags = []
+        for f in frontiers:
+            cells = f.cells
+            r0 = max(int(cells[:, 0].min()) - steps - 2, 0)
+            r1 = min(int(cells[:, 0].max()) + steps + 3, h)
+            c0 = max(int(cells[:, 1].min()) - steps - 2, 0)
+            c1 = min(int(cells[:, 1].max()) + steps + 3, w)
+            sp = space[r0:r1, c0:c1]
+            ro = roomy[r0:r1, c0:c1]
+            reach = np.zeros_like(sp)
+            reach[cells[:, 0] - r0, cells[:, 1] - c0] = True
+            reach &= sp
+            found = bool((reach & ro).any())
+            for _ in range(steps):
+                if found:
+                    break
+                grow = _grow4(reach) & sp
+                if np.array_equal(grow, reach):
+                    break
+                reach = grow
+                found = bool((reach & ro).any())
+            if found:
+                flags.append(False)
+                continue
+            ring = _grow4(reach | self._frontier_mask(cells, r0, c0, sp.shape)) & ~reach
+            n_obst = int((ring & maps.obstacles[r0:r1, c0:c1]).sum())
+            n_free = int((ring & known_free[r0:r1, c0:c1]).sum())
+            flags.append(n_obst >= self.cfg.interior_share * max(n_obst + n_free, 1))
+        return flags
+
+    @staticmethod
+    def _frontier_mask(cells: np.ndarray, r0: int, c0: int, shape: tuple[int, int]) -> np.ndarray:
+        m = np.zeros(shape, bool)
+        m[cells[:, 0] - r0, cells[:, 1] - c0] = True
+        return m
 
     def _initial_turn(self, pose: Pose2D, pts: np.ndarray) -> float:
         d = np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y)
@@ -725,7 +870,9 @@ class FrontierExplorer:
         cand.path = path
         pts = np.array([self._world(r + maps.r0, c + maps.c0) for r, c in path[:40]])
         turn = self._initial_turn(pose, pts) if len(pts) > 1 else 0.0
-        cand.cost = self._frontier_cost(pose, cand.frontier, path_length(path) * self._res, turn)
+        cand.cost = self._frontier_cost(
+            pose, cand.frontier, path_length(path) * self._res, turn, cand.interior
+        )
         return True
 
     def _switch_margin(self, current: _Candidate) -> float:
@@ -742,7 +889,8 @@ class FrontierExplorer:
         dc = abs(cand.target[1] - maps.robot[1])
         octile = max(dr, dc) + (math.sqrt(2.0) - 1.0) * min(dr, dc)  # [cells]
         gain = min(cand.frontier.size * self._res, self.cfg.max_gain)
-        return self.cfg.distance_weight * octile * self._res - self.cfg.gain_weight * gain
+        penalty = self.cfg.interior_penalty if cand.interior else 0.0
+        return self.cfg.distance_weight * octile * self._res - self.cfg.gain_weight * gain + penalty
 
     def _replan(self, obs: Observation, pose: Pose2D, force: bool) -> str:
         """Search frontiers and (re)choose the goal. Returns 'ok', 'none' or 'blocked'."""
@@ -768,7 +916,8 @@ class FrontierExplorer:
         self.last_frontiers = fs.frontiers
         cands: list[_Candidate] = []
         skipped = 0
-        for f in fs.frontiers:
+        interior = self._interior(maps, fs.frontiers)
+        for f, inside in zip(fs.frontiers, interior, strict=True):
             tr, tc = f.middle_cell
             tx, ty = self._world(tr + maps.r0, tc + maps.c0)
             cx, cy = self._world(f.centroid[0] + maps.r0, f.centroid[1] + maps.c0)
@@ -776,8 +925,8 @@ class FrontierExplorer:
                 skipped += 1
                 continue
             turn = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
-            cost = self._frontier_cost(pose, f, f.middle_distance * res, turn)
-            cands.append(_Candidate(f, (tr, tc), cost))
+            cost = self._frontier_cost(pose, f, f.middle_distance * res, turn, inside)
+            cands.append(_Candidate(f, (tr, tc), cost, interior=inside))
         if not cands:
             retry = [b for b in self._blacklist if not b.exhausted]
             if skipped and retry:
@@ -865,10 +1014,11 @@ class FrontierExplorer:
         else:
             since, best_remaining, known_at, bumps = obs.stamp, remaining, known, 0
             log.debug(
-                "goal (%.2f, %.2f) frontier %d cells, cost %.2f",
+                "goal (%.2f, %.2f) frontier %d cells%s, cost %.2f",
                 target[0],
                 target[1],
                 cand.frontier.size,
+                " (interior)" if cand.interior else "",
                 cand.cost,
             )
         self._goal = _Goal(
