@@ -87,6 +87,8 @@ class LimitsConfig:
     contact_linear: float = 0.08  # [m/s] cap while a bumper is pressed (contact pushes add)
     contact_angular: float = 0.42  # [rad/s] cap while a bumper is pressed (0.8 x pi/6)
     contact_hold: float = 1.0  # [s] the contact cap lasts this long after the last press
+    near_arc_angular: float = 0.42  # [rad/s] cap for arcs (v and w) near an obstacle: hitting
+    # an unseen corner while turning at full rate kicked the true yaw rate to ~0.58 rad/s
     angular_margin: float = 0.92  # share of max_angular commanded: a sudden change of the
     # linear command makes the wheels slip for a moment and the base's yaw rate overshoot
     # the commanded one by up to ~7% (measured on ground truth; linear speed does not)

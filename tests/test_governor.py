@@ -226,3 +226,18 @@ def test_no_ramp_without_a_control_period():
     """Without a control period (tools, tests) commands are only capped."""
     out = SpeedGovernor(LIM).limit(Twist.from_vw(0.25, 0.0), None, None, ORIGIN, CAM)
     assert out.v == pytest.approx(V_FAST)
+
+
+def test_arcs_near_an_obstacle_turn_slower_turns_in_place_do_not():
+    """Within the slow zone an arc's yaw rate is capped at near_arc_angular (its curvature
+    kept); a turn in place keeps the full rate; far from obstacles arcs keep it too."""
+    near = scan_with_return(0.55, 0.0)
+    gov = SpeedGovernor(LIM)
+    arc = gov.limit(Twist.from_vw(0.1, -0.5), near, None, ORIGIN, CAM)
+    assert gov.near_obstacle
+    assert arc.w == pytest.approx(-0.99 * LIM.near_arc_angular)
+    assert arc.w / arc.v == pytest.approx(-5.0)
+    spin = gov.limit(Twist.from_vw(0.0, -0.5), near, None, ORIGIN, CAM)
+    assert spin.w == pytest.approx(-W_MAX)
+    free = gov.limit(Twist.from_vw(0.1, -0.5), None, None, ORIGIN, CAM)
+    assert free.w == pytest.approx(-W_MAX)

@@ -1,7 +1,8 @@
 """The contest's speed caps, applied to every command after the strategy.
 
 - ``|v| <= max_linear`` (0.25 m/s), ``|v| <= slow_linear`` (0.1 m/s) near an obstacle;
-- ``|w| <= max_angular`` (pi/6 rad/s).
+- ``|w| <= max_angular`` (pi/6 rad/s); ``near_arc_angular`` (0.42 rad/s) for arcs (moving
+  while turning) near an obstacle, turns in place keep the full rate.
 
 *Near* means either the nearest finite scan return, moved from the camera to the robot
 centre through the static camera offset, is within ``robot_radius + slow_down_distance``
@@ -30,6 +31,7 @@ from tb_explore.config import LimitsConfig
 from tb_explore.msgs import LaserScan, OccupancyGrid, Pose2D, Twist
 
 OCCUPIED = 65  # occupancy value at or above which a cell is an obstacle
+ARC_SPEED = 0.01  # [m/s] a command moving faster than this while turning is an arc
 
 
 class SpeedGovernor:
@@ -127,6 +129,10 @@ class SpeedGovernor:
         if in_contact:
             v_cap = min(v_cap, self.margin * lim.contact_linear)
             w_cap = min(w_cap, self.margin * lim.contact_angular)
+        if self.near_obstacle and abs(float(cmd.v)) > ARC_SPEED:
+            # an arc near an obstacle: a corner the sensors miss (low, or in the dead zone)
+            # hit while turning at full rate kicks the base's yaw rate past the cap
+            w_cap = min(w_cap, self.margin * lim.near_arc_angular)
         v, w = float(cmd.v), float(cmd.w)
         if not (math.isfinite(v) and math.isfinite(w)):
             return Twist.from_vw(0.0, 0.0)
