@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -241,6 +242,10 @@ _PROBABILITIES = {
 }
 
 
+# A number in exponent notation without a dot (1e-9, 3E4), which YAML 1.1 leaves a string.
+_FLOAT_TEXT = re.compile(r"[-+]?\d+(\.\d*)?[eE][-+]?\d+")
+
+
 def _suggest(key: str, valid: list[str], prefix: str = "") -> str:
     """'; did you mean ...' with the closest valid key (dotted like the user's), or the list."""
     close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
@@ -252,6 +257,8 @@ def _suggest(key: str, valid: list[str], prefix: str = "") -> str:
 def _coerce(path: str, name: str, value: Any, annotation: Any) -> Any:
     """Check one leaf value against its declared type and range; return it converted."""
     if annotation in (float, "float"):
+        if isinstance(value, str) and _FLOAT_TEXT.fullmatch(value.strip()):
+            value = float(value)  # YAML 1.1 reads 1e-9 (no dot) as a string
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"config key '{path}': expected a number, got {value!r}")
         value = float(value)

@@ -65,3 +65,13 @@ def test_dotted_overrides_are_validated():
     assert cfg.frontier.gain_weight == 0.9
     with pytest.raises(ConfigError, match="did you mean 'random_walk.scan_chance'"):
         with_overrides(Config(), {"random_walk.scan_chanse": 0.2})
+
+
+def test_exponent_numbers_yaml_reads_as_strings_are_accepted(tmp_path):
+    """YAML 1.1 reads 1e-3 (no dot) as a string: float keys accept it; words stay errors."""
+    path = tmp_path / "c.yaml"
+    path.write_text("frontier:\n  interior_penalty: 1e-3\nlimits:\n  linear_accel: 5E-1\n")
+    cfg = load_config(path)
+    assert cfg.frontier.interior_penalty == 1e-3 and cfg.limits.linear_accel == 0.5
+    with pytest.raises(ConfigError, match="expected a number"):
+        config_from_dict({"limits": {"max_linear": "1e"}})
