@@ -298,16 +298,10 @@ def _rasterise(fp: Footprint, mask: np.ndarray, origin: tuple[float, float], res
     xs = origin[0] + (np.arange(c0, c1) + 0.5) * res
     ys = origin[1] + (np.arange(r0, r1) + 0.5) * res
     X, Y = np.meshgrid(xs, ys)
+    mask[r0:r1, c0:c1] |= _inside(fp, np.stack([X.ravel(), Y.ravel()], axis=1)).reshape(X.shape)
     if fp.kind == "disc":
-        cx, cy = fp.points[0]
-        inside = (X - cx) ** 2 + (Y - cy) ** 2 <= fp.radius**2 + _EPS
-        mask[r0:r1, c0:c1] |= inside
         samples = fp.points if fp.radius < res else np.empty((0, 2))
     else:
-        if len(fp.points) >= 3:
-            pts = np.stack([X.ravel(), Y.ravel()], axis=1)
-            inside = _inside_convex(fp.points, pts).reshape(X.shape)
-            mask[r0:r1, c0:c1] |= inside
         samples = _centre_line(fp.points, res)
     if len(samples):
         rows, cols = _cells_of(samples, origin, res, mask.shape)
@@ -356,8 +350,7 @@ def _thin_partners(
         line = _centre_line(fp.points, res)
         if len(line) == 0 or len(fp.points) < 3:
             return none
-        rel = fp.points - fp.points.mean(axis=0)
-        minor = np.linalg.eigh(rel.T @ rel)[1][:, 0]  # unit vector across the shape
+        minor = _axes(fp.points)[2]  # unit vector across the shape
         step = np.rint(minor / np.abs(minor).max()).astype(int)  # (dx, dy) in -1..1
         steps = ((int(step[1]), int(step[0])), (-int(step[1]), -int(step[0])))
     h, w = shape
@@ -382,15 +375,21 @@ def _thin_partners(
     return np.array(pairs, np.int64).reshape(-1, 2)
 
 
-def _centre_line(poly: np.ndarray, res: float) -> np.ndarray:
-    """Sample points along the long axis of a polygon narrower than two cells (else none)."""
+def _axes(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre, major, minor) of a polygon's vertices: their mean and the unit vectors along
+    and across the shape (principal axes)."""
     centre = poly.mean(axis=0)
     rel = poly - centre
+    evecs = np.linalg.eigh(rel.T @ rel)[1]
+    return centre, evecs[:, 1], evecs[:, 0]
+
+
+def _centre_line(poly: np.ndarray, res: float) -> np.ndarray:
+    """Sample points along the long axis of a polygon narrower than two cells (else none)."""
     if len(poly) == 1:
         return poly.copy()
-    cov = rel.T @ rel
-    evals, evecs = np.linalg.eigh(cov)
-    major, minor = evecs[:, 1], evecs[:, 0]
+    centre, major, minor = _axes(poly)
+    rel = poly - centre
     t = rel @ major
     width = float(np.ptp(rel @ minor))
     if width >= 2.0 * res:
