@@ -115,6 +115,11 @@ class MapperConfig:
     bump_halfwidth: float = 0.05  # [m] a bump marks this far either side along the edge
     bump_sticky: bool = True  # beams never clear cells a bumper hit (low obstacles)
     hit_push: float = 0.025  # [m] a return's endpoint is marked this far beyond its range
+    # [deg] returns meeting a surface at up to this incidence (from the range slope) are
+    # pushed hit_push along the surface normal, i.e. hit_push / cos(incidence) along the
+    # beam; steeper ones (edges, grazing hits) keep hit_push along the beam. 0 = off.
+    push_max_incidence: float = 60.0
+    push_slope_span: int = 4  # [beams] baseline of the range slope, each side
 
 
 @dataclass(frozen=True)
@@ -231,6 +236,7 @@ _NON_POSITIVE_OK = {
     "deflection_weight",
     "min_deflection_deg",
     "interior_share",
+    "push_max_incidence",
 }
 _PROBABILITIES = {
     "scan_chance",
@@ -309,6 +315,11 @@ def _check_consistency(cfg: Config) -> None:
         raise ConfigError("config key 'mapper.free_threshold': must be below occupied_threshold")
     if cfg.mapper.l_min >= 0 or cfg.mapper.l_free >= 0:
         raise ConfigError("config keys 'mapper.l_min' and 'mapper.l_free' must be negative")
+    if not 0.0 <= cfg.mapper.push_max_incidence < 90.0:
+        raise ConfigError(
+            "config key 'mapper.push_max_incidence': must be 0 (off) up to below 90 deg, "
+            f"got {cfg.mapper.push_max_incidence!r}"
+        )
     if cfg.random_walk.min_deflection_deg >= cfg.random_walk.max_deflection_deg:
         raise ConfigError(
             "config key 'random_walk.min_deflection_deg': must be below max_deflection_deg"

@@ -12,6 +12,7 @@ from conftest import arena_world, box_model, cylinder_model
 from tb_explore.config import Config
 from tb_explore.msgs import Pose2D
 from tb_explore.sim import _cull_kernel as kern
+from tb_explore.sim.camera import mount_rotation
 from tb_explore.sim.culling import CLIP_TOL, Shortcuts, _nearest
 from tb_explore.sim.quiet import pybullet
 from tb_explore.world.model import Model
@@ -47,14 +48,10 @@ def poses(n: int, seed: int = 3) -> list[Pose2D]:
 
 
 def band_at(sim, pose: Pose2D, pitch: float = 0.0) -> np.ndarray:
-    """The published band depth with the robot placed at ``pose`` (pitched down by ``pitch``)."""
+    """The published band depth with the robot placed at ``pose`` and the camera mounted
+    pitched down by ``pitch`` [rad] more than the URDF says."""
     sim._place(pose)
-    if pitch:
-        pos, orn = pybullet.getBasePositionAndOrientation(sim.body, physicsClientId=sim.client)
-        tilt = pybullet.getQuaternionFromEuler([0.0, pitch, pose.theta])
-        pybullet.resetBasePositionAndOrientation(
-            sim.body, [pos[0], pos[1], pos[2] + 0.05], tilt, physicsClientId=sim.client
-        )
+    sim._cam_rot = mount_rotation(sim.robot.camera_yaw, sim.robot.camera_pitch + pitch)
     return sim.render_depth().data
 
 
@@ -73,7 +70,7 @@ def test_band_identical_with_each_shortcut(make_sim, name: str) -> None:
 
 
 def test_band_identical_while_tilted(make_sim) -> None:
-    """Pitched 6 deg down the band sees the floor: the floor shortcut then draws it."""
+    """A camera mounted 6 deg down sees the floor in its band: the floor shortcut draws it."""
     world = cluttered_world()
     plain = make_sim(world, shortcuts=Shortcuts.none())
     cut = make_sim(world)

@@ -1,12 +1,19 @@
 """Log-odds occupancy grid: beam rules, bumps, masks and the OccupancyGrid message."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from tb_explore.config import MapperConfig
-from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_patch, grid_masks
+from tb_explore.core.grid import (
+    BUMPER_DIRECTIONS,
+    OccupancyMapper,
+    bump_patch,
+    endpoint_push,
+    grid_masks,
+)
 from tb_explore.msgs import Header, LaserScan, Pose2D
 
 N_BEAMS = 640
@@ -280,7 +287,10 @@ class ReferenceMapper:
         theta = pose.theta + (scan.angle_min + scan.angle_increment * np.arange(nb))
         dx, dy = np.cos(theta), np.sin(theta)
         sx, sy = (pose.x - self.origin[0]) / res, (pose.y - self.origin[1]) / res
-        lc = np.where(usable, np.where(hit, ranges + cfg.hit_push, cfg.usable_range), 0.0) / res
+        push = endpoint_push(
+            ranges, scan.angle_increment, cfg.hit_push, cfg.push_max_incidence, cfg.push_slope_span
+        )
+        lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         t0, t1 = np.zeros(nb), lc.copy()  # slab clipping to the map
         for s, d, hi in ((sx, dx, w), (sy, dy, h)):
             inside = 0.0 <= s < hi
@@ -405,3 +415,59 @@ def test_grid_values_equal_the_probability_formula() -> None:
     lo = np.concatenate([lo, np.float32([-4.0, 4.0, 0.0, -0.0, 0.85, -0.4, 3.0])])
     expected = np.rint(_probabilities(lo) * 100.0).astype(np.int8)
     assert np.array_equal(_grid_values(lo), expected)
+
+
+def _plane_ranges(distance: float, normal_deg: float, n: int = N_BEAMS) -> np.ndarray:
+    """Ranges of a scan looking at a plane ``distance`` away whose normal is ``normal_deg``."""
+    a = A_MIN + INC * np.arange(n)
+    return distance / np.cos(a - math.radians(normal_deg))
+
+
+@pytest.mark.parametrize("normal_deg", [0.0, 20.0, 45.0])
+def test_endpoint_push_is_half_a_cell_along_the_surface_normal(normal_deg: float) -> None:
+    """On a plane the push along each beam is hit_push / cos(incidence) up to the limit."""
+    r = _plane_ranges(1.5, normal_deg)
+    push = endpoint_push(r, INC, 0.025, 60.0, 4)
+    incidence = np.abs(A_MIN + INC * np.arange(N_BEAMS) - math.radians(normal_deg))
+    inside = incidence < math.radians(58.0)
+    exact = 0.025 / np.cos(incidence)
+    np.testing.assert_allclose(push[4:-4][inside[4:-4]], exact[4:-4][inside[4:-4]], rtol=5e-4)
+    np.testing.assert_allclose(push[inside], exact[inside], rtol=1e-2)  # one-sided ends
+    assert np.all(push[incidence > math.radians(62.0)] == 0.025)
+
+
+def test_endpoint_push_keeps_the_plain_push_at_edges_and_gaps() -> None:
+    """An edge (a range step on both sides), NaN neighbours and the switch 0 keep hit_push."""
+    r = np.full(N_BEAMS, 2.0)
+    r[300:310] = 1.0  # a thin post in front of a wall: steps on both sides of its ends
+    r[400:] = np.nan
+    r[398] = np.nan
+    push = endpoint_push(r, INC, 0.025, 60.0, 4)
+    assert push[300] == push[309] == 0.025  # the post's edges see a step both ways...
+    assert push[305] == 0.025  # ...its middle is flat (slope 0)
+    assert push[299] == 0.025  # the wall beside it uses its flat side
+    assert push[399] == 0.025  # only NaN or far neighbours
+    np.testing.assert_array_equal(
+        endpoint_push(_plane_ranges(1.5, 45.0), INC, 0.025, 0.0, 4), 0.025
+    )
+
+
+def test_oblique_wall_is_not_drawn_thick() -> None:
+    """A wall face 0.5 cm behind a cell centre, seen at 45-60 deg, leaves that cell free.
+
+    Pushed 2.5 cm along the beam the oblique returns were only 1.25-1.8 cm deep and landed
+    in the cell in front of the face (centre outside the wall), drawing the wall thick.
+    """
+    face = 2.030  # [m] face x; the cell 2.00..2.05 (centre 2.025) is in front of it
+    cfg = MapperConfig()
+    for push_limit, front_free in ((60.0, True), (0.0, False)):
+        m = OccupancyMapper(dataclasses.replace(cfg, push_max_incidence=push_limit))
+        for _ in range(6):
+            pose = Pose2D(0.0, -1.9, math.radians(52.0))
+            a = pose.theta + A_MIN + INC * np.arange(N_BEAMS)
+            r = (face - pose.x) / np.cos(a)
+            oblique = (a > math.radians(45.0)) & (a < math.radians(59.0))
+            m.update(make_scan(np.where(oblique, r, np.nan)), pose)
+        front, behind = cell_of(m, 2.025, 0.4), cell_of(m, 2.075, 0.4)
+        assert m.free_mask()[front] == front_free, push_limit
+        assert m.occupied_mask()[behind if front_free else front], push_limit

@@ -384,3 +384,26 @@ def test_true_twist_is_bit_identical_to_the_numpy_formula(make_sim) -> None:
         assert sim.true_twist() == want
         checked += want[0] != 0.0
     assert checked > 30
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, math.pi / 2])
+def test_scan_ranges_match_the_static_camera_tf(make_sim, yaw: float) -> None:
+    """Returns projected from base_footprint + the URDF camera offset land on the wall face.
+
+    The simulated base leans ~1 deg back onto its rear caster; a camera riding that lean
+    sat 4.8 mm behind its URDF position and every return landed 4.5-4.8 mm inside walls.
+    """
+    from tb_explore.core.geometry import pose2d_compose
+
+    sim = make_sim(arena_world(3.0), start=Pose2D(1.0, 0.5, yaw))
+    sim.advance(0.5)
+    scan, _ = sim.scan_now()
+    cam = pose2d_compose(sim.true_pose(), sim.camera_offset())
+    r = np.asarray(scan.ranges)
+    a = cam.theta + scan.angle_min + scan.angle_increment * np.arange(r.size)
+    x, y = cam.x + r * np.cos(a), cam.y + r * np.sin(a)
+    face = 2.95  # inner faces at +/- 2.95 m
+    depth = np.maximum(np.abs(x), np.abs(y))[np.isfinite(r)] - face  # [m] into the wall
+    assert depth.size > 300
+    assert np.abs(np.median(depth)) < 0.001
+    assert np.abs(depth).max() < 0.005  # (grazing returns near the corners)

@@ -9,7 +9,8 @@ Beam rules (gmapping as the course ran it):
 - Beams shorter than ``range_min`` are ignored.
 - Finite beams up to ``usable_range`` clear the cells they cross and mark their endpoint
   cell occupied; the endpoint cell is never cleared by the same scan. The endpoint is
-  taken ``hit_push`` (half a cell) beyond the measured range, inside the obstacle.
+  taken ``hit_push`` (half a cell) inside the obstacle along the surface normal
+  (``endpoint_push``), so beyond the measured range by ``hit_push / cos(incidence)``.
 - Finite beams longer than ``usable_range`` and ``+inf`` beams (depthimage_to_laserscan's
   "no return within range") are cut at ``usable_range``: free space up to there, no
   endpoint.
@@ -123,6 +124,50 @@ class _Fan:
         )
 
 
+def endpoint_push(
+    ranges: np.ndarray,
+    angle_increment: float,
+    hit_push: float,
+    max_incidence_deg: float,
+    span: int,
+) -> np.ndarray:
+    """[m] How far beyond each range its endpoint is marked: ``hit_push`` along the normal.
+
+    A beam meeting a flat face at incidence phi (0 = head-on) is only ``hit_push * cos(phi)``
+    deep in the obstacle after ``hit_push`` along the beam, so an oblique return would land
+    in the cell in front of the face whenever that cell's centre lies less than
+    ``hit_push * (1 - cos(phi))`` outside it: faces seen at an angle get drawn a cell thick.
+    On a plane the range slope is dr/dalpha = r tan(phi), so the push along the beam is
+    ``hit_push * sqrt(1 + tan(phi)^2)``. The slope is the one-sided difference over
+    ``span`` beams with the smaller magnitude (the other side may step onto another
+    surface); a beam with no finite neighbour or whose slope exceeds ``max_incidence_deg``
+    on both sides (an edge, a grazing hit) keeps the plain ``hit_push``.
+    """
+    r = np.asarray(ranges, dtype=np.float64)
+    push = np.full(r.shape, float(hit_push))
+    k = int(span)
+    if max_incidence_deg <= 0.0 or k < 1 or r.size <= k:
+        return push
+    with np.errstate(invalid="ignore"):
+        step = r[k:] - r[:-k]  # [m] r[i+k] - r[i] for i < n-k
+    step[~np.isfinite(step)] = np.inf
+    back = np.full(r.shape, np.inf)
+    back[k:] = step
+    ahead = np.full(r.shape, np.inf)
+    ahead[:-k] = step
+    slope = np.minimum(np.abs(back), np.abs(ahead))  # [m per k beams]
+    # One smooth surface on both sides (same sign, within a factor 2): the central
+    # difference, exact to second order; otherwise the flatter side.
+    with np.errstate(invalid="ignore"):
+        smooth = (back * ahead > 0) & (np.maximum(np.abs(back), np.abs(ahead)) <= 2 * slope)
+    slope[smooth] = np.abs(back[smooth] + ahead[smooth]) / 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tan_phi = slope / (k * abs(angle_increment) * r)
+    ok = tan_phi <= math.tan(math.radians(max_incidence_deg))  # NaN and inf are not
+    push[ok] *= np.sqrt(1.0 + tan_phi[ok] ** 2)
+    return push
+
+
 def _logit(p: float) -> float:
     return math.log(p / (1.0 - p))
 
@@ -229,10 +274,13 @@ class OccupancyMapper:
         sx = (sensor_pose.x - self.origin[0]) / res
         sy = (sensor_pose.y - self.origin[1]) / res
         sxy = np.array([[sx], [sy]])
-        # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the beam
-        # it lands in the cell whose centre is inside the obstacle, not in the free cell
-        # in front of it (which would thicken every wall by half a cell on average).
-        lc = np.where(usable, np.where(hit, ranges + cfg.hit_push, cfg.usable_range), 0.0) / res
+        # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the
+        # surface normal it lands in the cell whose centre is inside the obstacle, not in
+        # the free cell in front of it (which would thicken every wall by half a cell).
+        push = endpoint_push(
+            ranges, scan.angle_increment, cfg.hit_push, cfg.push_max_incidence, cfg.push_slope_span
+        )
+        lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         # Sensor farther than every beam from each border: no beam leaves the map and
         # clipping would be the identity (the margin covers rounding).
         interior = min(sx, sy, w - sx, h - sy) > float(lc.max()) + 2.0

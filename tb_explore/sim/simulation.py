@@ -545,10 +545,20 @@ class Simulation:
         return Pose2D(self.robot.camera_x, self.robot.camera_y, self.robot.camera_yaw)
 
     def _camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """World position and rotation (columns forward/left/up) of the depth camera."""
+        """World position and rotation (columns forward/left/up) of the depth camera.
+
+        The camera rides on the base's planar pose (x, y, yaw) and the URDF mount, level:
+        the simulated base leans 0.98 deg back onto its rear caster (the casters sit
+        2.5 mm above the floor so they never carry weight) and rocks forward when braking,
+        which would put the camera 4.8 mm behind its URDF position (10 mm ahead at a
+        stop) and make every range that much longer than the static tf says. A real
+        TurtleBot rests on both casters, level.
+        """
         pos, orn = self._footprint()
-        rot = np.asarray(pybullet.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        return np.asarray(pos) + rot @ self._cam_pos, rot @ self._cam_rot
+        yaw = _yaw_of(orn)
+        c, s = math.cos(yaw), math.sin(yaw)
+        level = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return np.asarray(pos) + level @ self._cam_pos, level @ self._cam_rot
 
     def render_depth(self, full: bool = False) -> DepthImage:
         """A depth image from the current pose: the scan band, or all rows with ``full``."""
