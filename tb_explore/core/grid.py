@@ -138,10 +138,11 @@ def endpoint_push(
     in the cell in front of the face whenever that cell's centre lies less than
     ``hit_push * (1 - cos(phi))`` outside it: faces seen at an angle get drawn a cell thick.
     On a plane the range slope is dr/dalpha = r tan(phi), so the push along the beam is
-    ``hit_push * sqrt(1 + tan(phi)^2)``. The slope is the one-sided difference over
-    ``span`` beams with the smaller magnitude (the other side may step onto another
-    surface); a beam with no finite neighbour or whose slope exceeds ``max_incidence_deg``
-    on both sides (an edge, a grazing hit) keeps the plain ``hit_push``.
+    ``hit_push * sqrt(1 + tan(phi)^2)``. The slope is the central difference over ``span``
+    beams each side where both sides agree (same sign, within a factor 2), else the flatter
+    one-sided difference (the other side may step onto another surface); a beam with no
+    finite neighbour or whose slope exceeds ``max_incidence_deg`` (an edge, a grazing hit)
+    keeps the plain ``hit_push``.
     """
     r = np.asarray(ranges, dtype=np.float64)
     push = np.full(r.shape, float(hit_push))

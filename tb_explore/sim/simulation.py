@@ -555,9 +555,7 @@ class Simulation:
         TurtleBot rests on both casters, level.
         """
         pos, orn = self._footprint()
-        yaw = _yaw_of(orn)
-        c, s = math.cos(yaw), math.sin(yaw)
-        level = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        level = mount_rotation(_yaw_of(orn), 0.0)  # the base's heading only
         return np.asarray(pos) + level @ self._cam_pos, level @ self._cam_rot
 
     def render_depth(self, full: bool = False) -> DepthImage:
