@@ -120,6 +120,29 @@ class MapperConfig:
     # beam; steeper ones (edges, grazing hits) keep hit_push along the beam. 0 = off.
     push_max_incidence: float = 60.0
     push_slope_span: int = 4  # [beams] baseline of the range slope, each side
+    # Returns meeting a surface at more than grazing_from [deg] add l_occ x cos(incidence) /
+    # cos(grazing_from) to their endpoint cell, at least l_occ x grazing_weight (1 = off):
+    # one grazing return per scan would otherwise keep the cell in front of a face occupied.
+    grazing_from: float = 60.0
+    grazing_weight: float = 0.25
+
+
+@dataclass(frozen=True)
+class ScanMatchConfig:
+    """Translation-only scan matching against the run's own returns (core/scanmatch.py)."""
+
+    enabled: bool = True
+    gain: float = 0.3  # share of each scan's least-squares step taken
+    max_step: float = 0.005  # [m] largest offset change per scan
+    min_count: int = 10  # returns a cell must hold before it is matched against
+    max_count: int = 40  # a cell's reference is frozen at this many returns
+    settle_residual: float = 0.004  # [m] RMS fit a matched scan needs to join the reference
+    min_returns: int = 30  # matched returns (per constrained direction) a step needs
+    max_residual: float = 0.03  # [m] returns farther from their cell's face are ignored
+    max_incidence_deg: float = 70.0  # [deg] steeper returns have unreliable normals
+    max_range: float = 3.0  # [m] farther returns are not matched
+    min_normal_agreement: float = 0.9  # a cell's normals must agree this well (mean length)
+    slope_span: int = 4  # [beams] baseline of the range slope, each side
 
 
 @dataclass(frozen=True)
@@ -224,6 +247,7 @@ class Config:
     bumper: BumperConfig = field(default_factory=BumperConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     mapper: MapperConfig = field(default_factory=MapperConfig)
+    scan_match: ScanMatchConfig = field(default_factory=ScanMatchConfig)
     random_walk: RandomWalkConfig = field(default_factory=RandomWalkConfig)
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     run: RunConfig = field(default_factory=RunConfig)
@@ -237,6 +261,7 @@ _NON_POSITIVE_OK = {
     "min_deflection_deg",
     "interior_share",
     "push_max_incidence",
+    "grazing_from",
 }
 _PROBABILITIES = {
     "scan_chance",
@@ -245,6 +270,9 @@ _PROBABILITIES = {
     "commit_ratio",
     "angular_margin",
     "interior_share",
+    "grazing_weight",
+    "gain",
+    "min_normal_agreement",
 }
 
 
@@ -319,6 +347,16 @@ def _check_consistency(cfg: Config) -> None:
         raise ConfigError(
             "config key 'mapper.push_max_incidence': must be 0 (off) up to below 90 deg, "
             f"got {cfg.mapper.push_max_incidence!r}"
+        )
+    if not 0.0 < cfg.scan_match.max_incidence_deg < 90.0:
+        raise ConfigError(
+            "config key 'scan_match.max_incidence_deg': must be above 0 and below 90 deg, "
+            f"got {cfg.scan_match.max_incidence_deg!r}"
+        )
+    if not 0.0 <= cfg.mapper.grazing_from < 90.0:
+        raise ConfigError(
+            "config key 'mapper.grazing_from': must be from 0 up to below 90 deg, "
+            f"got {cfg.mapper.grazing_from!r}"
         )
     if cfg.random_walk.min_deflection_deg >= cfg.random_walk.max_deflection_deg:
         raise ConfigError(

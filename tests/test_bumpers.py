@@ -110,3 +110,19 @@ def test_bumper_stop_halts_the_wheels_at_the_press(make_sim, stop: bool) -> None
         assert abs(slip) < 0.008
     else:
         assert slip > 0.012
+
+
+def test_touched_reports_any_contact_once_per_call(make_sim) -> None:
+    """take_touched() is True after the base met the wall (in front or behind, bumper or
+    not) and False once nothing touches it any more."""
+    sim = make_sim(wall_world())
+    assert not sim.take_touched()
+    drive(sim, 0.2, 2.5)
+    assert sim.take_touched()
+    drive(sim, -0.2, 1.0)
+    sim.take_touched()  # the release happened during this drive
+    drive(sim, 0.0, 0.5)
+    assert not sim.take_touched()
+    behind = make_sim(wall_world(), start=Pose2D(0.0, 0.0, math.pi))
+    drive(behind, -0.2, 2.5)  # backing into the wall: no bumper there, still a touch
+    assert behind.take_touched()

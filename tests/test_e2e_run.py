@@ -39,6 +39,9 @@ SUMMARY_KEYS = {
     "bumper_events",
     "max_true_linear_speed",
     "max_true_angular_speed",
+    "max_true_linear_speed_free",
+    "max_true_angular_speed_free",
+    "contact_time_s",
 }
 TRAJECTORY_COLUMNS = [
     "t",
@@ -51,6 +54,8 @@ TRAJECTORY_COLUMNS = [
     "cmd_v",
     "cmd_w",
     "state",
+    "map_x",
+    "map_y",
 ]
 
 
@@ -124,6 +129,7 @@ def test_speed_caps_hold_on_ground_truth():
     rec = _run("practice", "frontier", 0, 120.0)
     assert rec.max_v <= 0.25 * 1.02
     assert rec.max_w <= math.pi / 6 * 1.02
+    assert rec.max_w_free <= rec.max_w and rec.max_v_free <= rec.max_v
     truth = ground_truth(rec.world)
     tall = np.zeros_like(truth.occupied)
     for o in truth.obstacles:

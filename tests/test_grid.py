@@ -12,7 +12,9 @@ from tb_explore.core.grid import (
     OccupancyMapper,
     bump_patch,
     endpoint_push,
+    endpoint_weight,
     grid_masks,
+    surface_incidence,
 )
 from tb_explore.msgs import Header, LaserScan, Pose2D
 
@@ -287,9 +289,9 @@ class ReferenceMapper:
         theta = pose.theta + (scan.angle_min + scan.angle_increment * np.arange(nb))
         dx, dy = np.cos(theta), np.sin(theta)
         sx, sy = (pose.x - self.origin[0]) / res, (pose.y - self.origin[1]) / res
-        push = endpoint_push(
-            ranges, scan.angle_increment, cfg.hit_push, cfg.push_max_incidence, cfg.push_slope_span
-        )
+        tan_phi, smooth = surface_incidence(ranges, scan.angle_increment, cfg.push_slope_span)
+        push = endpoint_push(tan_phi, cfg.hit_push, cfg.push_max_incidence)
+        weight = endpoint_weight(tan_phi, smooth, cfg.grazing_from, cfg.grazing_weight)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         t0, t1 = np.zeros(nb), lc.copy()  # slab clipping to the map
         for s, d, hi in ((sx, dx, w), (sy, dy, h)):
@@ -300,11 +302,13 @@ class ReferenceMapper:
             t0 = np.maximum(t0, np.where(par, -np.inf if inside else np.inf, np.minimum(ta, tb)))
             t1 = np.minimum(t1, np.where(par, np.inf if inside else -np.inf, np.maximum(ta, tb)))
         hit_mask = np.zeros(self.shape, bool)
+        hit_weight = np.zeros(self.shape)  # best weight of the returns ending in a cell
         for i in np.flatnonzero(hit & (t1 >= lc)):
             ex = int(np.floor(sx + dx[i] * lc[i]))
             ey = int(np.floor(sy + dy[i] * lc[i]))
             if 0 <= ex < w and 0 <= ey < h:
                 hit_mask[ey, ex] = True
+                hit_weight[ey, ex] = max(hit_weight[ey, ex], weight[i])
         end = np.where(usable & (t1 > t0), t1, 0.0)
         if 0.0 <= sx < w and 0.0 <= sy < h:  # grouped beams, coarsest level first
             va, vb, vth, parent = [], [], [], None
@@ -338,7 +342,8 @@ class ReferenceMapper:
         if cfg.bump_sticky:
             free &= ~self.bumped
         self.log_odds[free] = np.maximum(self.log_odds[free] + cfg.l_free, cfg.l_min)
-        self.log_odds[hit_mask] = np.minimum(self.log_odds[hit_mask] + cfg.l_occ, cfg.l_max)
+        added = self.log_odds[hit_mask] + np.float32(cfg.l_occ) * np.float32(hit_weight[hit_mask])
+        self.log_odds[hit_mask] = np.minimum(added, cfg.l_max)
         self.observed |= free | hit_mask
 
     def mark_bump(self, pose: Pose2D, direction: float, radius: float = 0.178) -> None:
@@ -362,8 +367,12 @@ class ReferenceMapper:
 
 
 def random_scan(rng: np.random.Generator, n: int, inc: float) -> LaserScan:
-    """Ranges [m] of every kind: NaN, +inf, too short, beyond the usable range, ordinary."""
+    """Ranges [m] of every kind: NaN, +inf, too short, beyond the usable range, ordinary,
+    and a plane seen from oblique to grazing (pushed along its normal, weighted down)."""
     r = rng.uniform(0.2, 7.5, n)
+    a = inc * (np.arange(n) - 0.5 * (n - 1))
+    plane = rng.uniform(0.6, 2.0) / np.cos(np.clip(a + rng.uniform(0.5, 1.2), -1.5, 1.5))
+    r[: n // 2] = plane[: n // 2]  # the first half of the beams on the plane
     r[rng.random(n) < 0.1] = np.nan
     r[rng.random(n) < 0.05] = np.inf
     r[rng.random(n) < 0.05] = rng.uniform(0.45, 0.5)  # close walls
@@ -427,7 +436,7 @@ def _plane_ranges(distance: float, normal_deg: float, n: int = N_BEAMS) -> np.nd
 def test_endpoint_push_is_half_a_cell_along_the_surface_normal(normal_deg: float) -> None:
     """On a plane the push along each beam is hit_push / cos(incidence) up to the limit."""
     r = _plane_ranges(1.5, normal_deg)
-    push = endpoint_push(r, INC, 0.025, 60.0, 4)
+    push = endpoint_push(surface_incidence(r, INC, 4)[0], 0.025, 60.0)
     incidence = np.abs(A_MIN + INC * np.arange(N_BEAMS) - math.radians(normal_deg))
     inside = incidence < math.radians(58.0)
     exact = 0.025 / np.cos(incidence)
@@ -442,13 +451,13 @@ def test_endpoint_push_keeps_the_plain_push_at_edges_and_gaps() -> None:
     r[300:310] = 1.0  # a thin post in front of a wall: steps on both sides of its ends
     r[400:] = np.nan
     r[398] = np.nan
-    push = endpoint_push(r, INC, 0.025, 60.0, 4)
+    push = endpoint_push(surface_incidence(r, INC, 4)[0], 0.025, 60.0)
     assert push[300] == push[309] == 0.025  # the post's edges see a step both ways...
     assert push[305] == 0.025  # ...its middle is flat (slope 0)
     assert push[299] == 0.025  # the wall beside it uses its flat side
     assert push[399] == 0.025  # only NaN or far neighbours
     np.testing.assert_array_equal(
-        endpoint_push(_plane_ranges(1.5, 45.0), INC, 0.025, 0.0, 4), 0.025
+        endpoint_push(surface_incidence(_plane_ranges(1.5, 45.0), INC, 4)[0], 0.025, 0.0), 0.025
     )
 
 
@@ -471,3 +480,42 @@ def test_oblique_wall_is_not_drawn_thick() -> None:
         front, behind = cell_of(m, 2.025, 0.4), cell_of(m, 2.075, 0.4)
         assert m.free_mask()[front] == front_free, push_limit
         assert m.occupied_mask()[behind if front_free else front], push_limit
+
+
+def test_endpoint_weight_falls_with_grazing_incidence_on_smooth_surfaces_only() -> None:
+    """On a plane returns past grazing_from count cos(phi) / cos(grazing_from), at least the
+    minimum; edges and isolated returns (no smooth surface around them) count in full."""
+    r = _plane_ranges(1.5, 45.0)
+    tan_phi, smooth = surface_incidence(r, INC, 4)
+    weight = endpoint_weight(tan_phi, smooth, 60.0, 0.25)
+    incidence = np.abs(A_MIN + INC * np.arange(N_BEAMS) - math.radians(45.0))
+    expected = np.clip(np.cos(incidence) / math.cos(math.radians(60.0)), 0.25, 1.0)
+    middle = slice(4, -4)  # both sides on the plane
+    np.testing.assert_allclose(weight[middle], expected[middle], atol=2e-3)
+    assert weight[middle].min() < 0.8  # the scan does reach past 60 deg
+    post = np.full(N_BEAMS, 2.0)
+    post[300] = 1.0  # one return on a thin post: steps both ways, not a grazing surface
+    tan_phi, smooth = surface_incidence(post, INC, 4)
+    assert endpoint_weight(tan_phi, smooth, 60.0, 0.25)[300] == 1.0
+    assert np.all(endpoint_weight(tan_phi, smooth, 60.0, 1.0) == 1.0)  # 1: off
+
+
+def test_grazing_returns_do_not_keep_the_cell_in_front_of_a_face_occupied() -> None:
+    """A face on a cell boundary seen at 72-80 deg, the sensor jittered by +-1.2 cm between
+    scans (odometry error): in two scans of five the pushed returns fall short of the face.
+    At full weight those two outweigh the three passes; weighted down, the cell is free."""
+    face = 2.000  # [m] face x: the cell 1.95..2.00 is in front of it, 2.00..2.05 behind
+    jitter = [-0.012, -0.004, 0.0, 0.010, 0.012]  # [m] true minus believed sensor x
+    outcome = {}
+    for weight in (0.25, 1.0):
+        m = OccupancyMapper(MapperConfig(grazing_weight=weight))
+        for k in range(40):
+            believed = Pose2D(1.2, -1.0, math.radians(76.0))
+            a = believed.theta + A_MIN + INC * np.arange(N_BEAMS)
+            r = (face - (believed.x + jitter[k % 5])) / np.cos(a)
+            grazing = (a > math.radians(72.0)) & (a < math.radians(80.0))
+            m.update(make_scan(np.where(grazing, r, np.nan)), believed)
+        front, behind = cell_of(m, 1.975, 2.0), cell_of(m, 2.025, 2.0)
+        assert m.occupied_mask()[behind], weight
+        outcome[weight] = bool(m.free_mask()[front])
+    assert outcome == {0.25: True, 1.0: False}

@@ -124,31 +124,22 @@ class _Fan:
         )
 
 
-def endpoint_push(
-    ranges: np.ndarray,
-    angle_increment: float,
-    hit_push: float,
-    max_incidence_deg: float,
-    span: int,
-) -> np.ndarray:
-    """[m] How far beyond each range its endpoint is marked: ``hit_push`` along the normal.
+def surface_incidence(
+    ranges: np.ndarray, angle_increment: float, span: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(tan_phi, smooth) of each return: tan(incidence) on the surface it hit, from the range
+    slope (inf: unknown), and whether the surface runs on smoothly on both sides.
 
-    A beam meeting a flat face at incidence phi (0 = head-on) is only ``hit_push * cos(phi)``
-    deep in the obstacle after ``hit_push`` along the beam, so an oblique return would land
-    in the cell in front of the face whenever that cell's centre lies less than
-    ``hit_push * (1 - cos(phi))`` outside it: faces seen at an angle get drawn a cell thick.
-    On a plane the range slope is dr/dalpha = r tan(phi), so the push along the beam is
-    ``hit_push * sqrt(1 + tan(phi)^2)``. The slope is the central difference over ``span``
-    beams each side where both sides agree (same sign, within a factor 2), else the flatter
-    one-sided difference (the other side may step onto another surface); a beam with no
-    finite neighbour or whose slope exceeds ``max_incidence_deg`` (an edge, a grazing hit)
-    keeps the plain ``hit_push``.
+    On a plane the range slope is dr/dalpha = r tan(phi) (phi = 0: head-on). The slope is the
+    central difference over ``span`` beams each side where both sides agree (same sign,
+    within a factor 2: ``smooth``), else the flatter one-sided difference (the other side may
+    step onto another surface); a beam with no finite neighbour gets inf.
     """
     r = np.asarray(ranges, dtype=np.float64)
-    push = np.full(r.shape, float(hit_push))
     k = int(span)
-    if max_incidence_deg <= 0.0 or k < 1 or r.size <= k:
-        return push
+    tan_phi = np.full(r.shape, np.inf)
+    if k < 1 or r.size <= k:
+        return tan_phi, np.zeros(r.shape, dtype=bool)
     with np.errstate(invalid="ignore"):
         step = r[k:] - r[:-k]  # [m] r[i+k] - r[i] for i < n-k
     step[~np.isfinite(step)] = np.inf
@@ -163,10 +154,50 @@ def endpoint_push(
         smooth = (back * ahead > 0) & (np.maximum(np.abs(back), np.abs(ahead)) <= 2 * slope)
     slope[smooth] = np.abs(back[smooth] + ahead[smooth]) / 2
     with np.errstate(invalid="ignore", divide="ignore"):
-        tan_phi = slope / (k * abs(angle_increment) * r)
-    ok = tan_phi <= math.tan(math.radians(max_incidence_deg))  # NaN and inf are not
-    push[ok] *= np.sqrt(1.0 + tan_phi[ok] ** 2)
+        tan_phi[:] = slope / (k * abs(angle_increment) * r)
+    tan_phi[np.isnan(tan_phi)] = np.inf
+    return tan_phi, smooth
+
+
+def endpoint_push(tan_phi: np.ndarray, hit_push: float, max_incidence_deg: float) -> np.ndarray:
+    """[m] How far beyond each range its endpoint is marked: ``hit_push`` along the normal.
+
+    A beam meeting a flat face at incidence phi (0 = head-on) is only ``hit_push * cos(phi)``
+    deep in the obstacle after ``hit_push`` along the beam, so an oblique return would land
+    in the cell in front of the face whenever that cell's centre lies less than
+    ``hit_push * (1 - cos(phi))`` outside it: faces seen at an angle get drawn a cell thick.
+    The push along the beam is ``hit_push * sqrt(1 + tan(phi)^2)``; a return whose incidence
+    is unknown (``tan_phi`` inf: no finite neighbour) or exceeds ``max_incidence_deg`` (an
+    edge, a grazing hit) keeps the plain ``hit_push``. ``max_incidence_deg`` 0: always plain.
+    """
+    t = np.asarray(tan_phi, dtype=np.float64)
+    push = np.full(t.shape, float(hit_push))
+    if max_incidence_deg <= 0.0:
+        return push
+    ok = t <= math.tan(math.radians(max_incidence_deg))
+    push[ok] *= np.sqrt(1.0 + t[ok] ** 2)
     return push
+
+
+def endpoint_weight(
+    tan_phi: np.ndarray, smooth: np.ndarray, from_deg: float, minimum: float
+) -> np.ndarray:
+    """Share (minimum .. 1) of ``l_occ`` each return adds to its endpoint cell.
+
+    Returns on a smooth surface (see ``surface_incidence``) met at more than ``from_deg``
+    incidence count ``cos(phi) / cos(from_deg)``, down to ``minimum``: a grazing beam ends a
+    few mm before or behind the face depending on the pose error, and with full weight one
+    stray beam per scan keeps the free cell in front of the face occupied. Edges, isolated
+    returns and unknown incidence count in full.
+    """
+    t = np.asarray(tan_phi, dtype=np.float64)
+    weight = np.ones(t.shape)
+    if minimum >= 1.0:
+        return weight
+    graze = smooth & np.isfinite(t) & (t > math.tan(math.radians(from_deg)))
+    cos_phi = 1.0 / np.sqrt(1.0 + t[graze] ** 2)
+    weight[graze] = np.maximum(minimum, cos_phi / math.cos(math.radians(from_deg)))
+    return weight
 
 
 def _logit(p: float) -> float:
@@ -197,6 +228,7 @@ class OccupancyMapper:
         self._l_free_thr = _logit(cfg.free_threshold)
         # Scratch: sampled-cell marks (all False between scans), half-cell steps [cells].
         self._touched = np.zeros(n * n, bool)
+        self._hit_weight = np.zeros(n * n)  # scratch: best weight per endpoint cell
         self._bumped_cells = np.zeros(0, np.intp)  # flat indices where ``bumped``
         self._steps = np.zeros(0)
         self._fans: dict[tuple[int, float, float], _Fan] = {}
@@ -278,9 +310,9 @@ class OccupancyMapper:
         # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the
         # surface normal it lands in the cell whose centre is inside the obstacle, not in
         # the free cell in front of it (which would thicken every wall by half a cell).
-        push = endpoint_push(
-            ranges, scan.angle_increment, cfg.hit_push, cfg.push_max_incidence, cfg.push_slope_span
-        )
+        tan_phi, smooth = surface_incidence(ranges, scan.angle_increment, cfg.push_slope_span)
+        push = endpoint_push(tan_phi, cfg.hit_push, cfg.push_max_incidence)
+        weight = endpoint_weight(tan_phi, smooth, cfg.grazing_from, cfg.grazing_weight)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         # Sensor farther than every beam from each border: no beam leaves the map and
         # clipping would be the identity (the margin covers rounding).
@@ -297,6 +329,7 @@ class OccupancyMapper:
         flat += cell[0]
         if interior:
             hits = flat[hit]  # flat cells of the endpoints (may repeat)
+            hit_weight = weight[hit]
             # [cells] free up to here: lc itself when no usable beam can be negative
             nonneg = scan.range_min >= 0.0 and cfg.hit_push >= 0.0
             end = lc if nonneg else np.where(lc > 0.0, lc, 0.0)
@@ -305,6 +338,7 @@ class OccupancyMapper:
             t0, t1 = self._clip(sx, sy, dx, dy, lc)
             end_inside = hit & (t1 >= lc)  # the endpoint lies inside the map
             hits = flat[end_inside & ok]
+            hit_weight = weight[end_inside & ok]
             end = np.where(usable & (t1 > t0), t1, 0.0)
         if 0.0 <= sx < w and 0.0 <= sy < h:
             starts, stops = self._virtual_beams(fan, end)
@@ -330,12 +364,23 @@ class OccupancyMapper:
         lo = self.log_odds.ravel()
         value = lo[cells]
         value[:nf] += cfg.l_free
-        value[nf:] += cfg.l_occ
+        value[nf:] += np.float32(cfg.l_occ) * self._cell_weights(hits, hit_weight)
         np.maximum(value[:nf], cfg.l_min, out=value[:nf])
         np.minimum(value[nf:], cfg.l_max, out=value[nf:])
         lo[cells] = value  # (a repeated endpoint gets the same value each time)
         self.observed.ravel()[cells] = True
         self._data.ravel()[cells] = _grid_values(value)
+
+    def _cell_weights(self, hits: np.ndarray, weight: np.ndarray) -> np.ndarray | np.float32:
+        """Per endpoint, the largest weight of the returns ending in its cell (float32; a
+        scalar 1 when all are 1)."""
+        if weight.size == 0 or bool((weight >= 1.0).all()):
+            return np.float32(1.0)
+        best = self._hit_weight
+        np.maximum.at(best, hits, weight)
+        out = best[hits].astype(np.float32)
+        best[hits] = 0.0
+        return out
 
     def _fan(self, nb: int, angle_min: float, inc: float) -> _Fan:
         """The scan-geometry tables for ``nb`` beams (cached: every scan has the same)."""

@@ -1,8 +1,9 @@
 """The contest run: the one place that wires sim -> core -> control -> sim at fixed rates.
 
-Each 10 Hz control tick: read the sensors, update the map from the *odometry* pose, let the
-strategy choose a command, cap it with the speed governor, apply it and advance the physics.
-Ground truth flows only to the recorder and the scores.
+Each 10 Hz control tick: read the sensors, correct the odometry's drift by matching the scan
+to the earlier ones (``ScanMatcher``: the map pose is the odometry pose plus an offset), update
+the map from that pose, let the strategy choose a command, cap it with the speed governor,
+apply it and advance the physics. Ground truth flows only to the recorder and the scores.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from tb_explore.control.base import Observation, Strategy
 from tb_explore.control.governor import SpeedGovernor
 from tb_explore.core.geometry import pose2d_compose, to_world
 from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
+from tb_explore.core.scanmatch import ScanMatcher
 from tb_explore.errors import StartPoseError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
 from tb_explore.run.metrics import Scorer, Scores
@@ -75,6 +77,11 @@ class RunRecord:
     distance: float = 0.0  # [m] true distance travelled
     max_v: float = 0.0  # [m/s] largest true linear speed of the base
     max_w: float = 0.0  # [rad/s] largest true yaw rate of the base
+    # the same over the ticks when the base touched nothing in that tick or the one before
+    # (a collision pushes and twists the base past any commanded speed)
+    max_v_free: float = 0.0  # [m/s]
+    max_w_free: float = 0.0  # [rad/s]
+    contact_time: float = 0.0  # [s] control ticks in which the base touched an obstacle
     bumper_events: int = 0  # PRESSED events
     scores: Scores | None = None
     mapper: OccupancyMapper | None = None
@@ -95,9 +102,13 @@ class SectionClock:
         self._t = now
 
 
-def odom_in_world(odom: Odometry, start: Pose2D) -> Odometry:
-    """Odometry re-expressed in the world (map) frame: the odom frame sits at the start pose."""
+def odom_in_world(
+    odom: Odometry, start: Pose2D, offset: tuple[float, float] = (0.0, 0.0)
+) -> Odometry:
+    """Odometry re-expressed in the world (map) frame: the odom frame sits at the start pose,
+    moved by ``offset`` [m] (the scan matcher's drift correction)."""
     p = pose2d_compose(start, odom.pose2d)
+    p = Pose2D(p.x + offset[0], p.y + offset[1], p.theta)
     return Odometry(
         header=Header(odom.header.stamp, "map"),
         child_frame_id=odom.child_frame_id,
@@ -128,6 +139,7 @@ def run_contest(
     strategy = make_strategy(strategy_name, cfg, rng)
     governor = SpeedGovernor(cfg.limits, control_period=1.0 / cfg.sim.control_hz)
     mapper = OccupancyMapper(cfg.mapper, center=(start.x, start.y))
+    matcher = ScanMatcher(cfg.scan_match, mapper.origin, mapper.resolution, mapper.shape)
     truth = ground_truth(world, resolution=cfg.mapper.resolution)
     xmin, xmax, ymin, ymax = truth.extent
     if not (xmin <= start.x <= xmax and ymin <= start.y <= ymax):
@@ -150,6 +162,7 @@ def run_contest(
     tick = 0
     held: set[int] = set()  # bumpers pressed now
     last_press = -math.inf  # [s] stamp of the last PRESSED event
+    touched_before = False  # ground truth: the base touched an obstacle in the last tick
     clock = SectionClock(record.timings)
     try:
         for tick in range(n_ticks + 1):
@@ -157,7 +170,12 @@ def run_contest(
             frame = sim.sense()
             clock.lap("sensing")
             stamp = frame.stamp
-            odom = odom_in_world(frame.odom, start)
+            raw = odom_in_world(frame.odom, start).pose2d
+            if frame.scan is not None:
+                matcher.update(frame.scan, pose2d_compose(raw, camera))
+            odom = odom_in_world(
+                frame.odom, start, (float(matcher.offset[0]), float(matcher.offset[1]))
+            )
             pose = odom.pose2d
             if frame.scan is not None:
                 last_scan = frame.scan
@@ -185,6 +203,13 @@ def run_contest(
             v_true, w_true = sim.true_twist()
             record.max_v = max(record.max_v, abs(v_true))
             record.max_w = max(record.max_w, abs(w_true))
+            touching = sim.take_touched()
+            if touching:
+                record.contact_time += dt
+            if not (touching or touched_before):
+                record.max_v_free = max(record.max_v_free, abs(v_true))
+                record.max_w_free = max(record.max_w_free, abs(w_true))
+            touched_before = touching
             record.distance += math.hypot(true_pose.x - last_true.x, true_pose.y - last_true.y)
             last_true = true_pose
             if tick % cov_every == 0:
@@ -210,12 +235,14 @@ def run_contest(
                     true_pose.x,
                     true_pose.y,
                     true_pose.theta,
-                    pose.x,
-                    pose.y,
-                    pose.theta,
+                    raw.x,
+                    raw.y,
+                    raw.theta,
                     cmd.v,
                     cmd.w,
                     strategy.state,
+                    pose.x,
+                    pose.y,
                 )
             )
             if progress is not None and tick % progress_every == 0:

@@ -27,6 +27,8 @@ TRAJECTORY_COLUMNS = (
     "cmd_v",
     "cmd_w",
     "state",
+    "map_x",  # the pose the robot used: odometry corrected by scan matching
+    "map_y",
 )
 COVERAGE_MARKS = (60.0, 180.0, 300.0, 900.0)  # [s] coverage reported at these times
 
@@ -86,6 +88,9 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         "bumper_events": record.bumper_events,
         "max_true_linear_speed": round(record.max_v, 4),
         "max_true_angular_speed": round(record.max_w, 4),
+        "max_true_linear_speed_free": round(record.max_v_free, 4),
+        "max_true_angular_speed_free": round(record.max_w_free, 4),
+        "contact_time_s": round(record.contact_time, 1),
         "time_to_90_s": time_to(record.coverage, 0.90),
         "time_to_95_s": time_to(record.coverage, 0.95),
     }

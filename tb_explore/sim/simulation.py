@@ -226,6 +226,7 @@ class Simulation:
         self._pressed = [False, False, False]
         self._events: list[BumperEvent] = []
         self._new_press = False  # a PRESSED event since the last bumper sample
+        self._touched = False  # the base touched an obstacle since take_touched()
         self._odom_init()
         self._new_scan: tuple[LaserScan, DepthImage] | None = None
         self._latest_scan: LaserScan | None = None
@@ -413,6 +414,13 @@ class Simulation:
         yaw = _yaw_of(orn)
         return float(vx * math.cos(yaw) + vy * math.sin(yaw)), float(ang[2])
 
+    def take_touched(self) -> bool:
+        """Ground truth: whether the base touched an obstacle (anywhere around it, within
+        ``bumper.release_gap``) at a bumper sample since the previous call. For the scores
+        only: a collision's push is not the robot's own driving."""
+        touched, self._touched = self._touched, False
+        return touched
+
     # ------------------------------------------------------------------ odometry
     def _read_encoders(self) -> tuple[float, float, float, float]:
         states = pybullet.getJointStates(self.body, self._wheels, physicsClientId=self._client)
@@ -484,6 +492,8 @@ class Simulation:
         floor = self.built.floor
         gap = bcfg.release_gap
         pts = [pt for pt in pts if pt[8] <= gap and pt[2] not in floor]
+        if pts:
+            self._touched = True
         if not pts and not (self._pressed[0] or self._pressed[1] or self._pressed[2]):
             return  # nothing touches and nothing was pressed: no event (the usual case)
         hits: list[tuple[float, float] | None] = [None, None, None]  # (bearing, distance)
