@@ -176,3 +176,27 @@ def test_thick_obstacles_keep_the_centre_rule() -> None:
     truth = _thin_wall_truth(0.5, thickness=0.2)
     wall = next(o for o in truth.obstacles if o.name == "wall")
     assert wall.partners.shape == (0, 2)
+
+
+def test_wall_straddling_a_boundary_costs_no_coverage_in_either_cell() -> None:
+    """The partner cell of a straddling 2 cm wall is scored neither way for coverage: the
+    wall drawn in either straddled row gives the same coverage, drawn a cell nearer (in a
+    row it does not reach) costs that row."""
+    truth = _thin_wall_truth(0.5)
+    scorer = Scorer(truth, (0.0, 0.0), truth.origin, truth.resolution, truth.shape)
+    below, above = _rows_of(truth, 0.475), _rows_of(truth, 0.525)
+    h, w = truth.shape
+    xs = truth.origin[0] + (np.arange(w) + 0.5) * truth.resolution
+    along = np.abs(xs) < 1.0  # columns the wall crosses
+    truth_free = ~truth.occupied
+    cover = {}
+    for wall_row in (below - 1, below, above):
+        free = truth_free.copy()
+        free[wall_row : above + 1, along] = False  # nothing free from the drawn wall on
+        free[above + 1 :, :] = truth_free[above + 1 :, :]
+        cover[wall_row] = scorer.coverage(free)
+    assert cover[below] == cover[above]
+    assert cover[below - 1] == pytest.approx(
+        cover[below] - along.sum() / scorer.covered_region.sum()
+    )
+    assert scorer.covered_region.sum() == scorer.region.sum() - along.sum()

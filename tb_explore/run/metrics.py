@@ -1,7 +1,10 @@
 """Scores of a map against the world's ground truth (the contest's marks, made measurable).
 
 - coverage: known-free map cells that are truly free, over the truly free cells of the region
-  connected to the start;
+  connected to the start. A thin shape's partner cell (truly free, its centre outside the
+  shape, but holding part of a wall whose centre line lies in the neighbour) is scored
+  neither way: the false-free rule below accepts the wall drawn in it, so coverage does not
+  ask for it free;
 - key obstacles: obstacles (each model of the world) with a mapped occupied cell within
   ``found_distance`` of their footprint, credited to the nearest obstacle only; obstacles
   that do not border the free region connected to the start (outside the arena) are not
@@ -79,8 +82,6 @@ class Scorer:
         inside = (mr >= 0) & (mr < map_shape[0]) & (mc >= 0) & (mc < map_shape[1])
         # flat map index of each truth cell, -1 where the truth cell is outside the map
         self._lookup = np.where(inside, mr * map_shape[1] + mc, -1)
-        self._region_idx = self._lookup[self.region]
-        self._region_total = int(self.region.sum())
         cells = max(1, int(round(found_distance / truth.resolution)))
         # Each map cell near obstacles is credited to the nearest one only, so an obstacle
         # touching a wall is not "found" by the wall's cells. Obstacles that do not border
@@ -109,6 +110,13 @@ class Scorer:
         self._excuse_cell = pairs_arr[:, 0]  # truth flat indices
         self._excuse_map = self._lookup.ravel()[pairs_arr[:, 0]]
         self._excuse_partner = self._lookup.ravel()[pairs_arr[:, 1]]
+        # Coverage asks for the reachable free cells except the partners: a wall drawn in
+        # a partner has the wall where it is (above), so the partner need not read free.
+        partner = np.zeros(truth.occupied.size, bool)
+        partner[pairs_arr[:, 1]] = True
+        self.covered_region = self.region & ~partner.reshape(truth.occupied.shape)
+        self._region_idx = self._lookup[self.covered_region]
+        self._region_total = int(self.covered_region.sum())
 
     @staticmethod
     def _at(flat_mask: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -117,7 +125,8 @@ class Scorer:
         return flat_mask[safe] & (idx >= 0)
 
     def coverage(self, free: np.ndarray) -> float:
-        """Share [0..1] of the reachable free region that the map marks free."""
+        """Share [0..1] of the reachable free region (thin shapes' partner cells aside) that
+        the map marks free."""
         if self._region_total == 0:
             return 0.0
         return float(self._at(free.ravel(), self._region_idx).sum()) / self._region_total
