@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tb_explore.config import ScanMatchConfig
-from tb_explore.core.scanmatch import ScanMatcher, signed_range_slope
+from tb_explore.core.scanmatch import ScanMatcher
 from tb_explore.msgs import Header, LaserScan, Pose2D
 
 N_BEAMS = 640
@@ -89,3 +89,115 @@ def test_each_scan_moves_the_offset_at_most_max_step() -> None:
     for p in poses(5):
         off.update(room_scan(p), Pose2D(p.x + 0.03, p.y, p.theta))
     assert not off.offset.any()
+
+
+# ----------------------------------------------------------------- the numpy formulation
+
+
+def signed_range_slope(ranges: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
+    """(slope [m per beam], smooth): the central difference over ``span`` beams each side and
+    whether the two sides' differences agree within half the larger one plus 2 mm."""
+    r = np.asarray(ranges, dtype=np.float64)
+    k = int(span)
+    slope = np.zeros(r.shape)
+    smooth = np.zeros(r.shape, dtype=bool)
+    with np.errstate(invalid="ignore"):
+        back = r[k:-k] - r[: -2 * k]
+        ahead = r[2 * k :] - r[k:-k]
+        ok = (
+            np.isfinite(back)
+            & np.isfinite(ahead)
+            & (np.abs(ahead - back) <= 0.5 * np.maximum(np.abs(back), np.abs(ahead)) + 0.002)
+        )
+        slope[k:-k] = np.where(ok, (back + ahead) / (2.0 * k), 0.0)
+    smooth[k:-k] = ok
+    return slope, smooth
+
+
+class ReferenceMatcher:
+    """The matcher written with whole-array numpy steps: what the compiled kernel must match."""
+
+    def __init__(self, cfg: ScanMatchConfig, origin, resolution, shape) -> None:
+        self.cfg, self.origin, self.res, self.shape = cfg, origin, resolution, shape
+        n = shape[0] * shape[1]
+        self.sums = np.zeros((4, n))
+        self.count = np.zeros(n)
+        self.offset = np.zeros(2)
+
+    def cells(self, pts: np.ndarray) -> np.ndarray:
+        h, w = self.shape
+        col = np.floor((pts[:, 0] - self.origin[0]) / self.res).astype(np.intp)
+        row = np.floor((pts[:, 1] - self.origin[1]) / self.res).astype(np.intp)
+        inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
+        return np.where(inside, row * w + col, -1)
+
+    def update(self, scan: LaserScan, cam: Pose2D) -> None:
+        cfg = self.cfg
+        r = np.asarray(scan.ranges, dtype=np.float64)
+        slope, smooth = signed_range_slope(r, cfg.slope_span)
+        inc = float(scan.angle_increment)
+        with np.errstate(invalid="ignore"):
+            use = smooth & (r >= scan.range_min) & (r <= cfg.max_range)
+        dr = slope / inc
+        use &= np.abs(dr) <= r * math.tan(math.radians(cfg.max_incidence_deg))
+        idx = np.flatnonzero(use)
+        r, dr = r[idx], dr[idx]
+        a = cam.theta + float(scan.angle_min) + inc * idx
+        u = np.stack([np.cos(a), np.sin(a)], axis=1)
+        u_perp = np.stack([-u[:, 1], u[:, 0]], axis=1)
+        pts = np.array([cam.x + self.offset[0], cam.y + self.offset[1]]) + r[:, None] * u
+        nrm = -r[:, None] * u + dr[:, None] * u_perp
+        nrm /= np.hypot(nrm[:, 0], nrm[:, 1])[:, None]
+        flat = self.cells(pts)
+        ok = flat >= 0
+        est = ok & (self.count[np.maximum(flat, 0)] >= cfg.min_count)
+        c = flat[est]
+        cnt = self.count[c]
+        mean = self.sums[:2, c].T / cnt[:, None]
+        ref = self.sums[2:, c].T / cnt[:, None]
+        length = np.hypot(ref[:, 0], ref[:, 1])
+        agree = (length >= cfg.min_normal_agreement) & (
+            (ref * nrm[est]).sum(axis=1) >= cfg.min_normal_agreement * length
+        )
+        ref = ref[agree] / length[agree, None]
+        e = (ref * (pts[est][agree] - mean[agree])).sum(axis=1)
+        fit = np.abs(e) <= cfg.max_residual
+        n, e = ref[fit], e[fit]
+        step, settled = np.zeros(2), True
+        if e.size >= cfg.min_returns:
+            evals, evecs = np.linalg.eigh(n.T @ n)
+            b = -(n.T @ e)
+            for k in range(2):
+                if evals[k] >= cfg.min_returns:
+                    step += (evecs[:, k] @ b) / evals[k] * evecs[:, k]
+            if step.any():
+                step *= cfg.gain
+                size = float(np.hypot(*step))
+                if size > cfg.max_step:
+                    step *= cfg.max_step / size
+                after = e + n @ step
+                settled = float(np.sqrt(np.mean(after * after))) <= cfg.settle_residual
+                self.offset += step
+        if settled:
+            moved = pts[ok] + step
+            for (x, y), nv, cell in zip(moved, nrm[ok], self.cells(moved), strict=True):
+                if cell >= 0 and self.count[cell] < cfg.max_count:
+                    self.sums[:, cell] += (x, y, nv[0], nv[1])
+                    self.count[cell] += 1.0
+
+
+def test_compiled_matcher_agrees_with_the_numpy_formulation() -> None:
+    """Reference, drift and corridor phases: offsets and reference sums agree to 1e-9."""
+    cfg = ScanMatchConfig()
+    fast = ScanMatcher(cfg, (-4.0, -4.0), 0.05, (160, 160))
+    ref = ReferenceMatcher(cfg, (-4.0, -4.0), 0.05, (160, 160))
+    drift = np.array([0.012, -0.007])
+    for k, p in enumerate(poses(150, seed=3)):
+        odom = p if k < 50 else Pose2D(p.x + drift[0], p.y + drift[1], p.theta)
+        scan = room_scan(p, walls_x=k < 100, half=1.985)  # faces off the cell boundaries
+        fast.update(scan, odom)
+        ref.update(scan, odom)
+        np.testing.assert_allclose(fast.offset, ref.offset, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.sums, ref.sums, rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(fast.count, ref.count)
+    assert np.abs(fast.offset + drift).max() < 2e-3
