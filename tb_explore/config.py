@@ -138,7 +138,9 @@ class ScanMatchConfig:
     max_count: int = 40  # a cell's reference is frozen at this many returns
     settle_residual: float = 0.004  # [m] RMS fit a matched scan needs to join the reference
     min_returns: int = 30  # matched returns (per constrained direction) a step needs
-    max_residual: float = 0.03  # [m] returns farther from their cell's face are ignored
+    max_residual: float = 0.12  # [m] returns farther from their paired face are ignored
+    huber_residual: float = 0.03  # [m] pairs farther than this weigh this / residual
+    search_cells: int = 2  # a return pairs with a face cell up to this far along its normal
     max_incidence_deg: float = 70.0  # [deg] steeper returns have unreliable normals
     max_range: float = 3.0  # [m] farther returns are not matched
     min_normal_agreement: float = 0.9  # a cell's normals must agree this well (mean length)
@@ -262,6 +264,7 @@ _NON_POSITIVE_OK = {
     "interior_share",
     "push_max_incidence",
     "grazing_from",
+    "search_cells",
 }
 _PROBABILITIES = {
     "scan_chance",
@@ -347,6 +350,11 @@ def _check_consistency(cfg: Config) -> None:
         raise ConfigError(
             "config key 'mapper.push_max_incidence': must be 0 (off) up to below 90 deg, "
             f"got {cfg.mapper.push_max_incidence!r}"
+        )
+    if cfg.scan_match.search_cells < 0:
+        raise ConfigError(
+            "config key 'scan_match.search_cells': must be 0 or more, "
+            f"got {cfg.scan_match.search_cells!r}"
         )
     if not 0.0 < cfg.scan_match.max_incidence_deg < 90.0:
         raise ConfigError(

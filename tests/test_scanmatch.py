@@ -64,6 +64,24 @@ def test_drift_after_the_reference_is_built_is_undone() -> None:
     assert m.matched_scans > 0
 
 
+def test_a_slip_of_several_centimetres_is_caught() -> None:
+    """After a 6 / -8 cm slip (the base sliding along a wall) returns pair with the face cells
+    up to two cells along their normals: the offset walks back at most 5 mm per scan."""
+    m = matcher()
+    for p in poses(60):
+        m.update(room_scan(p), p)
+    drift = np.array([0.06, -0.08])
+    for p in poses(150, seed=1):
+        m.update(room_scan(p), Pose2D(p.x + drift[0], p.y + drift[1], p.theta))
+    np.testing.assert_allclose(m.offset, -drift, atol=2e-3)
+    own_cell_only = matcher(search_cells=0)
+    for p in poses(60):
+        own_cell_only.update(room_scan(p), p)
+    for p in poses(150, seed=1):
+        own_cell_only.update(room_scan(p), Pose2D(p.x + drift[0], p.y + drift[1], p.theta))
+    assert np.abs(own_cell_only.offset + drift).max() > 0.02  # stuck part-way
+
+
 def test_a_corridor_only_corrects_across_its_walls() -> None:
     """Walls along x pin y, not x: the x drift stays, the y drift is undone."""
     m = matcher()
@@ -148,25 +166,33 @@ class ReferenceMatcher:
         pts = np.array([cam.x + self.offset[0], cam.y + self.offset[1]]) + r[:, None] * u
         nrm = -r[:, None] * u + dr[:, None] * u_perp
         nrm /= np.hypot(nrm[:, 0], nrm[:, 1])[:, None]
-        flat = self.cells(pts)
-        ok = flat >= 0
-        est = ok & (self.count[np.maximum(flat, 0)] >= cfg.min_count)
-        c = flat[est]
-        cnt = self.count[c]
-        mean = self.sums[:2, c].T / cnt[:, None]
-        ref = self.sums[2:, c].T / cnt[:, None]
-        length = np.hypot(ref[:, 0], ref[:, 1])
-        agree = (length >= cfg.min_normal_agreement) & (
-            (ref * nrm[est]).sum(axis=1) >= cfg.min_normal_agreement * length
-        )
-        ref = ref[agree] / length[agree, None]
-        e = (ref * (pts[est][agree] - mean[agree])).sum(axis=1)
-        fit = np.abs(e) <= cfg.max_residual
-        n, e = ref[fit], e[fit]
+        ok = self.cells(pts) >= 0
+        # every return's best pair: its cell or one up to search_cells along its normal
+        best_e = np.full(len(pts), np.inf)
+        best_n = np.zeros((len(pts), 2))
+        for t in range(2 * cfg.search_cells + 1):
+            shift = 0.05 * ((t + 1) // 2) * (1.0 if t % 2 else -1.0)
+            c = self.cells(pts + shift * nrm)
+            valid = (c >= 0) & (self.count[np.maximum(c, 0)] >= cfg.min_count)
+            cnt = np.where(valid, self.count[np.maximum(c, 0)], 1.0)
+            mean = self.sums[:2, np.maximum(c, 0)].T / cnt[:, None]
+            ref = self.sums[2:, np.maximum(c, 0)].T / cnt[:, None]
+            length = np.hypot(ref[:, 0], ref[:, 1])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                valid &= (length >= cfg.min_normal_agreement) & (
+                    (ref * nrm).sum(axis=1) >= cfg.min_normal_agreement * length
+                )
+                unit = ref / length[:, None]
+            e = (unit * (pts - mean)).sum(axis=1)
+            better = valid & (np.abs(e) < np.abs(best_e))
+            best_e[better], best_n[better] = e[better], unit[better]
+        fit = np.abs(best_e) <= cfg.max_residual
+        n, e = best_n[fit], best_e[fit]
+        wgt = np.where(np.abs(e) <= cfg.huber_residual, 1.0, cfg.huber_residual / np.abs(e))
         step, settled = np.zeros(2), True
         if e.size >= cfg.min_returns:
-            evals, evecs = np.linalg.eigh(n.T @ n)
-            b = -(n.T @ e)
+            evals, evecs = np.linalg.eigh((n * wgt[:, None]).T @ n)
+            b = -((n * wgt[:, None]).T @ e)
             for k in range(2):
                 if evals[k] >= cfg.min_returns:
                     step += (evecs[:, k] @ b) / evals[k] * evecs[:, k]

@@ -36,12 +36,14 @@ def match_and_remember(  # type: ignore[no-untyped-def]
     unit normals; ``count`` (cells,) their number (both updated in place). ``grid``:
     (origin x, origin y, resolution, rows, cols). ``params``: (span, max_range,
     tan(max_incidence), min_count, min_agreement, max_residual, min_returns, gain,
-    max_step, settle_residual, max_count). ``step_out`` (2,) receives the step [m].
+    max_step, settle_residual, max_count, search_cells, huber_residual). ``step_out`` (2,)
+    receives the step [m].
     """
     span = int(params[0])
     max_range, tan_max, min_count = params[1], params[2], params[3]
     min_agree, max_res, min_returns = params[4], params[5], params[6]
     gain, max_step, settle, max_count = params[7], params[8], params[9], params[10]
+    search, huber = int(params[11]), params[12]
     ox, oy, res = grid[0], grid[1], grid[2]
     rows, cols = int(grid[3]), int(grid[4])
     n = ranges.size
@@ -74,31 +76,40 @@ def match_and_remember(  # type: ignore[no-untyped-def]
         nx[m] = vx / norm
         ny[m] = vy / norm
         m += 1
-    # 2. point-to-plane residuals against established, single-face cells
+    # 2. point-to-plane residuals against established, single-face cells: the return's own
+    # cell or one up to ``search`` cells along its normal (after a drift the face's cells
+    # lie there), whichever fits best; Huber weights beyond ``huber``
     a00 = a01 = a11 = b0 = b1 = 0.0
     fn_x = np.empty(m)
     fn_y = np.empty(m)
     fe = np.empty(m)
     k = 0
     for j in range(m):
-        c = _cell(px[j], py[j], ox, oy, res, rows, cols)
-        if c < 0 or count[c] < min_count:
+        best_e = math.inf
+        bx = by = 0.0
+        for t in range(2 * search + 1):
+            shift = res * ((t + 1) // 2) * (1.0 if t % 2 else -1.0)  # 0, +1, -1, +2, -2 ...
+            c = _cell(px[j] + shift * nx[j], py[j] + shift * ny[j], ox, oy, res, rows, cols)
+            if c < 0 or count[c] < min_count:
+                continue
+            inv = 1.0 / count[c]
+            rx, ry = sums[2, c] * inv, sums[3, c] * inv
+            length = math.hypot(rx, ry)
+            if length < min_agree or rx * nx[j] + ry * ny[j] < min_agree * length:
+                continue
+            rx, ry = rx / length, ry / length
+            e = rx * (px[j] - sums[0, c] * inv) + ry * (py[j] - sums[1, c] * inv)
+            if abs(e) < abs(best_e):
+                best_e, bx, by = e, rx, ry
+        if abs(best_e) > max_res:
             continue
-        inv = 1.0 / count[c]
-        rx, ry = sums[2, c] * inv, sums[3, c] * inv
-        length = math.hypot(rx, ry)
-        if length < min_agree or rx * nx[j] + ry * ny[j] < min_agree * length:
-            continue
-        rx, ry = rx / length, ry / length
-        e = rx * (px[j] - sums[0, c] * inv) + ry * (py[j] - sums[1, c] * inv)
-        if abs(e) > max_res:
-            continue
-        a00 += rx * rx
-        a01 += rx * ry
-        a11 += ry * ry
-        b0 -= rx * e
-        b1 -= ry * e
-        fn_x[k], fn_y[k], fe[k] = rx, ry, e
+        wgt = 1.0 if abs(best_e) <= huber else huber / abs(best_e)
+        a00 += wgt * bx * bx
+        a01 += wgt * bx * by
+        a11 += wgt * by * by
+        b0 -= wgt * bx * best_e
+        b1 -= wgt * by * best_e
+        fn_x[k], fn_y[k], fe[k] = bx, by, best_e
         k += 1
     step_out[0] = 0.0
     step_out[1] = 0.0

@@ -36,9 +36,11 @@ class ScanMatcher:
     differences over ``slope_span`` beams each side agree within half the larger plus 2 mm),
     within ``max_range`` and ``max_incidence_deg``; a reference cell once it holds
     ``min_count`` returns whose mean normal has length ``min_normal_agreement`` or more
-    (one face) and agrees with the return's; the return's residual is ignored beyond
-    ``max_residual``. The step needs ``min_returns`` such returns and moves only along
-    eigen-directions with at least that weight.
+    (one face) and agrees with the return's. Each return is paired with its own cell or one up
+    to ``search_cells`` along its normal, whichever fits best (after a drift across a face
+    its cells lie there); pairs farther than ``max_residual`` are ignored, those beyond
+    ``huber_residual`` weigh ``huber_residual / |residual|``. The step needs
+    ``min_returns`` pairs and moves only along eigen-directions with at least that weight.
     """
 
     def __init__(
@@ -72,6 +74,8 @@ class ScanMatcher:
                 cfg.max_step,
                 cfg.settle_residual,
                 cfg.max_count,
+                cfg.search_cells,
+                cfg.huber_residual,
             ],
             dtype=np.float64,
         )
