@@ -108,11 +108,11 @@ def odom_in_world(
     """Odometry re-expressed in the world (map) frame: the odom frame sits at the start pose,
     moved by ``offset`` [m] (the scan matcher's drift correction)."""
     p = pose2d_compose(start, odom.pose2d)
-    p = Pose2D(p.x + offset[0], p.y + offset[1], p.theta)
+    pose = Pose2D(p.x + offset[0], p.y + offset[1], p.theta).to_pose()
     return Odometry(
         header=Header(odom.header.stamp, "map"),
         child_frame_id=odom.child_frame_id,
-        pose=Pose(p.to_pose().position, p.to_pose().orientation),
+        pose=Pose(pose.position, pose.orientation),
         twist=odom.twist,
     )
 
