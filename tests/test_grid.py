@@ -519,3 +519,18 @@ def test_grazing_returns_do_not_keep_the_cell_in_front_of_a_face_occupied() -> N
         assert m.occupied_mask()[behind], weight
         outcome[weight] = bool(m.free_mask()[front])
     assert outcome == {0.25: True, 1.0: False}
+
+
+@pytest.mark.parametrize(("push_limit", "grazing"), [(60.0, 0.25), (0.0, 0.25), (75.0, 1.0)])
+def test_compiled_push_and_weight_equal_the_numpy_rules(push_limit: float, grazing: float) -> None:
+    """The mapper's one-pass kernel gives endpoint_push and endpoint_weight bit for bit."""
+    rng = np.random.default_rng(7)
+    cfg = MapperConfig(push_max_incidence=push_limit, grazing_weight=grazing)
+    mapper = OccupancyMapper(cfg)
+    for _ in range(20):
+        r = np.asarray(random_scan(rng, N_BEAMS, INC).ranges, np.float64)
+        push, weight = mapper._push_and_weight(r, INC)
+        tan_phi, smooth = surface_incidence(r, INC, cfg.push_slope_span)
+        np.testing.assert_array_equal(push, endpoint_push(tan_phi, cfg.hit_push, push_limit))
+        expected = endpoint_weight(tan_phi, smooth, cfg.grazing_from, grazing)
+        np.testing.assert_array_equal(weight, expected)

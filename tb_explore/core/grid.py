@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tb_explore.config import MapperConfig
+from tb_explore.core._endpoint_kernel import cell_max_weights, push_and_weight
 from tb_explore.core.geometry import to_world_array
 from tb_explore.msgs import Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
 
@@ -310,9 +311,7 @@ class OccupancyMapper:
         # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the
         # surface normal it lands in the cell whose centre is inside the obstacle, not in
         # the free cell in front of it (which would thicken every wall by half a cell).
-        tan_phi, smooth = surface_incidence(ranges, scan.angle_increment, cfg.push_slope_span)
-        push = endpoint_push(tan_phi, cfg.hit_push, cfg.push_max_incidence)
-        weight = endpoint_weight(tan_phi, smooth, cfg.grazing_from, cfg.grazing_weight)
+        push, weight = self._push_and_weight(ranges, float(scan.angle_increment))
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         # Sensor farther than every beam from each border: no beam leaves the map and
         # clipping would be the identity (the margin covers rounding).
@@ -371,16 +370,34 @@ class OccupancyMapper:
         self.observed.ravel()[cells] = True
         self._data.ravel()[cells] = _grid_values(value)
 
+    def _push_and_weight(self, ranges: np.ndarray, inc: float) -> tuple[np.ndarray, np.ndarray]:
+        """(push [m], weight) per beam: ``endpoint_push`` and ``endpoint_weight`` of
+        ``surface_incidence``, computed in one compiled pass (same bits)."""
+        cfg = self.cfg
+        push, weight = np.empty(ranges.size), np.empty(ranges.size)
+        push_on = cfg.push_max_incidence > 0.0
+        push_and_weight(
+            ranges,
+            int(cfg.push_slope_span),
+            int(cfg.push_slope_span) * abs(inc),
+            float(cfg.hit_push),
+            push_on,
+            math.tan(math.radians(cfg.push_max_incidence)) if push_on else 0.0,
+            cfg.grazing_weight < 1.0,
+            math.tan(math.radians(cfg.grazing_from)),
+            math.cos(math.radians(cfg.grazing_from)),
+            float(cfg.grazing_weight),
+            push,
+            weight,
+        )
+        return push, weight
+
     def _cell_weights(self, hits: np.ndarray, weight: np.ndarray) -> np.ndarray | np.float32:
         """Per endpoint, the largest weight of the returns ending in its cell (float32; a
         scalar 1 when all are 1)."""
         if weight.size == 0 or bool((weight >= 1.0).all()):
             return np.float32(1.0)
-        best = self._hit_weight
-        np.maximum.at(best, hits, weight)
-        out = best[hits].astype(np.float32)
-        best[hits] = 0.0
-        return out
+        return cell_max_weights(hits, weight, self._hit_weight)
 
     def _fan(self, nb: int, angle_min: float, inc: float) -> _Fan:
         """The scan-geometry tables for ``nb`` beams (cached: every scan has the same)."""

@@ -1,0 +1,83 @@
+"""Compiled (numba) per-beam endpoint rules of the occupancy mapper.
+
+:func:`push_and_weight` computes, in one pass, what ``grid.surface_incidence``,
+``grid.endpoint_push`` and ``grid.endpoint_weight`` compute with whole-array numpy steps,
+with the same IEEE operations in the same order, so the values are the same bits
+(``tests/test_grid.py`` checks it); :func:`cell_max_weights` is ``np.maximum.at`` and a
+gather. The numpy functions stay the documented reference.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def push_and_weight(  # type: ignore[no-untyped-def]
+    r,
+    span,
+    scale,
+    hit_push,
+    push_on,
+    tan_push,
+    weight_on,
+    tan_from,
+    cos_from,
+    minimum,
+    push,
+    weight,
+):
+    """Fill ``push`` [m] and ``weight`` (both shaped like the ranges ``r`` [m]).
+
+    ``scale`` is ``span * |angle_increment|``; ``push_on`` / ``weight_on`` switch the two
+    rules (off: plain ``hit_push``, weight 1); ``tan_push`` and ``tan_from`` are the tangents
+    of ``push_max_incidence`` and ``grazing_from``, ``cos_from`` the latter's cosine.
+    """
+    n = r.size
+    k = span
+    inf = np.inf
+    for i in range(n):
+        push[i] = hit_push
+        weight[i] = 1.0
+        if k < 1 or n <= k:
+            continue
+        back = inf
+        if i >= k:
+            back = r[i] - r[i - k]
+            if not math.isfinite(back):
+                back = inf
+        ahead = inf
+        if i < n - k:
+            ahead = r[i + k] - r[i]
+            if not math.isfinite(ahead):
+                ahead = inf
+        slope = min(abs(back), abs(ahead))
+        smooth = back * ahead > 0 and max(abs(back), abs(ahead)) <= 2 * slope
+        if smooth:
+            slope = abs(back + ahead) / 2
+        t = slope / (scale * r[i])
+        if math.isnan(t):
+            t = inf
+        if push_on and t <= tan_push:
+            push[i] = hit_push * math.sqrt(1.0 + t * t)
+        if weight_on and smooth and math.isfinite(t) and t > tan_from:
+            cos_phi = 1.0 / math.sqrt(1.0 + t * t)
+            weight[i] = max(minimum, cos_phi / cos_from)
+
+
+@njit(cache=True)
+def cell_max_weights(hits, weight, best):  # type: ignore[no-untyped-def]
+    """Per endpoint, the largest weight of the endpoints in its cell (float32); ``best`` is
+    an all-zero scratch array over the grid's cells and is left all zero."""
+    for j in range(hits.size):
+        if weight[j] > best[hits[j]]:
+            best[hits[j]] = weight[j]
+    out = np.empty(hits.size, np.float32)
+    for j in range(hits.size):
+        out[j] = np.float32(best[hits[j]])
+    for j in range(hits.size):
+        best[hits[j]] = 0.0
+    return out
