@@ -1,10 +1,24 @@
 """Compiled (numba) per-beam endpoint rules of the occupancy mapper.
 
-:func:`push_and_weight` computes, in one pass, what ``grid.surface_incidence``,
-``grid.endpoint_push`` and ``grid.endpoint_weight`` compute with whole-array numpy steps,
-with the same IEEE operations in the same order, so the values are the same bits
-(``tests/test_grid.py`` checks it); :func:`cell_max_weights` is ``np.maximum.at`` and a
-gather. The numpy functions stay the documented reference.
+- Incidence: on a plane the range slope is dr/dalpha = r tan(phi) (phi = 0: head-on). The
+  slope is the central difference over ``span`` beams each side where both sides agree
+  (same sign, within a factor 2: a *smooth* surface), else the flatter one-sided difference
+  (the other side may step onto another surface); no finite neighbour: unknown (inf).
+- Push: a beam meeting a flat face at incidence phi is only ``hit_push * cos(phi)`` deep in
+  the obstacle after ``hit_push`` along the beam, so an oblique return would land in the
+  cell in front of the face: faces seen at an angle got drawn a cell thick. The endpoint is
+  pushed ``hit_push * sqrt(1 + tan(phi)^2)`` along the beam (``hit_push`` along the normal);
+  unknown incidence or past ``push_max_incidence`` (an edge, a grazing hit) keeps the plain
+  ``hit_push``.
+- Weight: returns on a smooth surface met past ``grazing_from`` add ``l_occ x cos(phi) /
+  cos(grazing_from)``, at least ``grazing_weight``: a grazing beam ends a few mm before or
+  behind the face depending on the pose error, and at full weight one stray beam per scan
+  keeps the free cell in front of the face occupied. Edges, isolated returns and unknown
+  incidence count in full.
+
+Plain loops in one pass; ``tests/test_grid.py`` keeps the whole-array numpy formulation
+(``surface_incidence``, ``endpoint_push``, ``endpoint_weight``) and checks these give the
+same bits. :func:`cell_max_weights` is ``np.maximum.at`` and a gather.
 """
 
 from __future__ import annotations

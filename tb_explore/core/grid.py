@@ -10,7 +10,8 @@ Beam rules (gmapping as the course ran it):
 - Finite beams up to ``usable_range`` clear the cells they cross and mark their endpoint
   cell occupied; the endpoint cell is never cleared by the same scan. The endpoint is
   taken ``hit_push`` (half a cell) inside the obstacle along the surface normal
-  (``endpoint_push``), so beyond the measured range by ``hit_push / cos(incidence)``.
+  (``_endpoint_kernel``), so beyond the measured range by ``hit_push / cos(incidence)``;
+  grazing returns on smooth surfaces add less than ``l_occ``.
 - Finite beams longer than ``usable_range`` and ``+inf`` beams (depthimage_to_laserscan's
   "no return within range") are cut at ``usable_range``: free space up to there, no
   endpoint.
@@ -125,82 +126,6 @@ class _Fan:
         )
 
 
-def surface_incidence(
-    ranges: np.ndarray, angle_increment: float, span: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """(tan_phi, smooth) of each return: tan(incidence) on the surface it hit, from the range
-    slope (inf: unknown), and whether the surface runs on smoothly on both sides.
-
-    On a plane the range slope is dr/dalpha = r tan(phi) (phi = 0: head-on). The slope is the
-    central difference over ``span`` beams each side where both sides agree (same sign,
-    within a factor 2: ``smooth``), else the flatter one-sided difference (the other side may
-    step onto another surface); a beam with no finite neighbour gets inf.
-    """
-    r = np.asarray(ranges, dtype=np.float64)
-    k = int(span)
-    tan_phi = np.full(r.shape, np.inf)
-    if k < 1 or r.size <= k:
-        return tan_phi, np.zeros(r.shape, dtype=bool)
-    with np.errstate(invalid="ignore"):
-        step = r[k:] - r[:-k]  # [m] r[i+k] - r[i] for i < n-k
-    step[~np.isfinite(step)] = np.inf
-    back = np.full(r.shape, np.inf)
-    back[k:] = step
-    ahead = np.full(r.shape, np.inf)
-    ahead[:-k] = step
-    slope = np.minimum(np.abs(back), np.abs(ahead))  # [m per k beams]
-    # One smooth surface on both sides (same sign, within a factor 2): the central
-    # difference, exact to second order; otherwise the flatter side.
-    with np.errstate(invalid="ignore"):
-        smooth = (back * ahead > 0) & (np.maximum(np.abs(back), np.abs(ahead)) <= 2 * slope)
-    slope[smooth] = np.abs(back[smooth] + ahead[smooth]) / 2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        tan_phi[:] = slope / (k * abs(angle_increment) * r)
-    tan_phi[np.isnan(tan_phi)] = np.inf
-    return tan_phi, smooth
-
-
-def endpoint_push(tan_phi: np.ndarray, hit_push: float, max_incidence_deg: float) -> np.ndarray:
-    """[m] How far beyond each range its endpoint is marked: ``hit_push`` along the normal.
-
-    A beam meeting a flat face at incidence phi (0 = head-on) is only ``hit_push * cos(phi)``
-    deep in the obstacle after ``hit_push`` along the beam, so an oblique return would land
-    in the cell in front of the face whenever that cell's centre lies less than
-    ``hit_push * (1 - cos(phi))`` outside it: faces seen at an angle get drawn a cell thick.
-    The push along the beam is ``hit_push * sqrt(1 + tan(phi)^2)``; a return whose incidence
-    is unknown (``tan_phi`` inf: no finite neighbour) or exceeds ``max_incidence_deg`` (an
-    edge, a grazing hit) keeps the plain ``hit_push``. ``max_incidence_deg`` 0: always plain.
-    """
-    t = np.asarray(tan_phi, dtype=np.float64)
-    push = np.full(t.shape, float(hit_push))
-    if max_incidence_deg <= 0.0:
-        return push
-    ok = t <= math.tan(math.radians(max_incidence_deg))
-    push[ok] *= np.sqrt(1.0 + t[ok] ** 2)
-    return push
-
-
-def endpoint_weight(
-    tan_phi: np.ndarray, smooth: np.ndarray, from_deg: float, minimum: float
-) -> np.ndarray:
-    """Share (minimum .. 1) of ``l_occ`` each return adds to its endpoint cell.
-
-    Returns on a smooth surface (see ``surface_incidence``) met at more than ``from_deg``
-    incidence count ``cos(phi) / cos(from_deg)``, down to ``minimum``: a grazing beam ends a
-    few mm before or behind the face depending on the pose error, and with full weight one
-    stray beam per scan keeps the free cell in front of the face occupied. Edges, isolated
-    returns and unknown incidence count in full.
-    """
-    t = np.asarray(tan_phi, dtype=np.float64)
-    weight = np.ones(t.shape)
-    if minimum >= 1.0:
-        return weight
-    graze = smooth & np.isfinite(t) & (t > math.tan(math.radians(from_deg)))
-    cos_phi = 1.0 / np.sqrt(1.0 + t[graze] ** 2)
-    weight[graze] = np.maximum(minimum, cos_phi / math.cos(math.radians(from_deg)))
-    return weight
-
-
 def _logit(p: float) -> float:
     return math.log(p / (1.0 - p))
 
@@ -230,6 +155,11 @@ class OccupancyMapper:
         # Scratch: sampled-cell marks (all False between scans), half-cell steps [cells].
         self._touched = np.zeros(n * n, bool)
         self._hit_weight = np.zeros(n * n)  # scratch: best weight per endpoint cell
+        # The endpoint rules' constants (see ``_endpoint_kernel.push_and_weight``).
+        self._push_on = cfg.push_max_incidence > 0.0
+        self._tan_push = math.tan(math.radians(cfg.push_max_incidence)) if self._push_on else 0.0
+        self._tan_from = math.tan(math.radians(cfg.grazing_from))
+        self._cos_from = math.cos(math.radians(cfg.grazing_from))
         self._bumped_cells = np.zeros(0, np.intp)  # flat indices where ``bumped``
         self._steps = np.zeros(0)
         self._fans: dict[tuple[int, float, float], _Fan] = {}
@@ -371,21 +301,20 @@ class OccupancyMapper:
         self._data.ravel()[cells] = _grid_values(value)
 
     def _push_and_weight(self, ranges: np.ndarray, inc: float) -> tuple[np.ndarray, np.ndarray]:
-        """(push [m], weight) per beam: ``endpoint_push`` and ``endpoint_weight`` of
-        ``surface_incidence``, computed in one compiled pass (same bits)."""
+        """(push [m], weight) per beam: how far beyond its range each endpoint is marked and
+        its share of ``l_occ`` (``_endpoint_kernel.push_and_weight``)."""
         cfg = self.cfg
         push, weight = np.empty(ranges.size), np.empty(ranges.size)
-        push_on = cfg.push_max_incidence > 0.0
         push_and_weight(
             ranges,
             int(cfg.push_slope_span),
             int(cfg.push_slope_span) * abs(inc),
             float(cfg.hit_push),
-            push_on,
-            math.tan(math.radians(cfg.push_max_incidence)) if push_on else 0.0,
+            self._push_on,
+            self._tan_push,
             cfg.grazing_weight < 1.0,
-            math.tan(math.radians(cfg.grazing_from)),
-            math.cos(math.radians(cfg.grazing_from)),
+            self._tan_from,
+            self._cos_from,
             float(cfg.grazing_weight),
             push,
             weight,
