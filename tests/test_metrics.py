@@ -151,23 +151,34 @@ def test_wall_straddling_a_boundary_counts_where_the_map_has_it(offset: float) -
     assert missing == pytest.approx(len(along) / free.sum())
 
 
-def test_wall_inside_one_cell_mapped_beyond_its_back_is_false_free() -> None:
-    """A 2 cm wall lying inside one cell row (y 0.50 .. 0.52): its cell mapped free and the
-    wall drawn in the next row (which it does not touch) is false-free, drawn in its own
-    row is not."""
-    truth = _thin_wall_truth(0.51)
-    scorer = Scorer(truth, (0.0, 0.0), truth.origin, truth.resolution, truth.shape)
-    own, beyond = _rows_of(truth, 0.51), _rows_of(truth, 0.49)
-    h, w = truth.shape
-    xs = truth.origin[0] + (np.arange(w) + 0.5) * truth.resolution
+def test_wall_inside_one_cell_scores_like_a_thick_wall_with_the_same_face() -> None:
+    """A 2 cm wall lying inside one cell row (y 0.50 .. 0.52, face at 0.52 towards the robot):
+    its row holds 40 % wall, so a thick wall with the same face leaves it free. The map of
+    that thick wall (the row free, the wall drawn in the row behind, which the thin wall
+    only touches) is no more false-free for the thin one; a map without the wall within a
+    row of it is."""
+    thin = _thin_wall_truth(0.51)
+    thick = _thin_wall_truth(0.37, thickness=0.30)  # y 0.22 .. 0.52
+    own, behind = _rows_of(thin, 0.51), _rows_of(thin, 0.49)
+    h, w = thin.shape
+    xs = thin.origin[0] + (np.arange(w) + 0.5) * thin.resolution
     along = np.arange(w)[np.abs(xs) < 1.0]
     free = np.zeros((h, w), bool)
     free[own:, :] = True  # the robot is on the +y side
     occ = np.zeros((h, w), bool)
-    occ[beyond, along] = True
+    occ[behind, along] = True
+    for truth in (thin, thick):  # the map is on the thin truth's grid
+        scorer = Scorer(truth, (0.0, 1.0), thin.origin, thin.resolution, thin.shape)
+        assert scorer.score(free, occ).false_free == 0.0
+    scorer = Scorer(thin, (0.0, 1.0), thin.origin, thin.resolution, thin.shape)
+    occ[:] = False
+    occ[behind - 1, along] = True  # drawn two rows behind: the row next to it reads free
+    free[behind, :] = True
+    assert scorer.score(free, occ).false_free == pytest.approx(len(along) / free.sum())
+    occ[:] = False  # not drawn at all
     assert scorer.score(free, occ).false_free == pytest.approx(len(along) / free.sum())
     free[own, :] = False
-    occ[own, along] = True
+    occ[own, along] = True  # drawn in its own row
     assert scorer.score(free, occ).false_free == 0.0
 
 

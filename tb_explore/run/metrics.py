@@ -2,9 +2,9 @@
 
 - coverage: known-free map cells that are truly free, over the truly free cells of the region
   connected to the start. A thin shape's partner cell (truly free, its centre outside the
-  shape, but holding part of a wall whose centre line lies in the neighbour) is scored
-  neither way: the false-free rule below accepts the wall drawn in it, so coverage does not
-  ask for it free;
+  shape, but holding or touching part of a wall whose centre line lies in the neighbour)
+  is scored neither way: the false-free rule below accepts the wall drawn in it, so
+  coverage does not ask for it free;
 - key obstacles: obstacles (each model of the world) with a mapped occupied cell within
   ``found_distance`` of their footprint, credited to the nearest obstacle only; obstacles
   that do not border the free region connected to the start (outside the arena) are not
@@ -12,8 +12,10 @@
 - false-free: mapped-free cells inside the footprint of an obstacle tall enough for the scan,
   as a share of all mapped-free cells. A cell that only a thin shape's centre line marks (its
   centre lies outside the shape, see ``ObstacleTruth.partners``) does not count when the
-  neighbour across the shape, which holds the rest of it, is mapped occupied: the map has
-  that wall within the cell it straddles. A wall missing from the map still counts in full;
+  neighbour across the shape, which holds the rest of it or which it touches, is mapped
+  occupied: the map has that wall within the cell it straddles or right behind its face
+  (as a thick wall with that face would be drawn). A wall missing from the map still
+  counts in full;
 - low obstacles found: obstacles under the scan plane found the same way (only bumpers can).
 """
 

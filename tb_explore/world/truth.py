@@ -8,7 +8,10 @@ footprint. Shapes thinner than two cells also mark the cells their centre line c
 a sliver of it: the neighbour across the shape may hold as much or more (a 2 cm wall centred on a
 cell boundary puts 1 cm in each, and which of the two the line falls in is decided by 1e-5 m of
 rounding). ``ObstacleTruth.partners`` lists, for every such cell, the neighbours across the shape
-that the shape also overlaps: a map drawing the wall in either one has the wall where it is.
+that the shape also overlaps or touches (a face on the boundary between them, to 1 mm): a map
+drawing the wall in either one has the wall where it is. (A 2 cm wall inside one cell row with
+its back face on the row's edge holds 40 % of that row; a thick wall with the same front face
+leaves the row free and is drawn in the row behind, and so may the thin one be.)
 Box and tilted-cylinder footprints are exact convex hulls of the band slice (tilted
 cylinders via a circumscribed 32-gon prism); upright cylinders and spheres are discs.
 Planes and meshes are ignored. The grid is ``[row, col] = [iy, ix]``, row 0 at the lowest y.
@@ -90,7 +93,7 @@ class ObstacleTruth:
     footprints: tuple[Footprint, ...] = ()  # exact footprints of its shapes in the band
     # (K, 2) flat cell indices (cell, partner): ``cell`` is marked only by a thin shape's
     # centre line (its centre lies outside every shape of this obstacle) and ``partner`` is
-    # its neighbour across that shape, which the shape also overlaps
+    # its neighbour across that shape, which the shape also overlaps or touches
     partners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
 
     @property
@@ -328,7 +331,10 @@ def _inside(fp: Footprint, pts: np.ndarray) -> np.ndarray:
     return _inside_convex(fp.points, pts)
 
 
-_OVERLAP_SAMPLES = 8  # per cell side: a thin shape overlaps a cell if one of these is inside
+_OVERLAP_SAMPLES = 9  # per cell side, edges included: a shape reaches a cell if one is inside
+# [m] the lattice reaches this far past the cell's edges: a wall whose back face lies on a
+# cell boundary (or within float rounding of it) reaches the cell behind that boundary
+_TOUCH = 1e-3
 _ALL_NEIGHBOURS = tuple((dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc)
 
 
@@ -339,7 +345,8 @@ def _thin_partners(
 
     ``cell``: marked by the centre line, centre outside the footprint. ``partner``: a
     neighbour across the shape (the grid direction nearest its narrow axis; every direction
-    for a small disc) that the footprint overlaps, tested on an 8 x 8 lattice per cell.
+    for a small disc) that the footprint overlaps or touches, tested on a 9 x 9 lattice
+    spanning the cell and ``_TOUCH`` beyond its edges.
     """
     none = np.zeros((0, 2), np.int64)
     if fp.kind == "disc":
@@ -360,9 +367,9 @@ def _thin_partners(
     centre = np.stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res], axis=1)
     keep = ~_inside(fp, centre)
     rows, cols = rows[keep], cols[keep]
-    offsets = (np.arange(_OVERLAP_SAMPLES) + 0.5) / _OVERLAP_SAMPLES
+    offsets = np.linspace(-_TOUCH, res + _TOUCH, _OVERLAP_SAMPLES)  # [m] from a cell corner
     ox, oy = np.meshgrid(offsets, offsets)
-    lattice = np.stack([ox.ravel(), oy.ravel()], axis=1) * res  # [m] inside a cell
+    lattice = np.stack([ox.ravel(), oy.ravel()], axis=1)
     pairs = []
     for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
         for dr, dc in steps:
