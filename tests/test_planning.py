@@ -102,19 +102,33 @@ def maze() -> np.ndarray:
     return p
 
 
+@pytest.mark.parametrize("cut", [False, True])
 @pytest.mark.parametrize("start", [(0, 0), (15, 20), (39, 39)])
-def test_wavefront_matches_dijkstra(start: tuple[int, int]) -> None:
-    """The sweep wavefront equals a Dijkstra reference; unreachable cells are inf."""
+def test_wavefront_matches_dijkstra(start: tuple[int, int], cut: bool) -> None:
+    """The sweep wavefront equals a Dijkstra reference with or without corner cutting;
+    unreachable cells are inf."""
     p = maze()
     p[36:, 36:] = False
     p[38, 38] = True  # an enclosed pocket
     if not p[start]:
         p[start] = True
-    d = wavefront_distance(p, start)
-    ref = dijkstra(p, start)
+    d = wavefront_distance(p, start, corner_cutting=cut)
+    ref = dijkstra(p, start, cut=cut)
     assert (np.isinf(d) == np.isinf(ref)).all()
     fin = np.isfinite(ref)
     assert np.abs(d[fin] - ref[fin]).max() < 1e-6
+
+
+def test_wavefront_does_not_squeeze_past_corners_like_astar() -> None:
+    """Two cells touching only at a corner: A* cannot pass, so neither does the wavefront
+    (by default); with corner cutting it does."""
+    p = np.zeros((5, 5), bool)
+    p[:2, :2] = True
+    p[2:, 2:] = True  # (1, 1) and (2, 2) meet diagonally between blocked (1, 2), (2, 1)
+    assert np.isinf(wavefront_distance(p, (0, 0))[4, 4])
+    assert astar(np.where(p, 1.0, np.inf), (0, 0), (4, 4)) is None
+    cut = wavefront_distance(p, (0, 0), corner_cutting=True)
+    assert cut[4, 4] == pytest.approx(4 * math.sqrt(2))
 
 
 def test_wavefront_blocked_start_and_tolerance() -> None:
@@ -195,11 +209,12 @@ def test_wavefront_random_grids_match_dijkstra() -> None:
         if starts.size == 0:
             continue
         s = tuple(int(v) for v in starts[rng.integers(len(starts))])
-        d = wavefront_distance(p, s)
-        ref = dijkstra(p, s)
-        assert (np.isinf(d) == np.isinf(ref)).all(), trial
-        fin = np.isfinite(ref)
-        assert np.abs(d[fin] - ref[fin]).max() < 1e-6, trial
+        for cut in (False, True):
+            d = wavefront_distance(p, s, corner_cutting=cut)
+            ref = dijkstra(p, s, cut=cut)
+            assert (np.isinf(d) == np.isinf(ref)).all(), (trial, cut)
+            fin = np.isfinite(ref)
+            assert np.abs(d[fin] - ref[fin]).max() < 1e-6, (trial, cut)
 
 
 def test_prepared_astar_grid_answers_like_fresh_astar() -> None:

@@ -20,13 +20,15 @@ from numba import njit
 
 @njit(cache=True)
 def _relax_family(  # type: ignore[no-untyped-def]
-    d, passable, idx, step, big, sentinel, fwd, off_r
+    d, passable, link, idx, step, big, sentinel, fwd, off_r
 ) -> None:
     """One family of a wavefront round: every line ``idx[line, :]`` relaxed both ways.
 
     Offsets as the numpy formulation builds them: ``off = step*pos + run*big`` with
     ``run`` the blocked cells up to and including ``pos``, ``off_r = off - big`` on
-    blocked cells (``off`` elsewhere).
+    blocked cells (``off`` elsewhere). ``link[k]`` False: the move from the line's previous
+    cell into cell ``k`` is closed (a diagonal past a blocked corner), which splits the run
+    there like a blocked cell would, without blocking ``k`` itself.
     """
     nlines, npos = idx.shape
     inf = np.inf
@@ -36,7 +38,7 @@ def _relax_family(  # type: ignore[no-untyped-def]
         for p in range(npos):
             k = idx[li, p]
             blocked = k == sentinel or not passable[k]
-            if blocked:
+            if blocked or (p > 0 and not link[k]):
                 run += 1.0
             off = step * p + run * big
             off_r[p] = off - big if blocked else off
@@ -57,11 +59,12 @@ def _relax_family(  # type: ignore[no-untyped-def]
 
 @njit(cache=True)
 def wavefront_rounds(  # type: ignore[no-untyped-def]
-    d, passable, families, steps, big, max_rounds, tolerance
+    d, passable, links, families, steps, big, max_rounds, tolerance
 ) -> None:
     """Sweep rounds over ``d`` (flat, one sentinel slot at the end) until converged.
 
-    A round relaxes the families in order (rows, columns, diagonals, anti-diagonals).
+    A round relaxes the families in order (rows, columns, diagonals, anti-diagonals);
+    ``links[f]`` (flat, like ``passable``) opens or closes each move of family ``f``.
     Stops after a round that reaches no new cell and shortens no reached distance by
     more than ``tolerance`` (+1e-9), or after ``max_rounds``. Values >= ``big`` are
     leaks across blocked cells, not distances.
@@ -77,7 +80,7 @@ def wavefront_rounds(  # type: ignore[no-untyped-def]
     for _ in range(max_rounds):
         before[:] = d
         for f in range(len(families)):
-            _relax_family(d, passable, families[f], steps[f], big, sentinel, fwd, off_r)
+            _relax_family(d, passable, links[f], families[f], steps[f], big, sentinel, fwd, off_r)
         newly = False
         gain = -np.inf
         any_real = False

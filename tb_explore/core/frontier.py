@@ -4,7 +4,8 @@ Definitions (explore_lite's, adapted so that doorways are not lost to inflation)
 grid indexed ``[row, col]``:
 - the *wavefront* runs from the robot's cell over passable cells (known free minus what
   the caller excludes, e.g. where the robot's footprint would hit an obstacle), with
-  8-connected moves; its cells are *reached*;
+  8-connected moves, diagonals only past passable corners (A*'s moves, so a reached cell
+  has a plan); its cells are *reached*;
 - the robot's *free region* is the known-free space 8-connected to the reached cells
   (it also holds the free cells next to walls that the footprint cannot enter);
 - a *frontier cell* is an UNKNOWN cell with a 4-neighbour in the free region;

@@ -143,16 +143,41 @@ def _line_families(h: int, w: int) -> tuple[tuple[np.ndarray, float], ...]:
     return tuple(fams)
 
 
+def _family_links(
+    p: np.ndarray, corner_cutting: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per family of :func:`_line_families`, a flat bool (cells + sentinel) telling whether
+    the move from the line's previous cell into each cell is open: straight moves always
+    are; the diagonal one into (r, c) from (r-1, c-1), and the anti-diagonal one from
+    (r-1, c+1), only past passable corners unless ``corner_cutting``."""
+    n = p.size + 1
+    always = np.ones(n, bool)
+    if corner_cutting:
+        return always, always, always, always
+    up = np.zeros_like(p)  # (r-1, c) passable
+    up[1:, :] = p[:-1, :]
+    left = np.zeros_like(p)  # (r, c-1) passable
+    left[:, 1:] = p[:, :-1]
+    right = np.zeros_like(p)  # (r, c+1) passable
+    right[:, :-1] = p[:, 1:]
+    diag = np.append((up & left).ravel(), False)
+    anti = np.append((up & right).ravel(), False)
+    return always, always, diag, anti
+
+
 def wavefront_distance(
     passable: np.ndarray,
     start: Cell | list[Cell] | np.ndarray,
     max_rounds: int = 200,
     tolerance: float = 0.0,
+    corner_cutting: bool = False,
 ) -> np.ndarray:
     """8-connected shortest path length [cells] from ``start`` over ``passable`` cells.
 
-    Moves cost 1 (straight) or sqrt 2 (diagonal; diagonal moves may pass between two
-    blocked cells, like a plain wavefront). Unreachable or impassable cells are inf.
+    Moves cost 1 (straight) or sqrt 2 (diagonal). A diagonal move needs both orthogonal
+    neighbours passable, as in :func:`astar` (``corner_cutting=True``: it may pass
+    between two blocked cells, like a plain wavefront). Unreachable or impassable cells
+    are inf.
     ``start`` is one (row, col) or a list/array of them (sources at distance 0);
     impassable starts are ignored. Computed by repeated directional sweeps (every
     sweep relaxes whole straight runs at once), so the number of numpy passes grows
@@ -190,6 +215,7 @@ def wavefront_distance(
     wavefront_rounds(
         d,
         p.ravel(),
+        _family_links(p, corner_cutting),
         tuple(idx for idx, _ in fams),
         np.array([step for _, step in fams]),
         big,
