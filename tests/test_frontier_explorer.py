@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -291,6 +292,24 @@ def test_only_blacklisted_frontiers_are_retried_not_done() -> None:
     ex.step(obs)
     assert ex.state == "navigate" and ex._goal is not None
     assert not ex.done
+
+
+def test_frontier_without_a_plan_waits_for_a_map_change_then_done(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A frontier the wavefront reaches but A* finds no path to (here: A* made to fail) is
+    blacklisted until the map changes, not retried as the last one left: the old rule sent
+    the robot from back-off to turn to back-off for minutes; now the run ends."""
+    import tb_explore.control.frontier_explorer as fe
+
+    monkeypatch.setattr(fe.AStarGrid, "path", lambda self, *a, **k: None)
+    occ, free = room()
+    open_gap(occ, free, slice(30, 45), 69)
+    ex = make()
+    hist = drive(ex, grid_msg(occ, free), pose_at(40, 40), 120.0)
+    assert ex.done
+    assert all(b.exhausted for b in ex._blacklist) and ex._blacklist
+    assert sum(1 for a, b in pairwise(hist) if b[3] == "recover" != a[3]) <= 1
 
 
 def navigating_in_gap_room() -> tuple[FrontierExplorer, OccupancyGrid, Pose2D]:

@@ -30,8 +30,9 @@ slip and odometry drift), and recovers from being stuck
 sees only 60 deg, and spins a full turn at the start and wherever much is unknown around
 it. It declares ``done`` only after a full confirmation spin without any reachable
 frontier; frontiers that are all blacklisted are retried instead, so exploration never
-ends while a reachable frontier remains. Deterministic given the rng; all timers run on
-``obs.stamp``.
+ends while a reachable frontier remains (except ones A* found no path to: a search over the
+whole grid failing is an answer, and they wait for the map to change). Deterministic given
+the rng; all timers run on ``obs.stamp``.
 """
 
 from __future__ import annotations
@@ -864,7 +865,8 @@ class FrontierExplorer:
         """Plan A* to a candidate; update its cost from the real path. False: unreachable."""
         if maps.planner is None:  # one prepared grid for every candidate of this replan
             maps.planner = AStarGrid(maps.cost)
-        path = maps.planner.path(maps.robot, cand.target, max_expansions=60_000)
+        # every cell may be expanded: a search that fails has proved there is no path
+        path = maps.planner.path(maps.robot, cand.target, max_expansions=maps.cost.size)
         if path is None:
             return False
         cand.path = path
@@ -975,7 +977,8 @@ class FrontierExplorer:
                 planned += 1
             else:
                 tx, ty = self._world(k.target[0] + maps.r0, k.target[1] + maps.c0)
-                self._blacklist_point(obs.stamp, tx, ty, "no path")
+                # retrying it unchanged would fail again: only a map change revives it
+                self._blacklist_point(obs.stamp, tx, ty, "no path", exhausted=True)
         if not evaluated and current is None:
             self._goal = None
             return "unplannable"
