@@ -84,6 +84,10 @@ class LimitsConfig:
     slow_linear: float = 0.1  # [m/s] near obstacles
     max_angular: float = math.pi / 6  # [rad/s]
     slow_down_distance: float = 0.3  # [m] from the robot's edge
+    # unknown map cells that near count as obstacles too: an obstacle the camera never saw
+    # (beside the robot, outside the 60 deg view, or in the 0.45 m dead zone) can only lie
+    # where the map is unknown, and the 0.1 m/s cap is judged on the true obstacles
+    unknown_slows: bool = True
     robot_radius: float = 0.178  # [m] Kobuki base radius (the edge used above)
     contact_linear: float = 0.08  # [m/s] cap while a bumper is pressed (contact pushes add)
     contact_angular: float = 0.42  # [rad/s] cap while a bumper is pressed (0.8 x pi/6)
@@ -194,7 +198,10 @@ class FrontierConfig:
     stuck_timeout: float = 8.0  # [s] no motion while commanding motion
     goal_radius: float = 0.35  # [m] a frontier's goal cell lies at most this far from it
     unknown_cost: float = 4.0  # extra cost per unknown cell crossed by a plan
-    wall_falloff: float = 0.2  # [m] beyond the margin, plans pay less the farther from walls
+    wall_falloff: float = 0.3  # [m] beyond the margin, plans pay less the farther from walls
+    # (0.3: the penalty reaches past the governor's 0.1 m/s zone, 0.3 m from the robot's
+    # edge, so plans keep to the 0.25 m/s lane where there is room; 0.2 on 2021 practice,
+    # 8 starts: 90.3-98.1% by 300 s, 0.3: 95.4-98.2%)
     max_gain: float = 3.0  # [m] frontier length counted at most in the goal cost
     switch_margin: float = 0.3  # [m] a new goal must also beat the current one by this
     backoff_distance: float = 0.15  # [m] reverse this far after a bumper hit

@@ -129,7 +129,8 @@ def test_nan_only_scan_is_not_near():
         (40, 50, 100, False),  # 0.50 -> 0.322
         (40, 48, 64, False),  # below the occupied threshold
         (40, 48, 65, True),
-        (40, 48, -1, False),  # unknown
+        (40, 48, -1, True),  # unknown: an obstacle may hide there
+        (40, 50, -1, False),
         (30, 30, 100, False),  # diagonal: nearest corner (-0.45, -0.45) -> 0.458
     ],
 )
@@ -140,6 +141,15 @@ def test_slow_near_an_occupied_cell(row, col, value, near):
     assert gov.near_obstacle is near
     assert out.v == pytest.approx(-V_SLOW if near else -V_FAST, rel=1e-9)
     assert out.v < 0 and out.w > 0
+
+
+def test_unknown_cells_slow_only_when_asked():
+    """With ``unknown_slows`` off an unknown cell next to the robot is clear space."""
+    from dataclasses import replace
+
+    gov = SpeedGovernor(replace(LIM, unknown_slows=False))
+    out = gov.limit(Twist.from_vw(0.25, 0.0), None, make_grid([(40, 48, -1)]), ORIGIN, CAM)
+    assert not gov.near_obstacle and out.v == pytest.approx(V_FAST)
 
 
 def test_diagonal_cell_within_reach_slows():

@@ -7,9 +7,11 @@
 *Near* means either the nearest finite scan return, moved from the camera to the robot
 centre through the static camera offset, is within ``robot_radius + slow_down_distance``
 of the centre (i.e. within ``slow_down_distance`` of the robot's edge), or an occupied
-cell of the robot's own map (value >= 65) is. The map covers the camera's dead zone
-(nothing closer than 0.45 m to the camera returns a range) and the sides outside the
-60 deg field of view.
+cell of the robot's own map (value >= 65) is, or (``unknown_slows``) an unknown one. The
+map covers the camera's dead zone (nothing closer than 0.45 m to the camera returns a
+range) and the sides outside the 60 deg field of view; an obstacle never seen there can
+only be in unknown cells (driving beside a box whose near face it never saw, the robot had
+gone 0.19 m/s 0.24 m from it).
 
 With a ``control_period``, speed-ups of the linear command are ramped at
 ``limits.linear_accel`` (a reversal first stops for one tick), as a velocity smoother would:
@@ -71,10 +73,11 @@ class SpeedGovernor:
         return float(np.sqrt(x * x + y * y).min()) - self.limits.robot_radius
 
     def grid_clearance(self, grid: OccupancyGrid | None, pose: Pose2D) -> float:
-        """Distance [m] from the robot's edge to the nearest occupied cell's nearest point.
+        """Distance [m] from the robot's edge to the nearest point of the nearest occupied
+        (or, with ``unknown_slows``, unknown) cell.
 
         Only a window of cells around the robot, of half-size robot_radius +
-        slow_down_distance, is inspected; inf if no occupied cell is in it.
+        slow_down_distance, is inspected; inf if no such cell is in it.
         """
         if grid is None:
             return math.inf
@@ -92,7 +95,10 @@ class SpeedGovernor:
         if c0 >= c1 or r0 >= r1:
             return math.inf
         window = np.asarray(grid.data[r0:r1, c0:c1])
-        rows, cols = np.nonzero(window >= OCCUPIED)
+        blocking = window >= OCCUPIED
+        if self.limits.unknown_slows:
+            blocking |= window < 0
+        rows, cols = np.nonzero(blocking)
         if len(rows) == 0:
             return math.inf
         # Nearest point of each occupied cell square to the robot centre.
