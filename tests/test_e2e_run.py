@@ -41,6 +41,7 @@ SUMMARY_KEYS = {
     "max_true_angular_speed",
     "max_true_linear_speed_free",
     "max_true_angular_speed_free",
+    "max_true_linear_speed_near",
     "contact_time_s",
 }
 TRAJECTORY_COLUMNS = [
@@ -147,6 +148,8 @@ def test_speed_caps_hold_on_ground_truth():
     near = edge < 0.25  # inside the 0.3 m slow-down distance, with 5 cm for sensing
     assert near.any(), "the run never came near an obstacle: the test proves nothing"
     assert speeds[near].max() <= 0.1 * 1.02
+    # the record's own figure (instantaneous true speeds) says the same
+    assert 0.09 <= rec.max_v_near <= 0.1 * 1.02
 
 
 @pytest.mark.slow

@@ -211,3 +211,16 @@ def test_wall_straddling_a_boundary_costs_no_coverage_in_either_cell() -> None:
         cover[below] - along.sum() / scorer.covered_region.sum()
     )
     assert scorer.covered_region.sum() == scorer.region.sum() - along.sum()
+
+
+def test_max_speed_near_counts_only_ticks_near_a_tall_obstacle() -> None:
+    """Speeds count where the robot's edge is within ``near`` of a tall obstacle's cell
+    centre: a fast tick far from the wall does not, a slow one beside it does."""
+    from tb_explore.run.metrics import max_speed_near
+
+    truth = _thin_wall_truth(0.5)  # a 2 m wall along x at y = 0.5 (cell centres 0.475/0.525)
+    xy = np.array([[0.0, -0.5], [0.0, 0.05], [0.0, 0.12]])  # edge gaps 0.80, 0.25, 0.18 m
+    speeds = np.array([0.25, 0.2, 0.09])
+    assert max_speed_near(truth, xy, speeds, 0.178, 0.25) == pytest.approx(0.09)
+    assert max_speed_near(truth, xy, speeds, 0.178, 0.3) == pytest.approx(0.2)
+    assert max_speed_near(truth, xy, speeds, 0.178, 0.1) == 0.0

@@ -24,13 +24,17 @@ from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.core.scanmatch import ScanMatcher
 from tb_explore.errors import StartPoseError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
-from tb_explore.run.metrics import Scorer, Scores
+from tb_explore.run.metrics import Scorer, Scores, max_speed_near
 from tb_explore.world.model import World
 from tb_explore.world.truth import GroundTruth, ground_truth
 
 log = logging.getLogger(__name__)
 
 STRATEGIES = ("frontier", "random-walk")
+# [m] the ground-truth check of the 0.1 m/s cap counts a tick as near an obstacle when the
+# robot's edge is within slow_down_distance less this of a tall obstacle's cell centre (the
+# centres lie up to half a cell inside the surfaces; the robot's map and scan are no finer)
+NEAR_ALLOWANCE = 0.05
 
 
 def make_strategy(name: str, cfg: Config, rng: np.random.Generator) -> Strategy:
@@ -82,6 +86,10 @@ class RunRecord:
     max_v_free: float = 0.0  # [m/s]
     max_w_free: float = 0.0  # [rad/s]
     contact_time: float = 0.0  # [s] control ticks in which the base touched an obstacle
+    # [m/s] largest true linear speed with the robot's edge within the slow-down distance
+    # (less NEAR_ALLOWANCE) of a tall obstacle, where the 0.1 m/s cap applies
+    max_v_near: float = 0.0
+    true_speeds: list[float] = field(default_factory=list)  # [m/s] per trajectory row
     bumper_events: int = 0  # PRESSED events
     scores: Scores | None = None
     mapper: OccupancyMapper | None = None
@@ -202,6 +210,7 @@ def run_contest(
             true_pose = sim.true_pose()
             v_true, w_true = sim.true_twist()
             record.max_v = max(record.max_v, abs(v_true))
+            record.true_speeds.append(abs(v_true))
             record.max_w = max(record.max_w, abs(w_true))
             touching = sim.take_touched()
             if touching:
@@ -281,4 +290,12 @@ def run_contest(
             )
         )
     record.scores = scorer.score(mapper.free_mask(), mapper.occupied_mask())
+    n = min(len(record.rows), len(record.true_speeds))
+    record.max_v_near = max_speed_near(
+        truth,
+        np.array([(r[1], r[2]) for r in record.rows[:n]]).reshape(-1, 2),
+        np.array(record.true_speeds[:n]),
+        cfg.limits.robot_radius,
+        cfg.limits.slow_down_distance - NEAR_ALLOWANCE,
+    )
     return record

@@ -167,3 +167,36 @@ class Scorer:
             false_free=false_free,
             found_obstacles=tuple(found),
         )
+
+
+def max_speed_near(
+    truth: GroundTruth,
+    xy: np.ndarray,
+    speeds: np.ndarray,
+    robot_radius: float,
+    near: float,
+    chunk: int = 512,
+) -> float:
+    """Largest of ``speeds`` [m/s] at the true positions ``xy`` (N, 2) [m] whose robot edge
+    (``robot_radius`` [m] from the centre) lies within ``near`` [m] of a tall obstacle's
+    cell centre; 0 when none does."""
+    tall = truth.tall_mask
+    rows, cols = np.nonzero(tall)
+    if rows.size == 0 or len(xy) == 0:
+        return 0.0
+    pts = np.column_stack(
+        [
+            truth.origin[0] + (cols + 0.5) * truth.resolution,
+            truth.origin[1] + (rows + 0.5) * truth.resolution,
+        ]
+    )
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    speeds = np.asarray(speeds, np.float64).ravel()
+    best = 0.0
+    for i in range(0, len(xy), chunk):
+        part = xy[i : i + chunk]
+        gap = np.sqrt(((part[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+        close = gap - robot_radius < near
+        if close.any():
+            best = max(best, float(np.abs(speeds[i : i + chunk][close]).max()))
+    return best

@@ -90,6 +90,7 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         "max_true_angular_speed": round(record.max_w, 4),
         "max_true_linear_speed_free": round(record.max_v_free, 4),
         "max_true_angular_speed_free": round(record.max_w_free, 4),
+        "max_true_linear_speed_near": round(record.max_v_near, 4),
         "contact_time_s": round(record.contact_time, 1),
         "time_to_90_s": time_to(record.coverage, 0.90),
         "time_to_95_s": time_to(record.coverage, 0.95),
