@@ -97,6 +97,9 @@ class LimitsConfig:
     angular_margin: float = 0.92  # share of max_angular commanded: a sudden change of the
     # linear command makes the wheels slip for a moment and the base's yaw rate overshoot
     # the commanded one by up to ~7% (measured on ground truth; linear speed does not)
+    hard_brake: float = 0.1  # [m/s] a command slower than the last by more than this
+    # holds the yaw rate at the last command's for that tick: braking hard from 0.2 m/s
+    # into a full-rate turn in place, the base overshot to 0.546 rad/s (0.48 commanded)
     linear_accel: float = 0.5  # [m/s^2] speed-ups of the linear command are ramped at
     # this rate (a huge value: no ramp); a step from rest to 0.25 m/s makes the wheels spin
     # ahead of the base and costs the odometry ~6 mm per start. Slowing down is immediate.

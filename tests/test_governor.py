@@ -251,3 +251,18 @@ def test_arcs_near_an_obstacle_turn_slower_turns_in_place_do_not():
     assert spin.w == pytest.approx(-W_MAX)
     free = gov.limit(Twist.from_vw(0.1, -0.5), None, None, ORIGIN, CAM)
     assert free.w == pytest.approx(-W_MAX)
+
+
+def test_hard_brake_holds_the_yaw_rate_for_a_tick():
+    """Stopping from 0.2 m/s into a full-rate turn: the turn waits one tick at the last
+    yaw rate (the base pitches and slips), then goes ahead; a gentle slow-down does not."""
+    gov = SpeedGovernor(LIM, control_period=0.1)
+    for _ in range(10):
+        gov.limit(Twist.from_vw(0.2, -0.09), None, None, ORIGIN, CAM)
+    out = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM)
+    assert out.v == 0.0 and out.w == pytest.approx(-0.09)
+    out = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM)
+    assert out.w == pytest.approx(-LIM.angular_margin * LIM.max_angular)
+    gov.limit(Twist.from_vw(0.15, 0.0), None, None, ORIGIN, CAM)
+    out = gov.limit(Twist.from_vw(0.1, 0.4), None, None, ORIGIN, CAM)
+    assert out.w == pytest.approx(0.4)

@@ -15,7 +15,9 @@ gone 0.19 m/s 0.24 m from it).
 
 With a ``control_period``, speed-ups of the linear command are ramped at
 ``limits.linear_accel`` (a reversal first stops for one tick), as a velocity smoother would:
-a sudden step makes the wheels slip and the odometry drift. Slowing down is immediate.
+a sudden step makes the wheels slip and the odometry drift. Slowing down is immediate, but
+a slow-down by more than ``limits.hard_brake`` keeps the yaw rate at the last command's for
+that tick (a hard stop into a full-rate turn overshot the yaw cap).
 
 The caps are aimed at ``margin * cap`` (0.99; ``limits.angular_margin``, 0.92, for the yaw
 rate, which overshoots a sudden command change) so the true base speed stays inside the caps
@@ -53,6 +55,7 @@ class SpeedGovernor:
         step = limits.linear_accel * control_period if control_period else 0.0
         self._max_speed_up = step if step > 0.0 else math.inf
         self._last_v = 0.0  # [m/s] linear speed of the last command handed out
+        self._last_w = 0.0  # [rad/s] yaw rate of the last command handed out
         self.near_obstacle = False  # last call: an obstacle within slow_down_distance
         self.clearance = math.inf  # [m] last call: nearest obstacle to the robot's edge
 
@@ -143,6 +146,9 @@ class SpeedGovernor:
         if not (math.isfinite(v) and math.isfinite(w)):
             return Twist.from_vw(0.0, 0.0)
         sv = v_cap / abs(v) if abs(v) > v_cap else 1.0
+        if abs(self._last_v) - abs(v * sv) > lim.hard_brake:
+            # braking hard: the turn waits a tick (the base pitches and the wheels slip)
+            w_cap = min(w_cap, abs(self._last_w))
         sw = w_cap / abs(w) if abs(w) > w_cap else 1.0
         sr = self._ramp_share(v * sv)
         if self.keep_curvature:
@@ -151,6 +157,7 @@ class SpeedGovernor:
         else:
             out = Twist.from_vw(v * sv * sr, w * sw)
         self._last_v = float(out.v)
+        self._last_w = float(out.w)
         return out
 
     def _ramp_share(self, v: float) -> float:
