@@ -193,10 +193,15 @@ def max_speed_near(
     xy = np.asarray(xy, np.float64).reshape(-1, 2)
     speeds = np.asarray(speeds, np.float64).ravel()
     best = 0.0
+    reach = robot_radius + near  # [m] centre-to-cell distance that counts
     for i in range(0, len(xy), chunk):
-        part = xy[i : i + chunk]
-        gap = np.sqrt(((part[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
-        close = gap - robot_radius < near
+        part = xy[i : i + chunk]  # a stretch of trajectory: only cells around it matter
+        lo, hi = part.min(axis=0) - reach, part.max(axis=0) + reach
+        around = pts[((pts >= lo) & (pts <= hi)).all(axis=1)]
+        if len(around) == 0:
+            continue
+        d2 = ((part[:, None, :] - around[None, :, :]) ** 2).sum(axis=2).min(axis=1)
+        close = np.sqrt(d2) - robot_radius < near
         if close.any():
             best = max(best, float(np.abs(speeds[i : i + chunk][close]).max()))
     return best
