@@ -175,7 +175,7 @@ def max_speed_near(
     speeds: np.ndarray,
     robot_radius: float,
     near: float,
-    chunk: int = 512,
+    chunk: int = 128,
 ) -> float:
     """Largest of ``speeds`` [m/s] at the true positions ``xy`` (N, 2) [m] whose robot edge
     (``robot_radius`` [m] from the centre) lies within ``near`` [m] of a tall obstacle's
