@@ -181,15 +181,10 @@ def max_speed_near(
     (``robot_radius`` [m] from the centre) lies within ``near`` [m] of a tall obstacle's
     cell centre; 0 when none does."""
     tall = truth.tall_mask
-    rows, cols = np.nonzero(tall)
-    if rows.size == 0 or len(xy) == 0:
+    if not tall.any() or len(xy) == 0:
         return 0.0
-    pts = np.column_stack(
-        [
-            truth.origin[0] + (cols + 0.5) * truth.resolution,
-            truth.origin[1] + (rows + 0.5) * truth.resolution,
-        ]
-    )
+    cx, cy = truth.cell_centers()
+    pts = np.column_stack([cx[tall], cy[tall]])
     xy = np.asarray(xy, np.float64).reshape(-1, 2)
     speeds = np.asarray(speeds, np.float64).ravel()
     best = 0.0
