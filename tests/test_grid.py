@@ -268,9 +268,10 @@ def test_incremental_msg_equals_full_recompute() -> None:
 
 def surface_incidence(
     ranges: np.ndarray, angle_increment: float, span: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """(tan_phi, smooth) of each return: tan(incidence) on the surface it hit, from the range
-    slope (inf: unknown), and whether the surface runs on smoothly on both sides.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tan_phi, smooth, tan_signed) of each return: tan(incidence) on the surface it hit,
+    from the range slope (inf: unknown), whether the surface runs on smoothly on both sides,
+    and tan(incidence) with the sign of the range slope per beam index.
 
     On a plane the range slope is dr/dalpha = r tan(phi) (phi = 0: head-on). The slope is the
     central difference over ``span`` beams each side where both sides agree (same sign,
@@ -281,7 +282,7 @@ def surface_incidence(
     k = int(span)
     tan_phi = np.full(r.shape, np.inf)
     if k < 1 or r.size <= k:
-        return tan_phi, np.zeros(r.shape, dtype=bool)
+        return tan_phi, np.zeros(r.shape, dtype=bool), np.full(r.shape, np.nan)
     with np.errstate(invalid="ignore"):
         step = r[k:] - r[:-k]  # [m] r[i+k] - r[i] for i < n-k
     step[~np.isfinite(step)] = np.inf
@@ -290,15 +291,66 @@ def surface_incidence(
     ahead = np.full(r.shape, np.inf)
     ahead[:-k] = step
     slope = np.minimum(np.abs(back), np.abs(ahead))  # [m per k beams]
+    signed = np.where(np.abs(back) <= np.abs(ahead), back, ahead)
     # One smooth surface on both sides (same sign, within a factor 2): the central
     # difference, exact to second order; otherwise the flatter side.
     with np.errstate(invalid="ignore"):
         smooth = (back * ahead > 0) & (np.maximum(np.abs(back), np.abs(ahead)) <= 2 * slope)
     slope[smooth] = np.abs(back[smooth] + ahead[smooth]) / 2
+    signed[smooth] = (back[smooth] + ahead[smooth]) / 2
     with np.errstate(invalid="ignore", divide="ignore"):
         tan_phi[:] = slope / (k * abs(angle_increment) * r)
+        tan_signed = signed / (k * abs(angle_increment) * r)
     tan_phi[np.isnan(tan_phi)] = np.inf
-    return tan_phi, smooth
+    return tan_phi, smooth, tan_signed
+
+
+def centre_rule_push(
+    ranges: np.ndarray,
+    incidence: tuple[np.ndarray, np.ndarray, np.ndarray],
+    tan_push: float,
+    beams: tuple[np.ndarray, np.ndarray, float],
+    sensor: tuple[float, float, float],
+    max_walk: float,
+    push: np.ndarray,
+) -> np.ndarray:
+    """[m] The centre rule's push: the middle of the beam's chord through the first cell,
+    beyond the surface point and entered within ``max_walk`` [cells] of it, whose centre lies
+    behind the surface (normal from the signed slope); ``push`` where the normal is unknown
+    (no finite slope, or an edge steeper than ``tan_push``) or no such cell is found.
+
+    Written as slab intersections of the beam with every cell around the walk, sorted by
+    entry (the mapper's kernel walks cell to cell). ``beams``: (dx, dy, +1 or -1: the beam
+    angle grows with the index); ``sensor``: (x, y) [cells] from the map origin, resolution.
+    """
+    tan_phi, smooth, tan_signed = incidence
+    dx, dy, sign = beams
+    sx, sy, res = sensor
+    out = push.copy()
+    eligible = np.isfinite(tan_phi) & (smooth | (tan_phi <= tan_push))
+    for i in np.flatnonzero(eligible):
+        u = np.array([dx[i], dy[i]])
+        ts = sign * tan_signed[i]
+        normal = np.array([u[0] + ts * u[1], u[1] - ts * u[0]])
+        p = np.array([sx, sy]) + ranges[i] / res * u
+        lo = np.floor(np.minimum(p, p + max_walk * u)).astype(int) - 1
+        hi = np.floor(np.maximum(p, p + max_walk * u)).astype(int) + 1
+        gx, gy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+        corner = np.stack([gx.ravel(), gy.ravel()]).astype(float)  # (2, cells) lower corners
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = (corner - p[:, None]) / u[:, None]
+            tb = (corner + 1.0 - p[:, None]) / u[:, None]
+        along = u[:, None] != 0.0
+        inside = (corner <= p[:, None]) & (p[:, None] < corner + 1.0)
+        t_in = np.where(along, np.minimum(ta, tb), np.where(inside, -np.inf, np.inf)).max(0)
+        t_out = np.where(along, np.maximum(ta, tb), np.where(inside, np.inf, -np.inf)).min(0)
+        t_in = np.maximum(t_in, 0.0)
+        depth = ((corner + 0.5 - p[:, None]) * normal[:, None]).sum(0)
+        ok = (t_out > t_in) & (t_in <= max_walk) & (depth >= 0.0)
+        if ok.any():
+            j = np.flatnonzero(ok)[np.argmin(t_in[ok])]
+            out[i] = 0.5 * (t_in[j] + t_out[j]) * res
+    return out
 
 
 def endpoint_push(tan_phi: np.ndarray, hit_push: float, max_incidence_deg: float) -> np.ndarray:
@@ -365,8 +417,16 @@ class ReferenceMapper:
         theta = pose.theta + (scan.angle_min + scan.angle_increment * np.arange(nb))
         dx, dy = np.cos(theta), np.sin(theta)
         sx, sy = (pose.x - self.origin[0]) / res, (pose.y - self.origin[1]) / res
-        tan_phi, smooth = surface_incidence(ranges, scan.angle_increment, cfg.push_slope_span)
+        incidence = surface_incidence(ranges, scan.angle_increment, cfg.push_slope_span)
+        tan_phi, smooth, _ = incidence
         push = endpoint_push(tan_phi, cfg.hit_push, cfg.push_max_incidence)
+        if cfg.centre_rule:
+            limit = cfg.push_max_incidence
+            tan_push = math.tan(math.radians(limit)) if limit > 0.0 else 0.0
+            sign = 1.0 if scan.angle_increment > 0 else -1.0
+            sensor = (sx, sy, res)
+            walk = cfg.centre_walk / res
+            push = centre_rule_push(ranges, incidence, tan_push, (dx, dy, sign), sensor, walk, push)
         weight = endpoint_weight(tan_phi, smooth, cfg.grazing_from, cfg.grazing_weight)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         t0, t1 = np.zeros(nb), lc.copy()  # slab clipping to the map
@@ -546,7 +606,9 @@ def test_oblique_wall_is_not_drawn_thick() -> None:
     face = 2.030  # [m] face x; the cell 2.00..2.05 (centre 2.025) is in front of it
     cfg = MapperConfig()
     for push_limit, front_free in ((60.0, True), (0.0, False)):
-        m = OccupancyMapper(dataclasses.replace(cfg, push_max_incidence=push_limit))
+        m = OccupancyMapper(
+            dataclasses.replace(cfg, push_max_incidence=push_limit, centre_rule=False)
+        )
         for _ in range(6):
             pose = Pose2D(0.0, -1.9, math.radians(52.0))
             a = pose.theta + A_MIN + INC * np.arange(N_BEAMS)
@@ -562,7 +624,7 @@ def test_endpoint_weight_falls_with_grazing_incidence_on_smooth_surfaces_only() 
     """On a plane returns past grazing_from count cos(phi) / cos(grazing_from), at least the
     minimum; edges and isolated returns (no smooth surface around them) count in full."""
     r = _plane_ranges(1.5, 45.0)
-    tan_phi, smooth = surface_incidence(r, INC, 4)
+    tan_phi, smooth, _ = surface_incidence(r, INC, 4)
     weight = endpoint_weight(tan_phi, smooth, 60.0, 0.25)
     incidence = np.abs(A_MIN + INC * np.arange(N_BEAMS) - math.radians(45.0))
     expected = np.clip(np.cos(incidence) / math.cos(math.radians(60.0)), 0.25, 1.0)
@@ -571,7 +633,7 @@ def test_endpoint_weight_falls_with_grazing_incidence_on_smooth_surfaces_only() 
     assert weight[middle].min() < 0.8  # the scan does reach past 60 deg
     post = np.full(N_BEAMS, 2.0)
     post[300] = 1.0  # one return on a thin post: steps both ways, not a grazing surface
-    tan_phi, smooth = surface_incidence(post, INC, 4)
+    tan_phi, smooth, _ = surface_incidence(post, INC, 4)
     assert endpoint_weight(tan_phi, smooth, 60.0, 0.25)[300] == 1.0
     assert np.all(endpoint_weight(tan_phi, smooth, 60.0, 1.0) == 1.0)  # 1: off
 
@@ -583,8 +645,8 @@ def test_grazing_returns_do_not_keep_the_cell_in_front_of_a_face_occupied() -> N
     face = 2.000  # [m] face x: the cell 1.95..2.00 is in front of it, 2.00..2.05 behind
     jitter = [-0.012, -0.004, 0.0, 0.010, 0.012]  # [m] true minus believed sensor x
     outcome = {}
-    for weight in (0.25, 1.0):
-        m = OccupancyMapper(MapperConfig(grazing_weight=weight))
+    for weight in (0.25, 1.0):  # (the weight alone: the centre rule frees it either way)
+        m = OccupancyMapper(MapperConfig(grazing_weight=weight, centre_rule=False))
         for k in range(40):
             believed = Pose2D(1.2, -1.0, math.radians(76.0))
             a = believed.theta + A_MIN + INC * np.arange(N_BEAMS)
@@ -597,6 +659,90 @@ def test_grazing_returns_do_not_keep_the_cell_in_front_of_a_face_occupied() -> N
     assert outcome == {0.25: True, 1.0: False}
 
 
+def _cylinder_ranges(pose: Pose2D, centre: tuple[float, float], radius: float) -> np.ndarray:
+    """Ranges [m] of the scan from ``pose`` to a cylinder (NaN where a beam misses it)."""
+    a = pose.theta + A_MIN + INC * np.arange(N_BEAMS)
+    ox, oy = pose.x - centre[0], pose.y - centre[1]
+    b = np.cos(a) * ox + np.sin(a) * oy
+    disc = b * b - (ox * ox + oy * oy - radius * radius)
+    with np.errstate(invalid="ignore"):
+        return np.where(disc > 0.0, -b - np.sqrt(disc), np.nan)
+
+
+def _half_plane_ranges(pose: Pose2D, point: tuple[float, float], normal: float) -> np.ndarray:
+    """Ranges [m] of the scan from ``pose`` to the solid half-plane beyond the line through
+    ``point`` with outward-facing ``normal`` [rad] pointing into it (NaN: beam misses)."""
+    a = pose.theta + A_MIN + INC * np.arange(N_BEAMS)
+    n = np.array([math.cos(normal), math.sin(normal)])
+    depth = (point[0] - pose.x) * n[0] + (point[1] - pose.y) * n[1]
+    facing = np.cos(a) * n[0] + np.sin(a) * n[1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(facing > 1e-9, depth / facing, np.nan)
+
+
+@pytest.mark.parametrize("centre_rule", [True, False])
+def test_centre_rule_draws_an_oblique_wall_without_a_rim(centre_rule: bool) -> None:
+    """A wall at 30 deg to the grid seen from a 140 deg arc in front: with the centre rule
+    hardly any occupied cell has its centre in front of the face, while the half-cell push
+    along the normal draws a rim of them (a cell there can hold a point half a cell deep
+    with its centre up to 0.18 cell in front); no cell with its centre behind is free."""
+    point, normal = (1.503, 0.217), math.radians(30.0)
+    m = OccupancyMapper(MapperConfig(centre_rule=centre_rule))
+    for k in range(15):
+        bearing = normal + math.radians(-70.0 + 10.0 * k)
+        d = 0.9 + 0.15 * (k % 5)  # [m] from the face point
+        pose = Pose2D(point[0] - d * math.cos(bearing), point[1] - d * math.sin(bearing), 0.0)
+        pose = Pose2D(pose.x, pose.y, bearing + 0.15 * ((k % 3) - 1))
+        m.update(make_scan(_half_plane_ranges(pose, point, normal)), pose)
+    rows, cols = np.mgrid[0 : m.height, 0 : m.width]
+    x, y = m.cell_to_world(rows, cols)
+    depth = (x - point[0]) * math.cos(normal) + (y - point[1]) * math.sin(normal)
+    occupied = m.occupied_mask()
+    in_front = (occupied & (depth < 0.0)).sum() / occupied.sum()
+    assert not (m.free_mask() & (depth >= 0.0)).any()
+    if centre_rule:
+        assert in_front < 0.02, in_front
+    else:  # what the rule mends
+        assert in_front > 0.1, in_front
+
+
+def test_centre_rule_frees_nothing_inside_a_cylinder() -> None:
+    """A 0.15 m cylinder seen from 16 poses around it: no cell whose centre lies inside is
+    drawn free (the walk along a curved face judges the cells by its tangent)."""
+    centre, radius = (1.512, 0.318), 0.15
+    m = OccupancyMapper(MapperConfig())
+    for k in range(16):
+        bearing = 2.0 * math.pi * k / 16
+        d = 1.0 + 0.1 * (k % 4)  # [m] sensor to the cylinder's axis
+        pose = Pose2D(centre[0] - d * math.cos(bearing), centre[1] - d * math.sin(bearing), 0.0)
+        pose = Pose2D(pose.x, pose.y, bearing + 0.2 * ((k % 3) - 1))
+        m.update(make_scan(_cylinder_ranges(pose, centre, radius)), pose)
+    rows, cols = np.mgrid[0 : m.height, 0 : m.width]
+    x, y = m.cell_to_world(rows, cols)
+    inside = np.hypot(x - centre[0], y - centre[1]) < radius
+    assert not (m.free_mask() & inside).any()
+    assert m.occupied_mask()[inside].sum() >= 12  # its whole outline is drawn
+
+
+def test_centre_rule_frees_the_cell_in_front_of_a_grazed_face() -> None:
+    """A face 7.9 mm before a cell border (the cell's centre 17 mm in front of it) seen only
+    at 72-80 deg: the plain push (2.5 cm along the beam, under 7.9 mm along the normal)
+    keeps that cell occupied; the centre rule walks on to the cell behind the face."""
+    face = 2.0421  # [m] face x; the cell 2.00..2.05 (centre 2.025) holds it
+    outcome = {}
+    for rule in (True, False):
+        m = OccupancyMapper(MapperConfig(centre_rule=rule))
+        for k in range(20):
+            pose = Pose2D(1.2 + 0.003 * (k % 5), -1.0, math.radians(76.0))
+            a = pose.theta + A_MIN + INC * np.arange(N_BEAMS)
+            r = (face - pose.x) / np.cos(a)
+            grazing = (a > math.radians(72.0)) & (a < math.radians(80.0))
+            m.update(make_scan(np.where(grazing, r, np.nan)), pose)
+        front, behind = cell_of(m, 2.025, 2.0), cell_of(m, 2.075, 2.0)
+        outcome[rule] = (bool(m.free_mask()[front]), bool(m.occupied_mask()[behind]))
+    assert outcome == {True: (True, True), False: (False, False)}
+
+
 @pytest.mark.parametrize(("push_limit", "grazing"), [(60.0, 0.25), (0.0, 0.25), (75.0, 1.0)])
 def test_compiled_push_and_weight_equal_the_numpy_rules(push_limit: float, grazing: float) -> None:
     """The mapper's one-pass kernel gives endpoint_push and endpoint_weight bit for bit."""
@@ -605,8 +751,10 @@ def test_compiled_push_and_weight_equal_the_numpy_rules(push_limit: float, grazi
     mapper = OccupancyMapper(cfg)
     for _ in range(20):
         r = np.asarray(random_scan(rng, N_BEAMS, INC).ranges, np.float64)
-        push, weight = mapper._push_and_weight(r, INC)
-        tan_phi, smooth = surface_incidence(r, INC, cfg.push_slope_span)
+        push, weight, tan_signed = mapper._push_and_weight(r, INC)
+        tan_phi, smooth, signed = surface_incidence(r, INC, cfg.push_slope_span)
+        eligible = np.isfinite(tan_phi) & (smooth | (tan_phi <= mapper._tan_push))
+        np.testing.assert_array_equal(tan_signed, np.where(eligible, signed, np.nan))
         np.testing.assert_array_equal(push, endpoint_push(tan_phi, cfg.hit_push, push_limit))
         expected = endpoint_weight(tan_phi, smooth, cfg.grazing_from, grazing)
         np.testing.assert_array_equal(weight, expected)

@@ -8,10 +8,11 @@ Beam rules (gmapping as the course ran it):
 - NaN beams add nothing (no free space, no endpoint).
 - Beams shorter than ``range_min`` are ignored.
 - Finite beams up to ``usable_range`` clear the cells they cross and mark their endpoint
-  cell occupied; the endpoint cell is never cleared by the same scan. The endpoint is
-  taken ``hit_push`` (half a cell) inside the obstacle along the surface normal
-  (``_endpoint_kernel``), so beyond the measured range by ``hit_push / cos(incidence)``;
-  grazing returns on smooth surfaces add less than ``l_occ``.
+  cell occupied; the endpoint cell is never cleared by the same scan. The endpoint cell is
+  the first one along the beam whose centre lies behind the face (``centre_rule``, the
+  normal from the range slope), else the cell ``hit_push`` (half a cell) inside the obstacle
+  along the normal, or along the beam at edges (``_endpoint_kernel``); grazing returns on
+  smooth surfaces add less than ``l_occ``.
 - Finite beams longer than ``usable_range`` and ``+inf`` beams (depthimage_to_laserscan's
   "no return within range") are cut at ``usable_range``: free space up to there, no
   endpoint.
@@ -31,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tb_explore.config import MapperConfig
-from tb_explore.core._endpoint_kernel import cell_max_weights, push_and_weight
+from tb_explore.core._endpoint_kernel import cell_max_weights, centre_push, push_and_weight
 from tb_explore.core.geometry import to_world_array
 from tb_explore.msgs import Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
 
@@ -241,7 +242,11 @@ class OccupancyMapper:
         # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the
         # surface normal it lands in the cell whose centre is inside the obstacle, not in
         # the free cell in front of it (which would thicken every wall by half a cell).
-        push, weight = self._push_and_weight(ranges, float(scan.angle_increment))
+        push, weight, tan_signed = self._push_and_weight(ranges, float(scan.angle_increment))
+        if cfg.centre_rule:
+            sensor = np.array([sx, sy, res])
+            sign = 1.0 if scan.angle_increment > 0 else -1.0
+            centre_push(ranges, tan_signed, dx, dy, sign, sensor, cfg.centre_walk / res, push)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         # Sensor farther than every beam from each border: no beam leaves the map and
         # clipping would be the identity (the margin covers rounding).
@@ -300,11 +305,15 @@ class OccupancyMapper:
         self.observed.ravel()[cells] = True
         self._data.ravel()[cells] = _grid_values(value)
 
-    def _push_and_weight(self, ranges: np.ndarray, inc: float) -> tuple[np.ndarray, np.ndarray]:
-        """(push [m], weight) per beam: how far beyond its range each endpoint is marked and
-        its share of ``l_occ`` (``_endpoint_kernel.push_and_weight``)."""
+    def _push_and_weight(
+        self, ranges: np.ndarray, inc: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(push [m], weight, signed tan(incidence)) per beam: how far beyond its range each
+        endpoint is marked, its share of ``l_occ``, and the surface slope the centre rule
+        uses (NaN: none; ``_endpoint_kernel.push_and_weight``)."""
         cfg = self.cfg
         push, weight = np.empty(ranges.size), np.empty(ranges.size)
+        tan_signed = np.empty(ranges.size)
         push_and_weight(
             ranges,
             int(cfg.push_slope_span),
@@ -318,8 +327,9 @@ class OccupancyMapper:
             float(cfg.grazing_weight),
             push,
             weight,
+            tan_signed,
         )
-        return push, weight
+        return push, weight, tan_signed
 
     def _cell_weights(self, hits: np.ndarray, weight: np.ndarray) -> np.ndarray | np.float32:
         """Per endpoint, the largest weight of the returns ending in its cell (float32; a
