@@ -21,13 +21,16 @@
   range slope), the endpoint walks along the beam, cell by cell, to the first cell whose
   centre lies behind the face; the cells it crosses first have their centres in front of the
   face and are left to the free samples. On an axis-aligned face this is the half-cell push
-  along the normal; on an oblique face (a diagonal wall, a cylinder's flank) the half-cell
-  push lands in a cell whose centre is up to 0.2 cell in front of the face, drawing the rim
-  a cell thick; and a grazing return, pushed a plain ``hit_push``, stays in the cell in front.
+  along the normal; on an oblique face (a diagonal wall, a box turned on the grid) the
+  half-cell push lands in a cell whose centre is up to 0.2 cell in front of the face,
+  drawing the rim a cell thick; and a grazing return, pushed a plain ``hit_push``, stays in
+  the cell in front. Near a cylinder's limb the range slope curves too fast for the smooth
+  test, so those returns keep the push.
 
 Plain loops in one pass; ``tests/test_grid.py`` keeps the whole-array numpy formulation
-(``surface_incidence``, ``endpoint_push``, ``endpoint_weight``) and checks these give the
-same bits. :func:`cell_max_weights` is ``np.maximum.at`` and a gather.
+(``surface_incidence``, ``endpoint_push``, ``endpoint_weight``, and ``centre_rule_push`` as
+slab intersections) and checks these give the same bits. :func:`cell_max_weights` is
+``np.maximum.at`` and a gather.
 """
 
 from __future__ import annotations

@@ -239,9 +239,10 @@ class OccupancyMapper:
         sx = (sensor_pose.x - self.origin[0]) / res
         sy = (sensor_pose.y - self.origin[1]) / res
         sxy = np.array([[sx], [sy]])
-        # A return lies on the obstacle's surface; pushed ``hit_push`` deeper along the
-        # surface normal it lands in the cell whose centre is inside the obstacle, not in
-        # the free cell in front of it (which would thicken every wall by half a cell).
+        # A return lies on the obstacle's surface; its endpoint must land in a cell whose
+        # centre is inside the obstacle, not in the free cell in front of it (which would
+        # thicken every wall): pushed ``hit_push`` deeper along the surface normal, or,
+        # with the centre rule, in the first cell along the beam whose centre is behind it.
         push, weight, tan_signed = self._push_and_weight(ranges, float(scan.angle_increment))
         if cfg.centre_rule:
             sensor = np.array([sx, sy, res])
