@@ -119,16 +119,15 @@ def cell_max_weights(hits, weight, best):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def centre_push(r, tan_signed, dx, dy, sign, sensor, max_walk, push):  # type: ignore[no-untyped-def]
+def centre_push(r, tan_signed, dx, dy, sign, sx, sy, res, max_walk, push):  # type: ignore[no-untyped-def]
     """Replace ``push`` [m] by the centre rule's where a beam's surface normal is known.
 
     ``r`` ranges [m]; ``tan_signed`` from :func:`push_and_weight` (NaN: keep ``push``);
     ``dx``, ``dy`` the beams' unit directions in the map frame; ``sign`` +1 when the beam
-    angle grows with the beam index, else -1; ``sensor`` (x [cells], y [cells], resolution
-    [m/cell]), x and y from the map origin; ``max_walk`` [cells] how far beyond the surface
-    point the walk may go (past it ``push`` stays).
+    angle grows with the beam index, else -1; ``sx``, ``sy`` [cells] the sensor from the map
+    origin; ``res`` [m/cell]; ``max_walk`` [cells] how far beyond the surface point the walk
+    may go (past it ``push`` stays).
     """
-    res = sensor[2]
     for i in range(r.size):
         ts = tan_signed[i]
         if math.isnan(ts):
@@ -138,7 +137,7 @@ def centre_push(r, tan_signed, dx, dy, sign, sensor, max_walk, push):  # type: i
         ts *= sign
         nx, ny = ux + ts * uy, uy - ts * ux
         rc = r[i] / res
-        px, py = sensor[0] + rc * ux, sensor[1] + rc * uy
+        px, py = sx + rc * ux, sy + rc * uy
         cx, cy = float(math.floor(px)), float(math.floor(py))
         step_x = 1 if ux > 0 else -1
         step_y = 1 if uy > 0 else -1

@@ -245,9 +245,9 @@ class OccupancyMapper:
         # with the centre rule, in the first cell along the beam whose centre is behind it.
         push, weight, tan_signed = self._push_and_weight(ranges, float(scan.angle_increment))
         if cfg.centre_rule:
-            sensor = np.array([sx, sy, res])
             sign = 1.0 if scan.angle_increment > 0 else -1.0
-            centre_push(ranges, tan_signed, dx, dy, sign, sensor, cfg.centre_walk / res, push)
+            walk = cfg.centre_walk / res  # [cells]
+            centre_push(ranges, tan_signed, dx, dy, sign, sx, sy, res, walk, push)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         # Sensor farther than every beam from each border: no beam leaves the map and
         # clipping would be the identity (the margin covers rounding).
