@@ -286,12 +286,11 @@ def format_table(res: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m tb_explore bench``; returns the exit code."""
     from tb_explore.errors import TbExploreError
-    from tb_explore.run.loop import STRATEGIES
     from tb_explore.sim.culling import Shortcuts
 
     ap = argparse.ArgumentParser(prog="tb_explore bench", description=__doc__.splitlines()[0])
     ap.add_argument("--world", default=None, help="world file or bundled name")
-    ap.add_argument("--strategy", choices=STRATEGIES, default="frontier")
+    ap.add_argument("--strategy", default="frontier", help="a strategy name or file.py:Class")
     ap.add_argument("--time", type=float, default=900.0, help="simulated seconds (default 900)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-shortcuts", action="store_true", help="render the whole scene")

@@ -13,6 +13,9 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 from tb_explore.errors import TbExploreError
 
@@ -46,17 +49,59 @@ def _positive(text: str) -> float:
     return value
 
 
+def parse_param(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` of ``--param``: the value read as a YAML scalar (``0.2``, ``true``, ``a``)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"'{text}' is not KEY=VALUE")
+    if len(raw) > 10_000:
+        raise argparse.ArgumentTypeError(f"the value of '{key}' is longer than 10000 characters")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    if isinstance(value, (dict, list)):
+        value = raw  # a scalar was asked for: keep the text as written
+    return key, value
+
+
+def parse_seed(text: str) -> int:
+    """A run seed: an integer from 0 to 2**63 - 1."""
+    from tb_explore.run.job import MAX_SEED
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"'{text}' must be from 0 to 2**63 - 1")
+    return value
+
+
 def build_run_parser() -> argparse.ArgumentParser:
     """The parser of the main job."""
-    from tb_explore.run.loop import STRATEGIES
-
     p = _OneLineParser(
         prog=PROG,
         description="Explore and map an unknown world with a simulated TurtleBot 2 "
         "(MIE443 Contest 1 rules). Other commands: bench, worlds, sweep.",
     )
     p.add_argument("--world", required=True, help="SDF/.world file or bundled world name")
-    p.add_argument("--strategy", choices=STRATEGIES, default="frontier")
+    p.add_argument(
+        "--strategy",
+        default="frontier",
+        metavar="NAME|FILE.py:CLASS|MODULE:CLASS",
+        help="frontier (default), random-walk, a plug-in's name, or your own class "
+        "(python -m tb_explore strategies lists the names)",
+    )
+    p.add_argument(
+        "--param",
+        type=parse_param,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a parameter of the strategy (ctx.params; repeatable; YAML scalar values)",
+    )
     p.add_argument(
         "--time-limit",
         type=_positive,
@@ -64,7 +109,7 @@ def build_run_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="simulated seconds (default 900, the contest's 15 minutes)",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=parse_seed, default=0, help="0 .. 2**63-1 (default 0)")
     p.add_argument(
         "--start",
         type=_finite,
@@ -140,7 +185,9 @@ def default_out_dir(world: str, strategy: str, seed: int) -> Path:
 def run_main(args: argparse.Namespace) -> int:
     """The main job: one contest trial and its outputs."""
     from tb_explore.run.job import JobOptions, JobSpec, run_job
+    from tb_explore.run.registry import resolve_strategy, strategy_label
 
+    resolve_strategy(args.strategy)  # a bad strategy is one line before anything else
     spec = JobSpec(
         world=args.world,
         strategy=args.strategy,
@@ -148,9 +195,11 @@ def run_main(args: argparse.Namespace) -> int:
         time_limit=args.time_limit,
         start=tuple(args.start) if args.start else None,
         config_file=str(args.config) if args.config else None,
+        strategy_params=dict(args.param),
     )
     world_label = Path(args.world).stem
-    out_dir = args.out or default_out_dir(world_label, args.strategy, args.seed)
+    label = strategy_label(args.strategy)
+    out_dir = args.out or default_out_dir(world_label, label, args.seed)
     options = JobOptions(gui=args.gui, animate=args.animate, verbose=args.verbose)
     s = run_job(
         spec,
@@ -163,8 +212,15 @@ def run_main(args: argparse.Namespace) -> int:
         if s["explored_time_s"] is not None
         else s["stop_reason"]
     )
+    if s["stop_reason"] == "strategy_error":
+        sys.stderr.write(s.get("strategy_traceback") or f"{s.get('strategy_error')}\n")
+        sys.stderr.write(
+            f"{PROG}: error: strategy '{label}' raised {s.get('strategy_error')} at "
+            f"t={s['sim_time_s']:.1f} s; outputs written to {out_dir}\n"
+        )
+        return 1
     print(
-        f"{s['world']} | {args.strategy} seed {args.seed} | coverage {100 * s['coverage']:.1f}% "
+        f"{s['world']} | {label} seed {args.seed} | coverage {100 * s['coverage']:.1f}% "
         f"| key obstacles {s['key_obstacles_found']}/{s['key_obstacles_total']} "
         f"| low {s['low_obstacles_found']}/{s['low_obstacles_total']} | bumps {s['bumper_events']} "
         f"| {done} | {s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.1f} s "
@@ -175,9 +231,24 @@ def run_main(args: argparse.Namespace) -> int:
 
 SUBCOMMANDS = {
     "bench": "tb_explore.bench:main",
+    "strategies": "tb_explore.cli:list_strategies",
+    "replay": "tb_explore.replay:main",
     "worlds": "tb_explore.worldgen.cli:main",
     "sweep": "tb_explore.sweep.cli:main",
 }
+
+
+def list_strategies(argv: Sequence[str]) -> int:
+    """``python -m tb_explore strategies``: the strategies reachable by name."""
+    from tb_explore.run.registry import registered_strategies
+
+    if argv:
+        sys.stderr.write(f"{PROG} strategies: error: takes no arguments\n")
+        return 2
+    for name, target in registered_strategies().items():
+        print(f"{name:<16} {target}")
+    print("or give your own: --strategy path/to/file.py:Class | package.module:Class")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

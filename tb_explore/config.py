@@ -269,6 +269,8 @@ class Config:
     random_walk: RandomWalkConfig = field(default_factory=RandomWalkConfig)
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     run: RunConfig = field(default_factory=RunConfig)
+    # a user strategy's own parameters (ctx.params): names and values are the strategy's
+    strategy_params: dict[str, Any] = field(default_factory=dict)
 
 
 # Values that must be strictly positive; everything numeric else must only be finite.
@@ -335,6 +337,18 @@ def _coerce(path: str, name: str, value: Any, annotation: Any) -> Any:
     return value
 
 
+def _strategy_params(path: str, value: Any) -> dict[str, Any]:
+    """A ``strategy_params`` mapping: string keys, any YAML values (the strategy's to check)."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(f"config key '{path}': expected a mapping of names to values")
+    for name in value:
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"config key '{path}': parameter names must be strings")
+    return dict(value)
+
+
 def _build(cls: type, data: Any, prefix: str) -> Any:
     if not isinstance(data, dict):
         where = f"'{prefix}'" if prefix else "the top level"
@@ -348,7 +362,9 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
             hint = _suggest(str(key), sorted(fields), f"{prefix}." if prefix else "")
             raise ConfigError(f"unknown config key '{path}'{hint}")
         hint = hints[key]
-        if dataclasses.is_dataclass(hint):
+        if typing.get_origin(hint) is dict:
+            kwargs[key] = _strategy_params(path, value)
+        elif dataclasses.is_dataclass(hint):
             kwargs[key] = _build(hint, value, path)
         else:
             kwargs[key] = _coerce(path, key, value, hint)
@@ -423,6 +439,9 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     for dotted, value in overrides.items():
         node = data
         parts = dotted.split(".")
+        if parts[0] == "strategy_params" and len(parts) == 2 and parts[1]:
+            data["strategy_params"][parts[1]] = value  # the strategy's own names
+            continue
         for part in parts[:-1]:
             if part not in node or not isinstance(node[part], dict):
                 raise ConfigError(f"unknown config key '{dotted}'")

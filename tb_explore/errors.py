@@ -17,3 +17,9 @@ class ConfigError(TbExploreError):
 
 class StartPoseError(TbExploreError):
     """The requested start pose is inside an obstacle or outside the world."""
+
+
+class StrategyError(TbExploreError):
+    """A strategy cannot be found or built, or breaks its contract (``step`` must return a
+    ``Twist``). Failures inside a running strategy's own code are not this: they end the run
+    with ``stop_reason: strategy_error`` and the user's traceback."""

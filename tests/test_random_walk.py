@@ -8,10 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tb_explore.config import LimitsConfig, RandomWalkConfig
+from tb_explore.config import Config, LimitsConfig, RandomWalkConfig
 from tb_explore.control.base import Observation
 from tb_explore.control.laser import summarize_window, window_indices
-from tb_explore.control.random_walk import (
+from tb_explore.control.strategies.random_walk import (
     BUMPER,
     EXPLORE,
     SCAN,
@@ -30,6 +30,7 @@ from tb_explore.msgs import (
     Pose2D,
     Twist,
 )
+from tb_explore.strategy import StrategyContext
 
 DT = 0.1  # [s]
 N_BEAMS = 640
@@ -117,7 +118,8 @@ def turned_in(rig: Rig, state: str, sub: int) -> float:
 
 
 def walker(seed: int = 1, **cfg) -> RandomWalk:
-    return RandomWalk(replace(RandomWalkConfig(), **cfg), LIM, np.random.default_rng(seed))
+    config = replace(Config(), random_walk=replace(RandomWalkConfig(), **cfg), limits=LIM)
+    return RandomWalk(StrategyContext.create(config=config, seed=seed))
 
 
 def press(b: Bumper) -> BumperEvent:

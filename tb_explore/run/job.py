@@ -1,18 +1,23 @@
 """One ordinary main-job run from its description: load, simulate, score, write outputs.
 
-The CLI's main job and every sweep run go through ``run_job`` so they behave the same.
+The CLI's main job, every sweep run and ``tb_explore.run`` go through ``simulate_job`` so
+they behave the same; ``run_job`` also writes the outputs.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tb_explore.config import Config, load_config, with_overrides
-from tb_explore.errors import TbExploreError
+from tb_explore.errors import ConfigError, TbExploreError
 from tb_explore.msgs import Pose2D
+
+MAX_SEED = 2**63 - 1  # seeds are integers 0 .. MAX_SEED (numpy's SeedSequence takes them all)
+
+ProgressFactory = Callable[[str, float], Callable[[float, float, str], None]]
 
 
 @dataclass(frozen=True)
@@ -20,12 +25,13 @@ class JobSpec:
     """What defines a run (everything else is a default)."""
 
     world: str  # file or bundled name
-    strategy: str = "frontier"
+    strategy: str = "frontier"  # a name, path/to/file.py:Class or package.module:Class
     seed: int = 0
     time_limit: float | None = None  # [s] None: the config's run.time_limit
     start: tuple[float, float, float] | None = None  # (x [m], y [m], yaw [rad])
     config_file: str | None = None
     params: dict[str, Any] = field(default_factory=dict)  # dotted config keys -> values
+    strategy_params: dict[str, Any] = field(default_factory=dict)  # the strategy's ctx.params
 
 
 @dataclass(frozen=True)
@@ -37,49 +43,116 @@ class JobOptions:
     verbose: bool = False
 
 
+def check_seed(seed: Any) -> int:
+    """``seed`` as a run seed: an integer from 0 to 2**63 - 1, else a ConfigError."""
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError(f"seed must be an integer, got {seed!r}")
+    if not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"seed must be from 0 to 2**63 - 1, got {seed}")
+    return seed
+
+
 def job_config(spec: JobSpec) -> Config:
     """The validated config of a job: file, then dotted overrides."""
     cfg = load_config(spec.config_file)
     return with_overrides(cfg, spec.params) if spec.params else cfg
 
 
+def simulate(
+    world_name: str,
+    cfg: Config,
+    strategy: str | type,
+    *,
+    seed: int = 0,
+    time_limit: float | None = None,
+    start: tuple[float, float, float] | None = None,
+    strategy_params: dict[str, Any] | None = None,
+    options: JobOptions = JobOptions(),
+    progress_factory: ProgressFactory | None = None,
+    observers: Sequence[Any] = (),
+) -> Any:
+    """Load the world, run one trial with ``strategy`` and return its ``RunRecord``."""
+    from tb_explore.run.loop import run_contest
+    from tb_explore.run.registry import resolve_strategy, strategy_label
+    from tb_explore.sim.simulation import Simulation
+    from tb_explore.world.sdf import load_world
+
+    check_seed(seed)
+    cls = resolve_strategy(strategy)  # a bad strategy name fails before anything loads
+    world = load_world(world_name)
+    limit = time_limit if time_limit is not None else cfg.run.time_limit
+    start_pose = Pose2D(*start) if start else (world.start or Pose2D())
+    progress = (
+        progress_factory(f"{world.name}/{strategy_label(strategy)}", limit)
+        if progress_factory
+        else None
+    )
+    sim_options = {"gui": options.gui, "verbose": options.verbose}
+    try:
+        with Simulation(world, cfg, start=start_pose, **sim_options) as sim:
+            return run_contest(
+                sim,
+                world,
+                cfg,
+                cls,
+                seed,
+                start_pose,
+                limit,
+                animate=options.animate,
+                progress=progress,
+                realtime=options.gui,
+                observers=observers,
+                params=strategy_params,
+            )
+    finally:
+        if progress is not None and hasattr(progress, "close"):
+            progress.close()
+
+
+def simulate_job(
+    spec: JobSpec,
+    options: JobOptions = JobOptions(),
+    progress_factory: ProgressFactory | None = None,
+    observers: Sequence[Any] = (),
+) -> tuple[Any, Config]:
+    """Run the trial ``spec`` describes; its ``RunRecord`` and the config it used."""
+    cfg = job_config(spec)
+    record = simulate(
+        spec.world,
+        cfg,
+        spec.strategy,
+        seed=spec.seed,
+        time_limit=spec.time_limit,
+        start=spec.start,
+        strategy_params=spec.strategy_params,
+        options=options,
+        progress_factory=progress_factory,
+        observers=observers,
+    )
+    return record, cfg
+
+
+def prepare_out_dir(out_dir: Path) -> None:
+    """Create ``out_dir``, or refuse it in one line (before simulating, not after)."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TbExploreError(f"cannot write outputs to '{out_dir}': {exc.strerror}") from None
+
+
 def run_job(
     spec: JobSpec,
     out_dir: Path,
     options: JobOptions = JobOptions(),
-    progress_factory: Callable[[str, float], Callable[[float, float, str], None]] | None = None,
+    progress_factory: ProgressFactory | None = None,
+    observers: Sequence[Any] = (),
 ) -> dict[str, Any]:
     """Run one trial, write its outputs into ``out_dir`` and return its summary."""
-    from tb_explore.run.loop import run_contest
     from tb_explore.run.outputs import summary_dict, write_outputs
-    from tb_explore.sim.simulation import Simulation
-    from tb_explore.world.sdf import load_world
 
-    cfg = job_config(spec)
-    world = load_world(spec.world)
-    try:  # refuse an unusable output folder before simulating, not after
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise TbExploreError(f"cannot write outputs to '{out_dir}': {exc.strerror}") from None
-    time_limit = spec.time_limit if spec.time_limit is not None else cfg.run.time_limit
-    start = Pose2D(*spec.start) if spec.start else (world.start or Pose2D())
-    progress = (
-        progress_factory(f"{world.name}/{spec.strategy}", time_limit) if progress_factory else None
-    )
-    with Simulation(world, cfg, start=start, gui=options.gui, verbose=options.verbose) as sim:
-        record = run_contest(
-            sim,
-            world,
-            cfg,
-            spec.strategy,
-            spec.seed,
-            start,
-            time_limit,
-            animate=options.animate,
-            progress=progress,
-            realtime=options.gui,
-        )
-    if progress is not None and hasattr(progress, "close"):
-        progress.close()
+    check_seed(spec.seed)
+    job_config(spec)  # a bad config fails before the folder is made
+    prepare_out_dir(out_dir)
+    record, cfg = simulate_job(spec, options, progress_factory, observers)
     write_outputs(record, cfg, out_dir, animate=options.animate)
     return summary_dict(record)

@@ -11,43 +11,34 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable
+import traceback
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from tb_explore.config import Config
-from tb_explore.control.base import Observation, Strategy
+from tb_explore.control.base import Observation
 from tb_explore.control.governor import SpeedGovernor
 from tb_explore.core.geometry import pose2d_compose, to_world
 from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.core.scanmatch import ScanMatcher
-from tb_explore.errors import StartPoseError
+from tb_explore.errors import StartPoseError, StrategyError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
+from tb_explore.run.hooks import RunStart, TickInfo, notify
 from tb_explore.run.metrics import Scorer, Scores, max_speed_near
+from tb_explore.run.registry import build_strategy, resolve_strategy, strategy_label
+from tb_explore.strategy import StrategyContext, strategy_done, strategy_name, strategy_state
 from tb_explore.world.model import World
 from tb_explore.world.truth import GroundTruth, ground_truth
 
 log = logging.getLogger(__name__)
 
-STRATEGIES = ("frontier", "random-walk")
 # [m] the ground-truth check of the 0.1 m/s cap counts a tick as near an obstacle when the
 # robot's edge is within slow_down_distance less this of a tall obstacle's cell centre (the
 # centres lie up to half a cell inside the surfaces; the robot's map and scan are no finer)
 NEAR_ALLOWANCE = 0.05
-
-
-def make_strategy(name: str, cfg: Config, rng: np.random.Generator) -> Strategy:
-    """The strategy called ``name`` with its configuration."""
-    if name == "random-walk":
-        from tb_explore.control.random_walk import RandomWalk
-
-        return RandomWalk(cfg.random_walk, cfg.limits, rng, control_dt=1.0 / cfg.sim.control_hz)
-    if name == "frontier":
-        from tb_explore.control.frontier_explorer import FrontierExplorer
-
-        return FrontierExplorer(cfg.frontier, cfg.limits, rng)
-    raise ValueError(f"unknown strategy '{name}'")
 
 
 @dataclass
@@ -91,6 +82,12 @@ class RunRecord:
     max_v_near: float = 0.0
     true_speeds: list[float] = field(default_factory=list)  # [m/s] per trajectory row
     bumper_events: int = 0  # PRESSED events
+    strategy_name: str = ""  # the strategy's own name (its ``name``, else its class name)
+    params: dict[str, Any] = field(default_factory=dict)  # the strategy's ctx.params
+    error: str | None = None  # a strategy failure: "ExceptionType: message"
+    error_traceback: str | None = None  # ... and the user's traceback
+    # frontiers the strategy found but could not reach: (x [m], y [m], length [m]) each
+    unreachable: list[tuple[float, float, float]] | None = None
     scores: Scores | None = None
     mapper: OccupancyMapper | None = None
     timings: dict[str, float] = field(default_factory=dict)  # [s] wall time per section
@@ -125,177 +122,383 @@ def odom_in_world(
     )
 
 
+STOP_REASONS_EXPLORED = ("explored", "explored_unreachable_left")
+
+
+class ContestSession:
+    """One contest trial on an open simulator, advanced one control tick at a time.
+
+    A tick is ``sense()`` (sensors, scan matching, mapping, ground-truth metrics; returns the
+    strategy's ``Observation``), then ``command(cmd, state)`` (the governor caps the command,
+    the trajectory row is recorded, observers are told), then ``advance(cmd)`` (physics).
+    ``run_contest`` drives it with a strategy, the Gymnasium environment with actions.
+    """
+
+    def __init__(
+        self,
+        sim: Any,
+        world: World,
+        cfg: Config,
+        start: Pose2D,
+        time_limit: float,
+        *,
+        seed: int = 0,
+        strategy_label: str = "",
+        animate: bool = False,
+        progress: Callable[[float, float, str], None] | None = None,
+        realtime: bool = False,
+        observers: Sequence[Any] = (),
+    ) -> None:
+        self.sim = sim
+        self.cfg = cfg
+        self.start = start
+        self.animate = animate
+        self.progress = progress
+        self.realtime = realtime
+        self.observers = list(observers)
+        self.governor = SpeedGovernor(cfg.limits, control_period=1.0 / cfg.sim.control_hz)
+        self.mapper = OccupancyMapper(cfg.mapper, center=(start.x, start.y))
+        mapper = self.mapper
+        self.matcher = ScanMatcher(cfg.scan_match, mapper.origin, mapper.resolution, mapper.shape)
+        self.truth = ground_truth(world, resolution=cfg.mapper.resolution)
+        xmin, xmax, ymin, ymax = self.truth.extent
+        if not (xmin <= start.x <= xmax and ymin <= start.y <= ymax):
+            raise StartPoseError(
+                f"start pose ({start.x:g}, {start.y:g}) is outside the world "
+                f"(x {xmin:.2f}..{xmax:.2f}, y {ymin:.2f}..{ymax:.2f} m)"
+            )
+        self.scorer = Scorer(
+            self.truth, (start.x, start.y), mapper.origin, mapper.resolution, mapper.shape
+        )
+        self.record = RunRecord(
+            world, self.truth, strategy_label, seed, start, time_limit, mapper=mapper
+        )
+        self.camera = sim.camera_offset()
+        self.dt = 1.0 / cfg.sim.control_hz
+        self.n_ticks = int(round(time_limit * cfg.sim.control_hz))
+        self._cov_every = max(1, int(round(cfg.run.coverage_period * cfg.sim.control_hz)))
+        self._anim_every = max(1, int(round(cfg.run.animate_period * cfg.sim.control_hz)))
+        self._progress_every = max(1, int(round(cfg.sim.control_hz)))
+        self._wall0 = time.perf_counter()
+        self._last_true = sim.true_pose()
+        self.last_scan = None
+        self.grid_msg = mapper.to_msg(0.0)
+        self.tick = 0
+        self._held: set[int] = set()  # bumpers pressed now
+        self._last_press = -math.inf  # [s] stamp of the last PRESSED event
+        self._touched_before = False  # ground truth: the base touched an obstacle last tick
+        self.clock = SectionClock(self.record.timings)
+        self._finished = False
+        # this tick's sensing, kept for command()
+        self._frame: Any = None
+        self._raw = start
+        self._odom: Odometry | None = None
+        self._pose = start
+        self._true_pose = self._last_true
+        self._grid_changed = False
+
+    @property
+    def at_limit(self) -> bool:
+        """True on the last tick (the time limit): it records a row but takes no command."""
+        return self.tick >= self.n_ticks
+
+    def run_start(self, strategy: Any) -> RunStart:
+        """What observers are told before the first tick."""
+        m = self.mapper
+        return RunStart(
+            world=self.record.world.name,
+            start=self.start,
+            camera_offset=self.camera,
+            config=self.cfg,
+            map_origin=(float(m.origin[0]), float(m.origin[1])),
+            map_resolution=float(m.resolution),
+            map_shape=(int(m.shape[0]), int(m.shape[1])),
+            strategy=strategy,
+        )
+
+    def sense(self) -> Observation:
+        """Read the sensors, update the map and the metrics; the strategy's observation."""
+        record, mapper, cfg, sim = self.record, self.mapper, self.cfg, self.sim
+        clock = self.clock
+        clock.lap("other")
+        frame = sim.sense()
+        clock.lap("sensing")
+        stamp = frame.stamp
+        raw = odom_in_world(frame.odom, self.start).pose2d
+        if frame.scan is not None:
+            self.matcher.update(frame.scan, pose2d_compose(raw, self.camera))
+        offset = (float(self.matcher.offset[0]), float(self.matcher.offset[1]))
+        odom = odom_in_world(frame.odom, self.start, offset)
+        pose = odom.pose2d
+        if frame.scan is not None:
+            self.last_scan = frame.scan
+            mapper.update(frame.scan, pose2d_compose(pose, self.camera))
+        for event in frame.bumper_events:
+            if event.state == BumperState.RELEASED:
+                self._held.discard(int(event.bumper))
+            if event.state == BumperState.PRESSED:
+                self._held.add(int(event.bumper))
+                self._last_press = stamp
+                record.bumper_events += 1
+                mapper.mark_bump(
+                    pose,
+                    event.contact,
+                    cfg.limits.robot_radius,
+                    direction=BUMPER_DIRECTIONS[event.bumper],
+                )
+                base_xy = bump_point(event.contact, event.bumper, cfg.limits.robot_radius)
+                bx, by = to_world(pose, *base_xy)
+                record.bumps.append((stamp, bx, by, int(event.bumper)))
+        self._grid_changed = frame.scan is not None or bool(frame.bumper_events)
+        if self._grid_changed:
+            self.grid_msg = mapper.to_msg(stamp)
+        clock.lap("mapping")
+        true_pose = sim.true_pose()
+        v_true, w_true = sim.true_twist()
+        record.max_v = max(record.max_v, abs(v_true))
+        record.true_speeds.append(abs(v_true))
+        record.max_w = max(record.max_w, abs(w_true))
+        touching = sim.take_touched()
+        if touching:
+            record.contact_time += self.dt
+        if not (touching or self._touched_before):
+            record.max_v_free = max(record.max_v_free, abs(v_true))
+            record.max_w_free = max(record.max_w_free, abs(w_true))
+        self._touched_before = touching
+        record.distance += math.hypot(
+            true_pose.x - self._last_true.x, true_pose.y - self._last_true.y
+        )
+        self._last_true = true_pose
+        if self.tick % self._cov_every == 0:
+            record.coverage.append((stamp, self.scorer.coverage(mapper.free_mask())))
+        if self.animate and self.tick % self._anim_every == 0:
+            record.frames.append(
+                Frame(stamp, self.grid_msg.data.copy(), true_pose, len(record.rows))
+            )
+        clock.lap("metrics")
+        self._frame, self._raw, self._odom, self._pose = frame, raw, odom, pose
+        self._true_pose = true_pose
+        return Observation(
+            stamp, self.last_scan, frame.bumper_events, odom, self.grid_msg, self.camera
+        )
+
+    def command(self, cmd: Twist, state: str, strategy: Any = None) -> Twist:
+        """Cap ``cmd`` with the governor (a zero command on the last tick), record this
+        tick's row, tell the observers; returns the command to apply."""
+        clock = self.clock
+        if self.at_limit:
+            applied = Twist()
+        else:
+            stamp = self._frame.stamp
+            in_contact = bool(self._held) or stamp - self._last_press < self.cfg.limits.contact_hold
+            applied = self.governor.limit(
+                cmd, self.last_scan, self.grid_msg, self._pose, self.camera, in_contact
+            )
+            clock.lap("governor")
+        self._record_row(applied, state, strategy)
+        return applied
+
+    def _record_row(self, applied: Twist, state: str, strategy: Any) -> None:
+        record, frame, raw, pose = self.record, self._frame, self._raw, self._pose
+        true_pose = self._true_pose
+        record.rows.append(
+            (
+                frame.stamp,
+                true_pose.x,
+                true_pose.y,
+                true_pose.theta,
+                raw.x,
+                raw.y,
+                raw.theta,
+                applied.v,
+                applied.w,
+                state,
+                pose.x,
+                pose.y,
+            )
+        )
+        if self.progress is not None and self.tick % self._progress_every == 0:
+            cov = record.coverage[-1][1] if record.coverage else 0.0
+            self.progress(frame.stamp, cov, state)
+        if self.observers:
+            offset = self.matcher.offset
+            map_to_odom = Pose2D(
+                self.start.x + float(offset[0]), self.start.y + float(offset[1]), self.start.theta
+            )
+            notify(
+                self.observers,
+                "on_tick",
+                TickInfo(
+                    stamp=frame.stamp,
+                    scan=frame.scan,
+                    bumper_events=frame.bumper_events,
+                    odom=frame.odom,
+                    map_to_odom=map_to_odom,
+                    pose=pose,
+                    true_pose=true_pose,
+                    cmd=applied,
+                    grid=self.grid_msg,
+                    grid_changed=self._grid_changed,
+                    state=state,
+                    strategy=strategy,
+                ),
+            )
+        self.clock.lap("recording")
+
+    def advance(self, cmd: Twist) -> None:
+        """Apply ``cmd`` and step the physics one control period."""
+        sim = self.sim
+        sim.apply(cmd)
+        t_before = time.perf_counter()
+        sim.advance(self.dt)
+        self.clock.lap("simulation")
+        if self.realtime:
+            time.sleep(max(0.0, self.dt - (time.perf_counter() - t_before)))
+        self.tick += 1
+
+    def stop(self, reason: str) -> None:
+        """End the run with ``reason``, the wheels stopped."""
+        self.record.stop_reason = reason
+        self.sim.apply(Twist())
+
+    def coverage_now(self) -> float:
+        """Coverage of the map as it is now (ground truth; for environments and tests)."""
+        return self.scorer.coverage(self.mapper.free_mask())
+
+    def finish(self) -> RunRecord:
+        """Close the record: times, the final coverage sample, scores and speed checks."""
+        record, mapper, sim, cfg = self.record, self.mapper, self.sim, self.cfg
+        if self._finished:
+            return record
+        self._finished = True
+        record.sim_time = sim.time
+        record.wall_time = time.perf_counter() - self._wall0
+        final_cov = self.scorer.coverage(mapper.free_mask())
+        if not record.coverage or record.coverage[-1][0] < record.sim_time:
+            record.coverage.append((record.sim_time, final_cov))
+        if self.animate:
+            record.frames.append(
+                Frame(
+                    record.sim_time,
+                    mapper.to_msg(record.sim_time).data,
+                    sim.true_pose(),
+                    len(record.rows),
+                )
+            )
+        record.scores = self.scorer.score(mapper.free_mask(), mapper.occupied_mask())
+        n = min(len(record.rows), len(record.true_speeds))
+        record.max_v_near = max_speed_near(
+            self.truth,
+            np.array([(r[1], r[2]) for r in record.rows[:n]]).reshape(-1, 2),
+            np.array(record.true_speeds[:n]),
+            cfg.limits.robot_radius,
+            cfg.limits.slow_down_distance - NEAR_ALLOWANCE,
+        )
+        return record
+
+
+def user_traceback(exc: BaseException) -> str:
+    """The traceback of an exception raised in a strategy, from the strategy's own frames."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_frame.f_code.co_filename == __file__:
+        tb = tb.tb_next  # drop the run loop's frames
+    return "".join(traceback.format_exception(type(exc), exc, tb))
+
+
 def run_contest(
-    sim,
+    sim: Any,
     world: World,
     cfg: Config,
-    strategy_name: str,
+    strategy: str | type,
     seed: int,
     start: Pose2D,
     time_limit: float,
     animate: bool = False,
     progress: Callable[[float, float, str], None] | None = None,
     realtime: bool = False,
+    observers: Sequence[Any] = (),
+    params: dict[str, Any] | None = None,
 ) -> RunRecord:
     """Run one contest trial on an open simulator and return its record.
 
     ``sim`` is a ``tb_explore.sim.simulation.Simulation`` already placed at ``start``;
-    ``progress(t, coverage, state)`` is called about once per simulated second. Ctrl-C ends
-    the run early with stop_reason ``interrupted``; the record is complete either way.
+    ``strategy`` a name, ``file.py:Class`` or ``module:Class`` string, or a class;
+    ``params`` the strategy's own parameters (``ctx.params``, over the config's
+    ``strategy_params``); ``progress(t, coverage, state)`` is called about once per simulated
+    second. Ctrl-C ends the run early with stop_reason ``interrupted``; an exception in the
+    strategy ends it with ``strategy_error``; the record is complete either way. A strategy
+    that cannot be found or built, or whose ``step`` returns something other than a
+    ``Twist``, raises ``StrategyError``.
     """
-    rng = np.random.default_rng(seed)
-    strategy = make_strategy(strategy_name, cfg, rng)
-    governor = SpeedGovernor(cfg.limits, control_period=1.0 / cfg.sim.control_hz)
-    mapper = OccupancyMapper(cfg.mapper, center=(start.x, start.y))
-    matcher = ScanMatcher(cfg.scan_match, mapper.origin, mapper.resolution, mapper.shape)
-    truth = ground_truth(world, resolution=cfg.mapper.resolution)
-    xmin, xmax, ymin, ymax = truth.extent
-    if not (xmin <= start.x <= xmax and ymin <= start.y <= ymax):
-        raise StartPoseError(
-            f"start pose ({start.x:g}, {start.y:g}) is outside the world "
-            f"(x {xmin:.2f}..{xmax:.2f}, y {ymin:.2f}..{ymax:.2f} m)"
-        )
-    scorer = Scorer(truth, (start.x, start.y), mapper.origin, mapper.resolution, mapper.shape)
-    record = RunRecord(world, truth, strategy_name, seed, start, time_limit, mapper=mapper)
-    camera = sim.camera_offset()
-    dt = 1.0 / cfg.sim.control_hz
-    n_ticks = int(round(time_limit * cfg.sim.control_hz))
-    cov_every = max(1, int(round(cfg.run.coverage_period * cfg.sim.control_hz)))
-    anim_every = max(1, int(round(cfg.run.animate_period * cfg.sim.control_hz)))
-    progress_every = max(1, int(round(cfg.sim.control_hz)))
-    wall0 = time.perf_counter()
-    last_true = sim.true_pose()
-    last_scan = None
-    grid_msg = mapper.to_msg(0.0)
-    tick = 0
-    held: set[int] = set()  # bumpers pressed now
-    last_press = -math.inf  # [s] stamp of the last PRESSED event
-    touched_before = False  # ground truth: the base touched an obstacle in the last tick
-    clock = SectionClock(record.timings)
+    cls = resolve_strategy(strategy)
+    session = ContestSession(
+        sim,
+        world,
+        cfg,
+        start,
+        time_limit,
+        seed=seed,
+        strategy_label=strategy_label(strategy),
+        animate=animate,
+        progress=progress,
+        realtime=realtime,
+        observers=observers,
+    )
+    merged = {**cfg.strategy_params, **(params or {})}
+    ctx = StrategyContext(
+        rng=np.random.default_rng(seed),
+        params=merged,
+        config=cfg,
+        seed=seed,
+        camera_offset=session.camera,
+    )
+    agent = build_strategy(cls, ctx)
+    record = session.record
+    record.strategy_name = strategy_name(agent)
+    record.params = merged
+    notify(session.observers, "on_start", session.run_start(agent))
     try:
-        for tick in range(n_ticks + 1):
-            clock.lap("other")
-            frame = sim.sense()
-            clock.lap("sensing")
-            stamp = frame.stamp
-            raw = odom_in_world(frame.odom, start).pose2d
-            if frame.scan is not None:
-                matcher.update(frame.scan, pose2d_compose(raw, camera))
-            odom = odom_in_world(
-                frame.odom, start, (float(matcher.offset[0]), float(matcher.offset[1]))
-            )
-            pose = odom.pose2d
-            if frame.scan is not None:
-                last_scan = frame.scan
-                mapper.update(frame.scan, pose2d_compose(pose, camera))
-            for event in frame.bumper_events:
-                if event.state == BumperState.RELEASED:
-                    held.discard(int(event.bumper))
-                if event.state == BumperState.PRESSED:
-                    held.add(int(event.bumper))
-                    last_press = stamp
-                    record.bumper_events += 1
-                    mapper.mark_bump(
-                        pose,
-                        event.contact,
-                        cfg.limits.robot_radius,
-                        direction=BUMPER_DIRECTIONS[event.bumper],
-                    )
-                    base_xy = bump_point(event.contact, event.bumper, cfg.limits.robot_radius)
-                    bx, by = to_world(pose, *base_xy)
-                    record.bumps.append((stamp, bx, by, int(event.bumper)))
-            if frame.scan is not None or frame.bumper_events:
-                grid_msg = mapper.to_msg(stamp)
-            clock.lap("mapping")
-            true_pose = sim.true_pose()
-            v_true, w_true = sim.true_twist()
-            record.max_v = max(record.max_v, abs(v_true))
-            record.true_speeds.append(abs(v_true))
-            record.max_w = max(record.max_w, abs(w_true))
-            touching = sim.take_touched()
-            if touching:
-                record.contact_time += dt
-            if not (touching or touched_before):
-                record.max_v_free = max(record.max_v_free, abs(v_true))
-                record.max_w_free = max(record.max_w_free, abs(w_true))
-            touched_before = touching
-            record.distance += math.hypot(true_pose.x - last_true.x, true_pose.y - last_true.y)
-            last_true = true_pose
-            if tick % cov_every == 0:
-                record.coverage.append((stamp, scorer.coverage(mapper.free_mask())))
-            if animate and tick % anim_every == 0:
-                record.frames.append(
-                    Frame(stamp, grid_msg.data.copy(), true_pose, len(record.rows))
-                )
-            clock.lap("metrics")
-            if tick == n_ticks:
-                record.stop_reason = "time_limit"
-                cmd = Twist()
-            else:
-                obs = Observation(stamp, last_scan, frame.bumper_events, odom, grid_msg, camera)
-                cmd = strategy.step(obs)
-                clock.lap("strategy")
-                in_contact = bool(held) or stamp - last_press < cfg.limits.contact_hold
-                cmd = governor.limit(cmd, last_scan, grid_msg, pose, camera, in_contact)
-                clock.lap("governor")
-            record.rows.append(
-                (
-                    stamp,
-                    true_pose.x,
-                    true_pose.y,
-                    true_pose.theta,
-                    raw.x,
-                    raw.y,
-                    raw.theta,
-                    cmd.v,
-                    cmd.w,
-                    strategy.state,
-                    pose.x,
-                    pose.y,
-                )
-            )
-            if progress is not None and tick % progress_every == 0:
-                cov = record.coverage[-1][1] if record.coverage else 0.0
-                progress(stamp, cov, strategy.state)
-            clock.lap("recording")
-            if tick == n_ticks:
+        while True:
+            obs = session.sense()
+            if session.at_limit:
+                session.command(Twist(), strategy_state(agent), agent)
+                session.stop("time_limit")
                 break
-            if strategy.done:
-                record.stop_reason = "explored"
-                record.explored_time = getattr(strategy, "done_time", None) or stamp
-                sim.apply(Twist())
+            try:
+                cmd = agent.step(obs)
+            except Exception as exc:  # the user's bug: end the run, keep what it has
+                record.error = f"{type(exc).__name__}: {exc}"
+                record.error_traceback = user_traceback(exc)
+                session.command(Twist(), "error", agent)
+                session.stop("strategy_error")
+                log.error("strategy failed at t=%.1f s: %s", obs.stamp, record.error)
                 break
-            sim.apply(cmd)
-            t_before = time.perf_counter()
-            sim.advance(dt)
-            clock.lap("simulation")
-            if realtime:
-                time.sleep(max(0.0, dt - (time.perf_counter() - t_before)))
+            session.clock.lap("strategy")
+            if not isinstance(cmd, Twist):
+                raise StrategyError(
+                    f"strategy '{record.strategy_name}': step() returned "
+                    f"{type(cmd).__name__}, expected a tb_explore.Twist (at t={obs.stamp:.1f} s)"
+                )
+            applied = session.command(cmd, strategy_state(agent), agent)
+            if strategy_done(agent):
+                reason = getattr(agent, "stop_reason", "explored")
+                record.explored_time = getattr(agent, "done_time", None) or obs.stamp
+                unreachable = getattr(agent, "unreachable", None)
+                if unreachable:
+                    record.unreachable = [tuple(map(float, u)) for u in unreachable]
+                session.stop(reason if reason in STOP_REASONS_EXPLORED else "explored")
+                break
+            session.advance(applied)
     except KeyboardInterrupt:
         record.stop_reason = "interrupted"
         log.info("run interrupted at t=%.1f s", sim.time)
     finally:
-        record.sim_time = sim.time
-        record.wall_time = time.perf_counter() - wall0
-    final_cov = scorer.coverage(mapper.free_mask())
-    if not record.coverage or record.coverage[-1][0] < record.sim_time:
-        record.coverage.append((record.sim_time, final_cov))
-    if animate:
-        record.frames.append(
-            Frame(
-                record.sim_time,
-                mapper.to_msg(record.sim_time).data,
-                sim.true_pose(),
-                len(record.rows),
-            )
-        )
-    record.scores = scorer.score(mapper.free_mask(), mapper.occupied_mask())
-    n = min(len(record.rows), len(record.true_speeds))
-    record.max_v_near = max_speed_near(
-        truth,
-        np.array([(r[1], r[2]) for r in record.rows[:n]]).reshape(-1, 2),
-        np.array(record.true_speeds[:n]),
-        cfg.limits.robot_radius,
-        cfg.limits.slow_down_distance - NEAR_ALLOWANCE,
-    )
+        session.finish()
+        close = getattr(agent, "close", None)
+        if callable(close):
+            try:
+                close()
+            except Exception as exc:
+                log.warning("strategy close() failed: %s: %s", type(exc).__name__, exc)
+        notify(session.observers, "on_end", record)
     return record

@@ -68,6 +68,8 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         "world": record.world.name,
         "world_file": record.world.source,
         "strategy": record.strategy,
+        "strategy_name": record.strategy_name,
+        "strategy_params": dict(record.params),
         "seed": record.seed,
         "start": [record.start.x, record.start.y, record.start.theta],
         "time_limit_s": record.time_limit,
@@ -98,6 +100,13 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
     for mark in COVERAGE_MARKS:
         cov = coverage_at(record.coverage, mark, explored=record.stop_reason == "explored")
         out[f"coverage_{int(mark)}s"] = None if cov is None else round(cov, 4)
+    if record.stop_reason == "strategy_error":
+        out["strategy_error"] = record.error
+        out["strategy_traceback"] = record.error_traceback
+    if record.unreachable is not None:
+        out["unreachable_frontiers"] = len(record.unreachable)
+        out["unreachable_frontier_length_m"] = round(sum(u[2] for u in record.unreachable), 3)
+        out["unreachable"] = [[round(v, 3) for v in u] for u in record.unreachable]
     out["found_obstacles"] = list(s.found_obstacles)
     out["world_warnings"] = list(record.world.warnings)
     return out

@@ -27,9 +27,14 @@ from typing import Any
 import yaml
 
 from tb_explore.config import Config, with_overrides
-from tb_explore.errors import ConfigError
+from tb_explore.errors import ConfigError, StrategyError
 from tb_explore.run.job import JobSpec
-from tb_explore.run.loop import STRATEGIES
+from tb_explore.run.registry import (
+    is_file_spec,
+    read_strategy_file,
+    resolve_strategy,
+    strategy_label,
+)
 
 SWEEP_KEYS = ("worlds", "seeds", "strategies", "time_limit", "params", "config")
 
@@ -100,6 +105,19 @@ def _expand_worlds(path: Path, value: Any, out_dir: Path) -> list[str]:
     return worlds
 
 
+def _resolve_strategy_entry(path: Path, text: str) -> str:
+    """A strategy entry checked now (not mid-sweep); a file path made absolute from the
+    sweep file's folder."""
+    try:
+        if is_file_spec(text):
+            file_path, _, class_name = read_strategy_file(text, path.parent)
+            text = f"{file_path}:{class_name}"
+        resolve_strategy(text, path.parent)
+    except StrategyError as exc:
+        raise _err(path, str(exc)) from None
+    return text
+
+
 def _param_tag(params: dict[str, Any]) -> str:
     if not params:
         return ""
@@ -133,9 +151,7 @@ def load_sweep(path: Path, out_dir: Path) -> Sweep:
     worlds = _expand_worlds(path, data["worlds"], out_dir)
     seeds = _list_of(path, "seeds", data.get("seeds", [0]), int)
     strategies = _list_of(path, "strategies", data.get("strategies", ["frontier"]), str)
-    for s in strategies:
-        if s not in STRATEGIES:
-            raise _err(path, f"unknown strategy '{s}' (choose from {', '.join(STRATEGIES)})")
+    strategies = [_resolve_strategy_entry(path, s) for s in strategies]
     time_limit = data.get("time_limit")
     if time_limit is not None and (
         isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or time_limit <= 0
@@ -158,7 +174,8 @@ def load_sweep(path: Path, out_dir: Path) -> Sweep:
     runs = []
     for world, strategy, seed, combo in itertools.product(worlds, strategies, seeds, combos):
         label = Path(world).stem if world.endswith((".sdf", ".world")) else world
-        run_id = _safe(f"{label}__{strategy}__seed{seed}{_param_tag(combo)}")
+        strategy_tag = strategy_label(strategy) if is_file_spec(strategy) else strategy
+        run_id = _safe(f"{label}__{strategy_tag}__seed{seed}{_param_tag(combo)}")
         job = JobSpec(
             world=world,
             strategy=strategy,

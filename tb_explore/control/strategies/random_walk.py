@@ -45,6 +45,7 @@ from tb_explore.control.base import Observation
 from tb_explore.control.laser import BLOCKED_UNKNOWN, LaserWindow, summarize_window
 from tb_explore.control.motion import Motion
 from tb_explore.msgs import STOP, Bumper, BumperState, Twist
+from tb_explore.strategy import StrategyContext
 
 log = logging.getLogger(__name__)
 
@@ -91,13 +92,13 @@ class RandomWalk:
 
     name = "random-walk"
 
-    def __init__(
-        self,
-        cfg: RandomWalkConfig,
-        limits: LimitsConfig,
-        rng: np.random.Generator,
-        control_dt: float = 0.1,
-    ) -> None:
+    def __init__(self, ctx: StrategyContext) -> None:
+        """Build the walk from the run's context: ``ctx.config.random_walk``, the speed caps
+        ``ctx.limits``, the run's rng and its control period."""
+        cfg: RandomWalkConfig = ctx.config.random_walk
+        limits: LimitsConfig = ctx.limits
+        rng = ctx.rng
+        control_dt = ctx.control_period
         self.cfg = cfg
         self.limits = limits
         self.rng = rng

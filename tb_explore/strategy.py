@@ -1,0 +1,106 @@
+"""The contract of an exploration strategy: what it is given, what it must provide.
+
+A strategy is a class constructed with one argument, a :class:`StrategyContext`, whose
+``step(obs)`` is called at the control rate (10 Hz) with an
+:class:`~tb_explore.control.base.Observation` and returns a :class:`~tb_explore.msgs.Twist`.
+The speed governor caps every command afterwards, so a strategy cannot break the contest's
+speed rules. Optional members: ``state`` (a short label recorded in trajectory.csv, default
+``"running"``), ``done`` (True ends the run with ``stop_reason: explored``), ``name``
+(default: the class name) and ``close()`` (called once when the run ends).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from tb_explore.config import Config, LimitsConfig
+from tb_explore.control.base import Observation
+from tb_explore.msgs import Pose2D, Twist
+
+if TYPE_CHECKING:  # the navigation layer is imported only when a strategy asks for it
+    from tb_explore.control.nav import Navigator
+
+# The static transform base_footprint -> camera of the TurtleBot 2 URDF (x [m], y [m], yaw).
+DEFAULT_CAMERA_OFFSET = Pose2D(-0.118, 0.0, 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class StrategyContext:
+    """What a strategy is given when the run builds it.
+
+    ``rng`` is the run's only source of randomness (seeded from the run's seed: same seed,
+    same run); ``params`` holds the user's own parameters (``--param KEY=VALUE`` and the
+    config file's ``strategy_params:`` mapping); ``config`` is the run's whole
+    configuration and ``limits`` its speed caps (``config.limits``).
+    """
+
+    rng: np.random.Generator
+    params: dict[str, Any]
+    config: Config
+    seed: int = 0
+    camera_offset: Pose2D = DEFAULT_CAMERA_OFFSET  # static tf base_footprint -> camera
+    logger: logging.Logger = field(default_factory=lambda: logging.getLogger("tb_explore.user"))
+
+    @property
+    def limits(self) -> LimitsConfig:
+        """The contest's speed caps the governor enforces (``config.limits``)."""
+        return self.config.limits
+
+    @property
+    def control_period(self) -> float:
+        """[s] simulated time between two ``step`` calls (1 / ``config.sim.control_hz``)."""
+        return 1.0 / self.config.sim.control_hz
+
+    def navigator(self) -> Navigator:
+        """A new :class:`~tb_explore.control.nav.Navigator` bound to this run: the costmap,
+        planner, path follower and recovery behaviours the frontier strategy uses."""
+        from tb_explore.control.nav import Navigator
+
+        return Navigator.from_context(self)
+
+    @classmethod
+    def create(
+        cls,
+        config: Config | None = None,
+        seed: int = 0,
+        params: dict[str, Any] | None = None,
+        camera_offset: Pose2D = DEFAULT_CAMERA_OFFSET,
+    ) -> StrategyContext:
+        """A context outside a run (for tests and notebooks): rng seeded from ``seed``."""
+        return cls(
+            rng=np.random.default_rng(seed),
+            params=dict(params or {}),
+            config=config or Config(),
+            seed=seed,
+            camera_offset=camera_offset,
+        )
+
+
+@runtime_checkable
+class Strategy(Protocol):
+    """An exploration strategy: ``step`` is all it must have (see the module docstring)."""
+
+    def step(self, obs: Observation) -> Twist:
+        """The velocity command for this tick (the governor caps it afterwards)."""
+        ...
+
+
+def strategy_state(strategy: object) -> str:
+    """The strategy's state label, ``"running"`` when it has none."""
+    state = getattr(strategy, "state", "running")
+    return state if isinstance(state, str) else str(state)
+
+
+def strategy_done(strategy: object) -> bool:
+    """Whether the strategy says the world is explored (False when it does not say)."""
+    return bool(getattr(strategy, "done", False))
+
+
+def strategy_name(strategy: object) -> str:
+    """The strategy's ``name``, else its class name."""
+    name = getattr(strategy, "name", None)
+    return name if isinstance(name, str) and name else type(strategy).__name__
