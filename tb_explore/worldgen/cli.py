@@ -7,8 +7,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from tb_explore.cli import PROG, _OneLineParser
-from tb_explore.worldgen.generate import KINDS, write_worlds
+from tb_explore.cli import PROG, _finite, _OneLineParser
+from tb_explore.worldgen.generate import DOOR_KINDS, KINDS, MAX_COUNT, write_worlds
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,8 +17,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="action", required=True, parser_class=_OneLineParser)
     gen = sub.add_parser("generate", help="write random contest-like SDF worlds")
     gen.add_argument("--kind", choices=KINDS, required=True)
-    gen.add_argument("--count", type=int, default=1)
-    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--count", type=int, default=1, help=f"worlds to write (1..{MAX_COUNT})")
+    gen.add_argument("--seed", type=int, default=0, help="any integer")
+    gen.add_argument(
+        "--door-width",
+        type=_finite,
+        default=None,
+        metavar="M",
+        help=f"clear width [m] of every door ({', '.join(DOOR_KINDS)} only; "
+        "default: drawn from the seed)",
+    )
     gen.add_argument("--out", type=Path, required=True)
     sub.add_parser("list", help="list the bundled worlds")
     return p
@@ -32,9 +40,11 @@ def main(argv: Sequence[str]) -> int:
 
         print("\n".join(bundled_worlds()))
         return 0
-    if args.count < 1:
-        sys.stderr.write(f"{PROG} worlds: error: --count must be at least 1\n")
+    try:
+        paths = write_worlds(args.kind, args.count, args.seed, args.out, args.door_width)
+    except (ValueError, OSError) as exc:
+        sys.stderr.write(f"{PROG} worlds: error: {exc}\n")
         return 2
-    for path in write_worlds(args.kind, args.count, args.seed, args.out):
+    for path in paths:
         print(path)
     return 0
