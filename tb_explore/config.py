@@ -78,31 +78,24 @@ class BumperConfig:
 
 @dataclass(frozen=True)
 class LimitsConfig:
-    """The contest's speed caps, enforced by the governor on every command."""
+    """The contest's speed zones and the velocity smoother the governor applies to every
+    command (tb_explore/control/governor.py)."""
 
-    max_linear: float = 0.25  # [m/s]
-    slow_linear: float = 0.1  # [m/s] near obstacles
-    max_angular: float = math.pi / 6  # [rad/s]
-    slow_down_distance: float = 0.3  # [m] from the robot's edge
-    # unknown map cells that near count as obstacles too: an obstacle the camera never saw
-    # (beside the robot, outside the 60 deg view, or in the 0.45 m dead zone) can only lie
-    # where the map is unknown, and the 0.1 m/s cap is judged on the true obstacles
-    unknown_slows: bool = True
+    max_linear: float = 0.25  # [m/s] free-space linear cap
+    slow_linear: float = 0.1  # [m/s] linear cap near an obstacle
+    max_angular: float = math.pi / 6  # [rad/s] yaw-rate cap everywhere
+    slow_down_distance: float = 0.3  # [m] from the robot's edge to a scan return, an
+    # occupied or an unknown map cell: nearer than this is the slow zone
     robot_radius: float = 0.178  # [m] Kobuki base radius (the edge used above)
-    contact_linear: float = 0.08  # [m/s] cap while a bumper is pressed (contact pushes add)
-    contact_angular: float = 0.42  # [rad/s] cap while a bumper is pressed (0.8 x pi/6)
-    contact_hold: float = 1.0  # [s] the contact cap lasts this long after the last press
-    near_arc_angular: float = 0.42  # [rad/s] cap for arcs (v and w) near an obstacle: hitting
-    # an unseen corner while turning at full rate kicked the true yaw rate to ~0.58 rad/s
-    angular_margin: float = 0.92  # share of max_angular commanded: a sudden change of the
-    # linear command makes the wheels slip for a moment and the base's yaw rate overshoot
-    # the commanded one by up to ~7% (measured on ground truth; linear speed does not)
-    hard_brake: float = 0.1  # [m/s] a command slower than the last by more than this
-    # holds the yaw rate at the last command's for that tick: braking hard from 0.2 m/s
-    # into a full-rate turn in place, the base overshot to 0.546 rad/s (0.48 commanded)
-    linear_accel: float = 0.5  # [m/s^2] speed-ups of the linear command are ramped at
-    # this rate (a huge value: no ramp); a step from rest to 0.25 m/s makes the wheels spin
-    # ahead of the base and costs the odometry ~6 mm per start. Slowing down is immediate.
+    contact_linear: float = 0.08  # [m/s] linear cap while a bumper is pressed
+    contact_angular: float = 0.42  # [rad/s] yaw-rate cap while a bumper is pressed
+    contact_hold: float = 1.0  # [s] the contact caps last this long after the last press
+    linear_accel: float = 0.5  # [m/s^2] largest rise of |v| per second
+    linear_decel: float = 2.5  # [m/s^2] largest fall of |v| per second the smoother imposes
+    angular_accel: float = 1.0  # [rad/s^2] largest rise of |w| per second
+    angular_decel: float = 3.2  # [rad/s^2] largest fall of |w| per second the smoother imposes
+    linear_deadband: float = 0.001  # [m/s] smaller |v| outputs are sent as zero
+    angular_deadband: float = 0.001  # [rad/s] smaller |w| outputs are sent as zero
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Speed governor: the contest caps, the slow zone from scan returns and from the map."""
+"""Speed governor: the contest's speed zones (free, near by scan or map, contact) and their caps."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ CAM = Pose2D(-0.118, 0.0, 0.0)
 ORIGIN = Pose2D()
 V_FAST = 0.99 * LIM.max_linear
 V_SLOW = 0.99 * LIM.slow_linear
-W_MAX = LIM.angular_margin * LIM.max_angular  # the yaw-rate margin is the tighter one
+W_MAX = 0.99 * LIM.max_angular
 
 
 def make_scan(ranges: np.ndarray) -> LaserScan:
@@ -65,8 +65,8 @@ def make_grid(cells: list[tuple[int, int, int]], origin: Pose2D = GRID_ORIGIN) -
     ],
 )
 def test_caps_keep_sign_and_never_increase(v, w, ev, ew):
-    """Commands are capped inside the limits (0.99 x v, angular_margin x w) with their signs
-    kept; small ones pass."""
+    """Commands are capped at 0.99 of each free-zone cap with their signs kept; small ones
+    pass."""
     gov = SpeedGovernor(LIM)
     out = gov.limit(Twist.from_vw(v, w), None, None, ORIGIN, CAM)
     assert out.v == pytest.approx(ev) and out.w == pytest.approx(ew)
@@ -79,10 +79,8 @@ def test_curvature_is_kept_when_scaling():
     out = SpeedGovernor(LIM).limit(Twist.from_vw(0.5, -0.4), None, None, ORIGIN, CAM)
     assert out.v == pytest.approx(V_FAST)
     assert out.w / out.v == pytest.approx(-0.4 / 0.5)
-    free = SpeedGovernor(LIM, keep_curvature=False).limit(
-        Twist.from_vw(0.5, -0.4), None, None, ORIGIN, CAM
-    )
-    assert free.v == pytest.approx(V_FAST) and free.w == pytest.approx(-0.4)
+    spin_arc = SpeedGovernor(LIM).limit(Twist.from_vw(2.0, 5.0), None, None, ORIGIN, CAM)
+    assert spin_arc.w == pytest.approx(W_MAX) and spin_arc.v == pytest.approx(W_MAX * 0.4)
 
 
 @pytest.mark.parametrize(
@@ -143,15 +141,6 @@ def test_slow_near_an_occupied_cell(row, col, value, near):
     assert out.v < 0 and out.w > 0
 
 
-def test_unknown_cells_slow_only_when_asked():
-    """With ``unknown_slows`` off an unknown cell next to the robot is clear space."""
-    from dataclasses import replace
-
-    gov = SpeedGovernor(replace(LIM, unknown_slows=False))
-    out = gov.limit(Twist.from_vw(0.25, 0.0), None, make_grid([(40, 48, -1)]), ORIGIN, CAM)
-    assert not gov.near_obstacle and out.v == pytest.approx(V_FAST)
-
-
 def test_diagonal_cell_within_reach_slows():
     """A cell whose corner is 0.25 m away diagonally counts (nearest point, not centre)."""
     gov = SpeedGovernor(LIM)
@@ -185,84 +174,71 @@ def test_non_finite_command_stops():
     assert out.v == 0.0 and out.w == 0.0
 
 
-def test_contact_caps_speed_below_the_slow_limit():
-    """While a bumper is pressed speeds are capped at contact_linear / contact_angular."""
-    gov = SpeedGovernor(LimitsConfig())
-    free = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, Pose2D(), CAM)
-    held = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, Pose2D(), CAM, in_contact=True)
-    assert free.v == pytest.approx(-0.25 * 0.99)
-    assert held.v == pytest.approx(-0.08 * 0.99)
-    turn = gov.limit(Twist.from_vw(0.0, -0.5), None, None, Pose2D(), CAM, in_contact=True)
-    assert turn.w == pytest.approx(-0.42 * 0.99)
+def test_contact_zone_caps_both_axes():
+    """While in contact speeds are capped at contact_linear / contact_angular; free space
+    keeps the full caps."""
+    gov = SpeedGovernor(LIM)
+    free = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, ORIGIN, CAM)
+    assert free.v == pytest.approx(-V_FAST) and gov.zone == "free"
+    held = gov.limit(Twist.from_vw(-0.25, 0.0), None, None, ORIGIN, CAM, in_contact=True)
+    assert held.v == pytest.approx(-0.99 * LIM.contact_linear) and gov.zone == "contact"
+    turn = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM, in_contact=True)
+    assert turn.w == pytest.approx(-0.99 * LIM.contact_angular)
 
 
-def ramped(period: float = 0.1) -> SpeedGovernor:
-    """A governor that ramps speed-ups at LIM.linear_accel (0.5 m/s^2) over 0.1 s ticks."""
-    return SpeedGovernor(LIM, control_period=period)
+@pytest.mark.parametrize(
+    "zone,v,w",
+    [
+        ("free", 0.99 * 0.25, 0.99 * math.pi / 6),
+        ("near", 0.99 * 0.1, 0.99 * math.pi / 6),
+        ("contact", 0.99 * 0.08, 0.99 * 0.42),
+    ],
+)
+def test_zone_caps_table(zone, v, w):
+    """Each zone's caps, margin included; turns in place keep pi/6 near obstacles."""
+    assert SpeedGovernor(LIM).zone_caps(zone) == pytest.approx((v, w))
 
 
-def test_speed_ups_are_ramped_and_slowing_down_is_immediate():
-    """From rest the linear command grows by linear_accel x period per call up to the cap;
-    a lower command passes at once."""
-    gov = ramped()
-    step = LIM.linear_accel * 0.1
+def test_unknown_zone_name_is_an_error():
+    """A zone name that does not exist is refused, not treated as free space."""
+    with pytest.raises(ValueError, match="speed zone"):
+        SpeedGovernor(LIM).zone_caps("fast")
+
+
+def test_entering_the_slow_zone_brakes_at_once():
+    """With the smoother on, a return that makes the zone 'near' cuts v to the slow cap in
+    the same tick (zones are hard caps, not smoothed)."""
+    gov = SpeedGovernor(LIM, control_period=0.1)
+    for _ in range(10):
+        gov.limit(Twist.from_vw(0.25, 0.0), None, None, ORIGIN, CAM)
+    out = gov.limit(Twist.from_vw(0.25, 0.0), scan_with_return(0.55, 0.0), None, ORIGIN, CAM)
+    assert gov.near_obstacle and out.v == pytest.approx(V_SLOW)
+
+
+def test_speed_ups_are_ramped_in_the_run_loop_setting():
+    """With the run loop's control period the linear command rises by linear_accel x 0.1 s
+    per call; without a period (tools, tests) it is only capped."""
+    gov = SpeedGovernor(LIM, control_period=0.1)
     seen = [gov.limit(Twist.from_vw(0.25, 0.0), None, None, ORIGIN, CAM).v for _ in range(7)]
+    step = LIM.linear_accel * 0.1
     assert seen[:4] == pytest.approx([step, 2 * step, 3 * step, 4 * step])
     assert seen[-1] == pytest.approx(V_FAST)
     assert gov.limit(Twist.from_vw(0.02, 0.0), None, None, ORIGIN, CAM).v == pytest.approx(0.02)
-
-
-def test_ramp_keeps_the_arc_and_leaves_turns_in_place_alone():
-    """A ramped arc keeps its curvature; a turn in place is not delayed."""
-    gov = ramped()
-    out = gov.limit(Twist.from_vw(0.2, 0.4), None, None, ORIGIN, CAM)
-    assert out.v == pytest.approx(0.05) and out.w / out.v == pytest.approx(2.0)
-    spin = ramped().limit(Twist.from_vw(0.0, 0.5), None, None, ORIGIN, CAM)
-    assert spin.w == pytest.approx(W_MAX)
-
-
-def test_reversal_stops_for_one_tick_first():
-    """Going from reverse to forward, the first command is a stop, then the ramp."""
-    gov = ramped()
-    for _ in range(5):
-        gov.limit(Twist.from_vw(-0.1, 0.0), None, None, ORIGIN, CAM)
-    first = gov.limit(Twist.from_vw(0.1, 0.0), None, None, ORIGIN, CAM)
-    second = gov.limit(Twist.from_vw(0.1, 0.0), None, None, ORIGIN, CAM)
-    assert first.v == 0.0
-    assert second.v == pytest.approx(LIM.linear_accel * 0.1)
-
-
-def test_no_ramp_without_a_control_period():
-    """Without a control period (tools, tests) commands are only capped."""
     out = SpeedGovernor(LIM).limit(Twist.from_vw(0.25, 0.0), None, None, ORIGIN, CAM)
     assert out.v == pytest.approx(V_FAST)
 
 
-def test_arcs_near_an_obstacle_turn_slower_turns_in_place_do_not():
-    """Within the slow zone an arc's yaw rate is capped at near_arc_angular (its curvature
-    kept); a turn in place keeps the full rate; far from obstacles arcs keep it too."""
-    near = scan_with_return(0.55, 0.0)
-    gov = SpeedGovernor(LIM)
-    arc = gov.limit(Twist.from_vw(0.1, -0.5), near, None, ORIGIN, CAM)
-    assert gov.near_obstacle
-    assert arc.w == pytest.approx(-0.99 * LIM.near_arc_angular)
-    assert arc.w / arc.v == pytest.approx(-5.0)
-    spin = gov.limit(Twist.from_vw(0.0, -0.5), near, None, ORIGIN, CAM)
-    assert spin.w == pytest.approx(-W_MAX)
-    free = gov.limit(Twist.from_vw(0.1, -0.5), None, None, ORIGIN, CAM)
-    assert free.w == pytest.approx(-W_MAX)
-
-
-def test_hard_brake_holds_the_yaw_rate_for_a_tick():
-    """Stopping from 0.2 m/s into a full-rate turn: the turn waits one tick at the last
-    yaw rate (the base pitches and slips), then goes ahead; a gentle slow-down does not."""
+def test_hard_brake_into_a_turn_ramps_the_turn():
+    """Stopping from 0.2 m/s into a full-rate turn in place: v stops at once, the yaw rate
+    rises by angular_accel x period per tick instead of jumping to the cap."""
     gov = SpeedGovernor(LIM, control_period=0.1)
     for _ in range(10):
         gov.limit(Twist.from_vw(0.2, -0.09), None, None, ORIGIN, CAM)
-    out = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM)
-    assert out.v == 0.0 and out.w == pytest.approx(-0.09)
-    out = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM)
-    assert out.w == pytest.approx(-LIM.angular_margin * LIM.max_angular)
-    gov.limit(Twist.from_vw(0.15, 0.0), None, None, ORIGIN, CAM)
-    out = gov.limit(Twist.from_vw(0.1, 0.4), None, None, ORIGIN, CAM)
-    assert out.w == pytest.approx(0.4)
+    rates = []
+    for _ in range(8):
+        out = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM)
+        assert out.v == 0.0
+        rates.append(out.w)
+    step = LIM.angular_accel * 0.1
+    assert rates[:3] == pytest.approx([-0.09 - step, -0.09 - 2 * step, -0.09 - 3 * step])
+    assert rates[-1] == pytest.approx(-0.5)

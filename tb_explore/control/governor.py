@@ -1,33 +1,35 @@
-"""The contest's speed caps, applied to every command after the strategy.
+"""The contest's speed zones and one velocity smoother, applied to every command.
 
-- ``|v| <= max_linear`` (0.25 m/s), ``|v| <= slow_linear`` (0.1 m/s) near an obstacle;
-- ``|w| <= max_angular`` (pi/6 rad/s); ``near_arc_angular`` (0.42 rad/s) for arcs (moving
-  while turning) near an obstacle, turns in place keep the full rate.
+The run loop hands every strategy's command to :meth:`SpeedGovernor.limit`, which does two
+things, in this order:
 
-*Near* means either the nearest finite scan return, moved from the camera to the robot
-centre through the static camera offset, is within ``robot_radius + slow_down_distance``
-of the centre (i.e. within ``slow_down_distance`` of the robot's edge), or an occupied
-cell of the robot's own map (value >= 65) is, or (``unknown_slows``) an unknown one. The
-map covers the camera's dead zone (nothing closer than 0.45 m to the camera returns a
-range) and the sides outside the 60 deg field of view; an obstacle never seen there can
-only be in unknown cells (driving beside a box whose near face it never saw, the robot had
-gone 0.19 m/s 0.24 m from it).
+1. **Speed zones** (the contest's rules) set the largest speed allowed on each axis this
+   tick: ``max_linear`` (0.25 m/s) and ``max_angular`` (pi/6 rad/s) in free space;
+   ``slow_linear`` (0.1 m/s) *near* an obstacle; ``contact_linear`` and ``contact_angular``
+   while a bumper is pressed or was moments ago (the run loop decides, over
+   ``contact_hold``): the obstacle's push then adds to the commanded motion. *Near* means
+   that the nearest finite scan return (moved from the camera to the robot centre through
+   the static camera offset), or the nearest occupied or unknown cell of the robot's own
+   map, is within ``slow_down_distance`` of the robot's edge. The map covers the camera's
+   dead zone (nothing closer than 0.45 m to the camera returns a range) and the sides outside
+   its 60 deg view; an obstacle never seen there can only lie in unknown cells. A zone's caps
+   are hard: entering a slower zone slows the command at once.
+2. **A velocity smoother** (:class:`VelocitySmoother`, per axis as nav2_velocity_smoother):
+   per control period each axis may speed up by at most its acceleration limit times the
+   period and slow down by at most its deceleration limit, unless the command itself is
+   slower (a commanded slow-down or stop is never delayed); a reversal counts as a stop
+   followed by a start from rest; outputs inside the deadband are sent as zero.
 
-With a ``control_period``, speed-ups of the linear command are ramped at
-``limits.linear_accel`` (a reversal first stops for one tick), as a velocity smoother would:
-a sudden step makes the wheels slip and the odometry drift. Slowing down is immediate, but
-a slow-down by more than ``limits.hard_brake`` keeps the yaw rate at the last command's for
-that tick (a hard stop into a full-rate turn overshot the yaw cap).
-
-The caps are aimed at ``margin * cap`` (0.99; ``limits.angular_margin``, 0.92, for the yaw
-rate, which overshoots a sudden command change) so the true base speed stays inside the caps
-despite tracking errors. A command is scaled down by one factor on both axes, so its
-signs and its curvature (w / v) are kept and no speed is ever increased.
+The caps are aimed at ``margin`` (0.99) of each zone's speed so the true base speed stays
+inside them despite tracking errors. Both axes are scaled by one factor whenever the
+limits allow it, so a command keeps its signs and its curvature (w / v), and no output is
+ever faster than the command on either axis.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,27 +37,113 @@ from tb_explore.config import LimitsConfig
 from tb_explore.msgs import LaserScan, OccupancyGrid, Pose2D, Twist
 
 OCCUPIED = 65  # occupancy value at or above which a cell is an obstacle
-ARC_SPEED = 0.01  # [m/s] a command moving faster than this while turning is an arc
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Rate limits of one velocity axis (linear [m/s] or angular [rad/s])."""
+
+    accel: float  # [unit/s^2] largest rise of |velocity| per second (inf: none)
+    decel: float  # [unit/s^2] largest fall of |velocity| per second the smoother imposes
+    deadband: float = 0.0  # [unit/s] outputs with |velocity| below this are sent as zero
+
+
+class VelocitySmoother:
+    """Per-axis velocity, acceleration and deceleration limits on (v, w) commands.
+
+    ``period`` [s] is the time between two :meth:`apply` calls; ``None`` turns the rate
+    limits off (velocity caps and deadband only). The smoother remembers the last output
+    (open loop, as nav2_velocity_smoother's OPEN_LOOP feedback): the rate limits apply to
+    the change from it.
+    """
+
+    def __init__(self, linear: AxisLimits, angular: AxisLimits, period: float | None) -> None:
+        self.linear = linear
+        self.angular = angular
+        self.period = period if period is not None and period > 0.0 else None
+        self._last = (0.0, 0.0)  # [m/s], [rad/s] last output before the deadband
+
+    @classmethod
+    def from_limits(cls, limits: LimitsConfig, period: float | None) -> VelocitySmoother:
+        """The smoother configured by ``limits`` (``linear_*`` and ``angular_*`` keys)."""
+        return cls(
+            AxisLimits(limits.linear_accel, limits.linear_decel, limits.linear_deadband),
+            AxisLimits(limits.angular_accel, limits.angular_decel, limits.angular_deadband),
+            period,
+        )
+
+    @property
+    def last(self) -> tuple[float, float]:
+        """The last output (v [m/s], w [rad/s]) before the deadband."""
+        return self._last
+
+    def reset(self, v: float = 0.0, w: float = 0.0) -> None:
+        """Forget the past: the next command is limited from (v, w) (default: rest)."""
+        self._last = (float(v), float(w))
+
+    def apply(self, v: float, w: float, max_v: float, max_w: float) -> tuple[float, float]:
+        """The command (v [m/s], w [rad/s]) limited to |v| <= max_v, |w| <= max_w and to the
+        rate limits from the last output; signs kept, never faster than asked on either axis.
+
+        A non-finite command is a stop.
+        """
+        if not (math.isfinite(v) and math.isfinite(w)):
+            v, w = 0.0, 0.0
+        # velocity caps: one factor on both axes keeps the curvature
+        scale = 1.0
+        if abs(v) > max_v:
+            scale = max_v / abs(v)
+        if abs(w) > max_w:
+            scale = min(scale, max_w / abs(w))
+        target = (v * scale, w * scale)
+        out = self._rate_limit(target) if self.period is not None else target
+        self._last = out
+        return (
+            0.0 if abs(out[0]) < self.linear.deadband else out[0],
+            0.0 if abs(out[1]) < self.angular.deadband else out[1],
+        )
+
+    def _rate_limit(self, target: tuple[float, float]) -> tuple[float, float]:
+        """``target`` moved towards from the last output within the rate limits.
+
+        Per axis, ``hi`` is the largest magnitude the acceleration limit allows and ``lo`` the
+        smallest the deceleration limit allows (never above the target's own magnitude).
+        The largest common factor k <= 1 with k |target| <= hi on every axis keeps the
+        curvature; an axis that k would slow below its ``lo`` keeps ``lo`` instead.
+        """
+        dt = self.period
+        assert dt is not None
+        k = 1.0
+        floors: list[float] = []
+        for c, u, lim in zip(target, self._last, (self.linear, self.angular), strict=True):
+            mag = abs(c)
+            if c * u > 0.0:  # same direction: speeding up or slowing down from |u|
+                hi, lo = abs(u) + lim.accel * dt, abs(u) - lim.decel * dt
+            else:  # from rest, or reversing (the drop to zero is the command's own)
+                hi, lo = lim.accel * dt, 0.0
+            floors.append(min(max(lo, 0.0), mag))
+            if mag > hi:
+                k = min(k, hi / mag)
+        return tuple(  # type: ignore[return-value]
+            math.copysign(max(k * abs(c), floor), c) if c != 0.0 else 0.0
+            for c, floor in zip(target, floors, strict=True)
+        )
 
 
 class SpeedGovernor:
-    """Caps velocity commands to the contest limits; remembers why for logging."""
+    """Caps velocity commands to the contest's speed zones through one velocity smoother;
+    remembers the zone and the clearance of the last call for logging."""
 
     def __init__(
         self,
         limits: LimitsConfig,
         margin: float = 0.99,
-        keep_curvature: bool = True,
         control_period: float | None = None,
     ) -> None:
         self.limits = limits
-        self.margin = float(margin)  # share of each cap actually commanded
-        self.keep_curvature = keep_curvature
-        # [m/s] largest speed-up of the linear command per call (inf: no ramp)
-        step = limits.linear_accel * control_period if control_period else 0.0
-        self._max_speed_up = step if step > 0.0 else math.inf
-        self._last_v = 0.0  # [m/s] linear speed of the last command handed out
-        self._last_w = 0.0  # [rad/s] yaw rate of the last command handed out
+        self.margin = float(margin)  # share of each zone's speed actually commanded
+        self.smoother = VelocitySmoother.from_limits(limits, control_period)
+        self.zone = "free"  # last call: "free", "near" or "contact"
         self.near_obstacle = False  # last call: an obstacle within slow_down_distance
         self.clearance = math.inf  # [m] last call: nearest obstacle to the robot's edge
 
@@ -77,7 +165,7 @@ class SpeedGovernor:
 
     def grid_clearance(self, grid: OccupancyGrid | None, pose: Pose2D) -> float:
         """Distance [m] from the robot's edge to the nearest point of the nearest occupied
-        (or, with ``unknown_slows``, unknown) cell.
+        or unknown cell.
 
         Only a window of cells around the robot, of half-size robot_radius +
         slow_down_distance, is inspected; inf if no such cell is in it.
@@ -98,18 +186,27 @@ class SpeedGovernor:
         if c0 >= c1 or r0 >= r1:
             return math.inf
         window = np.asarray(grid.data[r0:r1, c0:c1])
-        blocking = window >= OCCUPIED
-        if self.limits.unknown_slows:
-            blocking |= window < 0
-        rows, cols = np.nonzero(blocking)
+        rows, cols = np.nonzero((window >= OCCUPIED) | (window < 0))
         if len(rows) == 0:
             return math.inf
-        # Nearest point of each occupied cell square to the robot centre.
+        # Nearest point of each blocking cell square to the robot centre.
         ex = np.maximum(np.abs((c0 + cols + 0.5) * res - gx) - 0.5 * res, 0.0)
         ey = np.maximum(np.abs((r0 + rows + 0.5) * res - gy) - 0.5 * res, 0.0)
         return float(np.sqrt(ex * ex + ey * ey).min()) - self.limits.robot_radius
 
-    # ------------------------------------------------------------------ caps
+    # ------------------------------------------------------------------ zones
+    def zone_caps(self, zone: str) -> tuple[float, float]:
+        """The speeds (v [m/s], w [rad/s]) commanded at most in ``zone`` (margin included)."""
+        lim = self.limits
+        v, w = lim.max_linear, lim.max_angular
+        if zone in ("near", "contact"):
+            v = lim.slow_linear
+        if zone == "contact":
+            v, w = min(v, lim.contact_linear), min(w, lim.contact_angular)
+        elif zone not in ("free", "near"):
+            raise ValueError(f"unknown speed zone '{zone}'")
+        return self.margin * v, self.margin * w
+
     def limit(
         self,
         cmd: Twist,
@@ -119,54 +216,18 @@ class SpeedGovernor:
         camera_offset: Pose2D,
         in_contact: bool = False,
     ) -> Twist:
-        """The command scaled into the caps (never faster than ``cmd`` on either axis).
+        """The command capped to this tick's speed zone and smoothed (never faster than
+        ``cmd`` on either axis, signs kept).
 
         ``pose`` is the robot pose in the grid's frame (odometry); ``camera_offset`` the
-        static base -> camera transform. ``in_contact`` (a bumper is pressed or was moments
-        ago) caps the speeds at ``contact_linear`` and ``contact_angular``: backing or turning
-        out of a contact, the obstacle's push adds to the commanded motion (measured: about
-        +10% on a turn in place against a wall), and the robot is as near an obstacle as it
-        gets.
+        static base -> camera transform; ``in_contact``: a bumper is pressed or was moments
+        ago.
         """
-        lim = self.limits
         self.clearance = min(
             self.scan_clearance(scan, camera_offset), self.grid_clearance(grid, pose)
         )
-        self.near_obstacle = self.clearance <= lim.slow_down_distance
-        v_cap = self.margin * (lim.slow_linear if self.near_obstacle else lim.max_linear)
-        w_cap = min(self.margin, lim.angular_margin) * lim.max_angular
-        if in_contact:
-            v_cap = min(v_cap, self.margin * lim.contact_linear)
-            w_cap = min(w_cap, self.margin * lim.contact_angular)
-        if self.near_obstacle and abs(float(cmd.v)) > ARC_SPEED:
-            # an arc near an obstacle: a corner the sensors miss (low, or in the dead zone)
-            # hit while turning at full rate kicks the base's yaw rate past the cap
-            w_cap = min(w_cap, self.margin * lim.near_arc_angular)
-        v, w = float(cmd.v), float(cmd.w)
-        if not (math.isfinite(v) and math.isfinite(w)):
-            return Twist.from_vw(0.0, 0.0)
-        sv = v_cap / abs(v) if abs(v) > v_cap else 1.0
-        if abs(self._last_v) - abs(v * sv) > lim.hard_brake:
-            # braking hard: the turn waits a tick (the base pitches and the wheels slip)
-            w_cap = min(w_cap, abs(self._last_w))
-        sw = w_cap / abs(w) if abs(w) > w_cap else 1.0
-        sr = self._ramp_share(v * sv)
-        if self.keep_curvature:
-            k = min(sv * sr, sw)
-            out = Twist.from_vw(v * k, w * k)
-        else:
-            out = Twist.from_vw(v * sv * sr, w * sw)
-        self._last_v = float(out.v)
-        self._last_w = float(out.w)
-        return out
-
-    def _ramp_share(self, v: float) -> float:
-        """Share [0..1] of the capped linear command ``v`` [m/s] allowed by the speed-up
-        ramp from the last command: 1 when slowing down, 0 on a reversal (stop first)."""
-        last = self._last_v
-        if v == 0.0 or math.isinf(self._max_speed_up):
-            return 1.0
-        if v * last < 0.0:
-            return 0.0
-        allowed = abs(last) + self._max_speed_up
-        return 1.0 if abs(v) <= allowed else allowed / abs(v)
+        self.near_obstacle = self.clearance <= self.limits.slow_down_distance
+        self.zone = "contact" if in_contact else "near" if self.near_obstacle else "free"
+        max_v, max_w = self.zone_caps(self.zone)
+        v, w = self.smoother.apply(float(cmd.v), float(cmd.w), max_v, max_w)
+        return Twist.from_vw(v, w)
