@@ -94,16 +94,19 @@ def test_entry_point_plugins_are_found_by_name(monkeypatch):
         ("no_such_file.py:X", "strategy file 'no_such_file.py' not found"),
         ("speeding.py:Nope", "strategy class 'Nope' not found"),
         ("no_such_pkg.mod:X", "strategy module 'no_such_pkg.mod' not found"),
-        ("syntax_error.py:X", "syntax error at line 1"),
+        ("syntax_error.py:X", "syntax error at line 2"),
         ("contract.py:NoStep", "has no step(obs) method"),
         ("contract.py:not_a_class", "is not a class"),
         ("speeding.py:", "name the class after the colon"),
         ("nonsense-name", "unknown strategy 'nonsense-name'"),
     ],
 )
-def test_bad_strategy_strings(spec, needle, monkeypatch):
+def test_bad_strategy_strings(spec, needle, monkeypatch, tmp_path):
     """Every way of naming a strategy wrongly is a StrategyError saying what is wrong."""
-    monkeypatch.chdir(DATA)
+    for name in ("speeding.py", "contract.py"):
+        (tmp_path / name).write_text((DATA / name).read_text())
+    (tmp_path / "syntax_error.py").write_text("class X:\n    def step(self, obs:\n")
+    monkeypatch.chdir(tmp_path)
     with pytest.raises(StrategyError) as info:
         resolve_strategy(spec)
     assert needle in str(info.value)
@@ -237,7 +240,8 @@ def test_crashing_strategy_keeps_outputs_and_shows_the_users_traceback(tmp_path)
     assert "crashing.py" in summary["strategy_traceback"]
     for name in ("map.pgm", "map.yaml", "map.png", "trajectory.csv", "coverage.csv"):
         assert (out / name).is_file(), name
-    rows = list(csv.DictReader(open(out / "trajectory.csv", encoding="utf-8")))
+    with open(out / "trajectory.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
     assert len(rows) == 30 and rows[-1]["state"] == "error"
 
 
