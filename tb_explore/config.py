@@ -364,7 +364,39 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     return cls(**kwargs)
 
 
+_MAX_RUN_BYTES = 4 * 2**30  # [bytes] memory the arrays sized by the config may take
+# [bytes] estimated per map cell: the mapper's log-odds, masks and scratch arrays, the scan
+# matcher's sums and the strategy's costmap, distance and search arrays over the same grid
+_BYTES_PER_MAP_CELL = 160
+_BYTES_PER_PIXEL = 32  # [bytes] per camera pixel: PyBullet's RGBA, depth and mask buffers
+
+
+def _gigabytes(n: float) -> str:
+    return f"{n / 2**30:.3g} GB" if n < 2**40 else f"{n / 2**40:.3g} TB"
+
+
+def _check_memory(cfg: Config) -> None:
+    """Refuse, in one line with the memory it would take, a config whose map or camera
+    image would need more than ``_MAX_RUN_BYTES`` (before anything is allocated)."""
+    side = math.ceil(cfg.mapper.size / cfg.mapper.resolution)
+    map_bytes = float(side) * side * _BYTES_PER_MAP_CELL
+    pixels = float(cfg.camera.width) * cfg.camera.height
+    if map_bytes > _MAX_RUN_BYTES:
+        raise ConfigError(
+            f"config keys 'mapper.size' {cfg.mapper.size:g} m and 'mapper.resolution' "
+            f"{cfg.mapper.resolution:g} m: a {side} x {side} cell map needs about "
+            f"{_gigabytes(map_bytes)} of memory (at most {_gigabytes(_MAX_RUN_BYTES)})"
+        )
+    if pixels * _BYTES_PER_PIXEL > _MAX_RUN_BYTES:
+        raise ConfigError(
+            f"config keys 'camera.width' and 'camera.height': a {cfg.camera.width} x "
+            f"{cfg.camera.height} image needs about {_gigabytes(pixels * _BYTES_PER_PIXEL)} "
+            f"of memory (at most {_gigabytes(_MAX_RUN_BYTES)})"
+        )
+
+
 def _check_consistency(cfg: Config) -> None:
+    _check_memory(cfg)
     if cfg.limits.slow_linear > cfg.limits.max_linear:
         raise ConfigError("config key 'limits.slow_linear': must not exceed limits.max_linear")
     if cfg.mapper.free_threshold >= cfg.mapper.occupied_threshold:
@@ -406,19 +438,93 @@ def config_from_dict(data: dict[str, Any] | None) -> Config:
     return cfg
 
 
-def load_config(path: str | Path | None) -> Config:
-    """Read a YAML config file (``None`` gives the defaults)."""
-    if path is None:
-        return Config()
+_MAX_YAML_BYTES = 1_000_000  # config and sweep files larger than this are refused
+_MAX_YAML_ITEMS = 100_000  # values a YAML file may expand to (aliases counted each time)
+_MAX_MESSAGE = 300  # [characters] of a value quoted in an error message
+
+
+def _short(text: str, limit: int = _MAX_MESSAGE) -> str:
+    """``text`` on one line, cut to ``limit`` characters."""
+    line = " ".join(text.split())
+    return line if len(line) <= limit else line[: limit - 3] + "..."
+
+
+def _expanded_items(root: Any, limit: int) -> int:
+    """How many values ``root`` holds with every shared (aliased) list or mapping counted
+    each time it appears; stops above ``limit`` (a cycle counts as more than any limit).
+
+    Linear in the distinct values: YAML aliases share objects, so an alias bomb of a few
+    hundred bytes is cheap to load but would take gigabytes to copy or print.
+    """
+    memo: dict[int, int] = {}
+    active: set[int] = set()
+    stack: list[tuple[Any, bool]] = [(root, False)]
+    while stack:
+        node, closing = stack.pop()
+        if not isinstance(node, (list, dict)):
+            continue
+        key = id(node)
+        children = list(node.values()) if isinstance(node, dict) else node
+        if closing:
+            active.discard(key)
+            total = 1 + sum(memo.get(id(c), 1) for c in children)
+            memo[key] = total
+            if total > limit:
+                return total
+            continue
+        if key in memo:
+            continue
+        if key in active:
+            return limit + 1  # a value that contains itself
+        active.add(key)
+        stack.append((node, True))
+        for child in children:
+            if isinstance(child, (list, dict)) and id(child) not in memo:
+                if id(child) in active:
+                    return limit + 1
+                stack.append((child, False))
+    return memo.get(id(root), 1)
+
+
+def _read_yaml_file(path: str | Path, what: str) -> Any:
+    """The data of a small YAML file (``what``: "config file", "sweep file"), checked cheaply
+    before use: at most 1 MB, at most 100000 values once aliases are expanded; every problem
+    a one-line ConfigError that never prints the values."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"config file '{p}' not found")
+        raise ConfigError(f"{what} '{p}' not found")
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        with open(p, "rb") as fh:
+            raw = fh.read(_MAX_YAML_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{what} '{p}' cannot be read: {exc.strerror}") from None
+    if len(raw) > _MAX_YAML_BYTES:
+        raise ConfigError(f"{what} '{p}' is larger than {_MAX_YAML_BYTES // 1_000_000} MB")
+    try:
+        data = yaml.safe_load(raw.decode("utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(f"config file '{p}' is not valid YAML: {first}") from None
-    return config_from_dict(data)
+        raise ConfigError(f"{what} '{p}' is not valid YAML: {_short(first)}") from None
+    except RecursionError:
+        raise ConfigError(f"{what} '{p}' is nested too deeply") from None
+    if _expanded_items(data, _MAX_YAML_ITEMS) > _MAX_YAML_ITEMS:
+        raise ConfigError(
+            f"{what} '{p}': its values expand to more than {_MAX_YAML_ITEMS} items "
+            "(YAML aliases repeated too often, or a value that contains itself)"
+        )
+    return data
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Read a YAML config file (``None`` gives the defaults): at most 1 MB and 100000
+    values; an error message never quotes more than a few hundred characters of a value."""
+    if path is None:
+        return Config()
+    data = _read_yaml_file(path, "config file")
+    try:
+        return config_from_dict(data)
+    except ConfigError as exc:
+        raise ConfigError(_short(str(exc))) from None
 
 
 def config_to_dict(cfg: Any) -> dict[str, Any]:

@@ -1,10 +1,20 @@
-"""What a run leaves behind in its output folder: map_server map, CSVs, summary and pictures."""
+"""What a run leaves behind in its output folder: map_server map, CSVs, summary and pictures.
+
+Outputs are written into a hidden staging folder inside the output folder and moved into
+place only when every file is complete, ``summary.json`` last: a ``summary.json`` in a run
+folder means every other output of that run is there too. A failing disk (full, read-only)
+is an :class:`OutputError` (one line, exit code 1) and leaves no ``summary.json`` behind.
+"""
 
 from __future__ import annotations
 
 import csv
 import json
 import logging
+import os
+import shutil
+import tempfile
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -12,9 +22,51 @@ import yaml
 
 from tb_explore.config import Config, config_to_dict
 from tb_explore.core.mapserver import write_map
+from tb_explore.errors import TbExploreError
 from tb_explore.run.loop import RunRecord
 
 log = logging.getLogger(__name__)
+
+SUMMARY = "summary.json"  # written last: its presence means the run's outputs are complete
+# every file write_outputs may leave; a stale one from an earlier run in the folder goes
+OUTPUT_FILES = (
+    "map.pgm",
+    "map.yaml",
+    "trajectory.csv",
+    "coverage.csv",
+    "config.yaml",
+    "map.png",
+    "coverage.png",
+    "map.gif",
+    SUMMARY,
+)
+STAGING_PREFIX = ".outputs-"  # hidden staging folders inside an output folder
+
+
+class OutputError(TbExploreError):
+    """The outputs of a run could not be written (a full or read-only disk): exit code 1."""
+
+    exit_code = 1
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def check_writable(out_dir: Path) -> None:
+    """Create ``out_dir`` and prove it writable with a probe file, else a one-line
+    :class:`TbExploreError` (before simulating, not after)."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise TbExploreError(f"cannot write outputs to '{out_dir}': it is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / f".probe-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        with open(probe, "wb") as fh:
+            fh.write(b"0")
+        probe.unlink()
+    except OSError as exc:
+        raise TbExploreError(f"cannot write outputs to '{out_dir}': {_reason(exc)}") from None
+
 
 TRAJECTORY_COLUMNS = (
     "t",
@@ -108,39 +160,69 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         out["unreachable_frontier_length_m"] = round(sum(u[2] for u in record.unreachable), 3)
         out["unreachable"] = [[round(v, 3) for v in u] for u in record.unreachable]
     out["found_obstacles"] = list(s.found_obstacles)
-    out["world_warnings"] = list(record.world.warnings)
+    # the run loop's list (loader, simulator and map-size warnings) when it has one
+    warnings = getattr(record, "world_warnings", None)
+    out["world_warnings"] = list(record.world.warnings if warnings is None else warnings)
     return out
+
+
+def _stage(record: RunRecord, cfg: Config, stage: Path, animate: bool) -> None:
+    """Write every output into ``stage``: data files, pictures, then the summary."""
+    assert record.mapper is not None
+    write_map(stage / "map", record.mapper.to_msg(record.sim_time))
+    with open(stage / "trajectory.csv", "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(TRAJECTORY_COLUMNS)
+        for row in record.rows:
+            writer.writerow([f"{v:.4f}" if isinstance(v, float) else v for v in row])
+    with open(stage / "coverage.csv", "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(("t", "coverage"))
+        for t, cov in record.coverage:
+            writer.writerow((f"{t:.2f}", f"{cov:.4f}"))
+    (stage / "config.yaml").write_text(
+        yaml.safe_dump(config_to_dict(cfg), sort_keys=False), encoding="utf-8"
+    )
+
+    from tb_explore.viz.plots import save_coverage_png, save_map_png
+
+    save_map_png(record, stage / "map.png")
+    save_coverage_png(record, stage / "coverage.png")
+    if animate and record.frames:
+        from tb_explore.viz.animate import save_map_gif
+
+        save_map_gif(record, stage / "map.gif")
+    with open(stage / SUMMARY, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(summary_dict(record), indent=2) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def write_outputs(record: RunRecord, cfg: Config, out_dir: Path, animate: bool = False) -> Path:
     """Write every output of a run into ``out_dir`` and return the summary path.
 
-    Data files are written first (they cannot fail on a picture); pictures after.
+    The files are staged in a hidden folder inside ``out_dir`` and moved into place when all
+    are written, ``summary.json`` last (an earlier run's summary in the folder goes first,
+    so the folder never claims a mixture is complete). A disk error is an
+    :class:`OutputError` with nothing of this run's left behind.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    assert record.mapper is not None
-    write_map(out_dir / "map", record.mapper.to_msg(record.sim_time))
-    with open(out_dir / "trajectory.csv", "w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(TRAJECTORY_COLUMNS)
-        for row in record.rows:
-            writer.writerow([f"{v:.4f}" if isinstance(v, float) else v for v in row])
-    with open(out_dir / "coverage.csv", "w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(("t", "coverage"))
-        for t, cov in record.coverage:
-            writer.writerow((f"{t:.2f}", f"{cov:.4f}"))
-    (out_dir / "config.yaml").write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
-    summary = summary_dict(record)
-    summary_path = out_dir / "summary.json"
-    summary_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-
-    from tb_explore.viz.plots import save_coverage_png, save_map_png
-
-    save_map_png(record, out_dir / "map.png")
-    save_coverage_png(record, out_dir / "coverage.png")
-    if animate and record.frames:
-        from tb_explore.viz.animate import save_map_gif
-
-        save_map_gif(record, out_dir / "map.gif")
-    return summary_path
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out_dir))
+    except OSError as exc:
+        raise OutputError(f"cannot write outputs to '{out_dir}': {_reason(exc)}") from None
+    try:
+        _stage(record, cfg, stage, animate)
+        (out_dir / SUMMARY).unlink(missing_ok=True)
+        staged = {p.name for p in stage.iterdir()}
+        for name in OUTPUT_FILES:
+            if name != SUMMARY and name not in staged:
+                (out_dir / name).unlink(missing_ok=True)  # stale from an earlier run
+        for name in sorted(staged - {SUMMARY}):
+            os.replace(stage / name, out_dir / name)
+        os.replace(stage / SUMMARY, out_dir / SUMMARY)
+    except OSError as exc:
+        raise OutputError(f"cannot write outputs to '{out_dir}': {_reason(exc)}") from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return out_dir / SUMMARY
