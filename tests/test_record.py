@@ -1,0 +1,274 @@
+"""ROS 2 bags: a short real run recorded, read back with readers independent of the writer.
+
+The writer serialises with rosbags' type store; the bag is decoded with mcap-ros2-support
+(its own CDR decoder, driven by the schema text in the file) and listed with rosbags'
+AnyReader.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mcap")
+pytest.importorskip("mcap_ros2")
+pytest.importorskip("rosbags")
+
+from mcap.reader import make_reader  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+
+from tb_explore.config import Config  # noqa: E402
+from tb_explore.msgs import Bumper, BumperEvent, BumperState  # noqa: E402
+from tb_explore.record import TOPICS, BagRecorder  # noqa: E402
+from tb_explore.record import messages as ros  # noqa: E402
+
+TIME_LIMIT = 4.0  # [s] simulated
+
+
+class Capture:
+    """An observer keeping what the run itself produced, to compare the bag against."""
+
+    def __init__(self) -> None:
+        self.ticks: list = []
+        self.end = None
+
+    def on_tick(self, tick) -> None:
+        self.ticks.append(tick)
+
+    def on_end(self, record) -> None:
+        self.end = record
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> tuple[Path, Capture]:
+    """A 4 s frontier run on the maze with a recorder and a capture."""
+    from tb_explore.run.job import simulate
+
+    path = tmp_path_factory.mktemp("bag") / "run.mcap"
+    capture = Capture()
+    simulate(
+        "maze.sdf",
+        Config(),
+        "frontier",
+        time_limit=TIME_LIMIT,
+        observers=[BagRecorder(path), capture],
+    )
+    return path, capture
+
+
+def decoded(path: Path, topics: list[str]) -> list[tuple[str, int, object]]:
+    """(topic, log time [ns], decoded message) in log-time order."""
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        return [
+            (ch.topic, msg.log_time, dec)
+            for _, ch, msg, dec in reader.iter_decoded_messages(topics=topics)
+        ]
+
+
+def test_topics_schemas_and_counts(recorded) -> None:
+    """Every listed topic is there with its ROS 2 type; counts follow the run's rates."""
+    path, capture = recorded
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+    channels = {c.topic: c for c in summary.channels.values()}
+    assert set(channels) == set(TOPICS)
+    for topic, ch in channels.items():
+        schema = summary.schemas[ch.schema_id]
+        assert (schema.name, schema.encoding, ch.message_encoding) == (
+            TOPICS[topic],
+            "ros2msg",
+            "cdr",
+        )
+    counts = {
+        topic: summary.statistics.channel_message_counts.get(ch.id, 0)
+        for topic, ch in channels.items()
+    }
+    n_ticks = len(capture.ticks)
+    assert n_ticks == int(TIME_LIMIT * 10) + 1
+    assert counts["/scan"] == sum(t.scan is not None for t in capture.ticks)
+    for topic in ("/odom", "/tf", "/cmd_vel", "/ground_truth/pose"):
+        assert counts[topic] == n_ticks
+    assert counts["/tf_static"] == 1
+    assert counts["/map"] == int(TIME_LIMIT) + 1 + 1  # 1 Hz from t = 0, and at the end
+    events = sum(len(t.bumper_events) for t in capture.ticks)
+    assert counts["/mobile_base/events/bumper"] == events
+
+
+def test_rosbags_reader_lists_the_same(recorded) -> None:
+    """rosbags' AnyReader opens the file and sees the same topics, types and counts."""
+    from rosbags.highlevel import AnyReader
+
+    path, capture = recorded
+    with AnyReader([path]) as reader:
+        found = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+        scans = [
+            reader.deserialize(raw, con.msgtype)
+            for con, _, raw in reader.messages(
+                connections=[c for c in reader.connections if c.topic == "/scan"]
+            )
+        ]
+    assert {t: m for t, (m, _) in found.items()} == TOPICS
+    assert found["/odom"][1] == len(capture.ticks)
+    run_scans = [t.scan for t in capture.ticks if t.scan is not None]
+    assert len(scans) == len(run_scans)
+    assert np.array_equal(scans[-1].ranges, run_scans[-1].ranges, equal_nan=True)
+
+
+def test_decoded_scans_equal_the_runs_scans(recorded) -> None:
+    """Each decoded /scan has the run's ranges bit for bit, its angles, frame and stamp."""
+    path, capture = recorded
+    run_scans = [t.scan for t in capture.ticks if t.scan is not None]
+    bag_scans = decoded(path, ["/scan"])
+    assert len(bag_scans) == len(run_scans)
+    for (_, log_time, msg), scan in zip(bag_scans, run_scans, strict=True):
+        ranges = np.asarray(msg.ranges, dtype=np.float32)
+        assert ranges.tobytes() == np.asarray(scan.ranges, dtype=np.float32).tobytes()
+        assert np.isnan(ranges).any()  # the beams that never get a pixel survive as NaN
+        for name in ("angle_min", "angle_max", "angle_increment", "range_min", "range_max"):
+            assert getattr(msg, name) == np.float32(getattr(scan, name))
+        assert msg.header.frame_id == scan.header.frame_id == "camera_depth_frame"
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        assert ns == log_time == round(scan.header.stamp * 1e9)
+
+
+def test_tf_chain_gives_the_runs_map_pose(recorded) -> None:
+    """map -> odom composed with odom -> base_footprint is the pose the strategy used."""
+    path, capture = recorded
+    tfs = decoded(path, ["/tf"])
+    assert len(tfs) == len(capture.ticks)
+    for (_, _, msg), tick in zip(tfs, capture.ticks, strict=True):
+        (a, b) = msg.transforms
+        assert (a.header.frame_id, a.child_frame_id) == ("map", "odom")
+        assert (b.header.frame_id, b.child_frame_id) == ("odom", "base_footprint")
+        yaw_a = 2.0 * math.atan2(a.transform.rotation.z, a.transform.rotation.w)
+        bx, by = b.transform.translation.x, b.transform.translation.y
+        x = a.transform.translation.x + math.cos(yaw_a) * bx - math.sin(yaw_a) * by
+        y = a.transform.translation.y + math.sin(yaw_a) * bx + math.cos(yaw_a) * by
+        assert x == pytest.approx(tick.pose.x, abs=1e-9)
+        assert y == pytest.approx(tick.pose.y, abs=1e-9)
+
+
+def test_static_tf_puts_the_camera_where_the_urdf_does(recorded) -> None:
+    """base_footprint -> base_link -> camera_depth_frame sums to (-0.118, 0, 0.2812); the
+    optical frame looks along the camera's x with z (ROS optical: z forward, x right)."""
+    path, _ = recorded
+    ((_, log_time, msg),) = decoded(path, ["/tf_static"])
+    assert log_time == 0
+    chain = {(t.header.frame_id, t.child_frame_id): t.transform for t in msg.transforms}
+    base = chain[("base_footprint", "base_link")].translation
+    cam = chain[("base_link", "camera_depth_frame")].translation
+    assert (base.x + cam.x, base.y + cam.y, base.z + cam.z) == pytest.approx(
+        (-0.118, 0.0, 0.2812), abs=1e-9
+    )
+    q = chain[("camera_depth_frame", "camera_depth_optical_frame")].rotation
+    x, y, z, w = q.x, q.y, q.z, q.w
+    # the optical z axis (third column of the rotation) in camera_depth_frame: +x
+    z_axis = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+    assert z_axis == pytest.approx((1.0, 0.0, 0.0), abs=1e-12)
+    x_axis = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+    assert x_axis == pytest.approx((0.0, -1.0, 0.0), abs=1e-12)  # image right = robot right
+
+
+def test_final_map_is_the_saved_map(recorded) -> None:
+    """The last /map is the map the run ends with (the one saved as map.pgm)."""
+    path, capture = recorded
+    maps = decoded(path, ["/map"])
+    _, log_time, last = maps[-1]
+    record = capture.end
+    final = record.mapper.to_msg(record.sim_time)
+    assert log_time == round(record.sim_time * 1e9)
+    assert (last.info.width, last.info.height) == (final.info.width, final.info.height)
+    assert last.info.resolution == np.float32(final.info.resolution)
+    assert last.info.origin.position.x == final.info.origin.x
+    got = np.asarray(last.data, dtype=np.int8).reshape(final.data.shape)
+    assert np.array_equal(got, final.data)
+    assert [m[1] for m in maps[:-1]] == [s * 1_000_000_000 for s in range(int(TIME_LIMIT) + 1)]
+
+
+def test_ground_truth_and_cmd_vel(recorded) -> None:
+    """/ground_truth/pose is the true pose in the map frame; /cmd_vel the applied command."""
+    path, capture = recorded
+    truth = decoded(path, ["/ground_truth/pose"])
+    cmds = decoded(path, ["/cmd_vel"])
+    for (_, _, pose), (_, _, cmd), tick in zip(truth, cmds, capture.ticks, strict=True):
+        assert pose.header.frame_id == "map"
+        assert (pose.pose.position.x, pose.pose.position.y) == (tick.true_pose.x, tick.true_pose.y)
+        assert (cmd.linear.x, cmd.angular.z) == (tick.cmd.v, tick.cmd.w)
+
+
+def fake_tick(stamp: float, events: tuple = ()) -> object:
+    """A TickInfo at rest at the origin, with ``events``."""
+    from tb_explore.core.grid import OccupancyMapper
+    from tb_explore.msgs import Odometry, Pose2D, Twist
+    from tb_explore.run.hooks import TickInfo
+
+    grid = OccupancyMapper(Config().mapper, center=(0.0, 0.0)).to_msg(stamp)
+    return TickInfo(
+        stamp=stamp,
+        scan=None,
+        bumper_events=events,
+        odom=Odometry(),
+        map_to_odom=Pose2D(),
+        pose=Pose2D(),
+        true_pose=Pose2D(),
+        cmd=Twist(),
+        grid=grid,
+        grid_changed=False,
+        state="test",
+        strategy=None,
+    )
+
+
+def fake_start() -> object:
+    """A RunStart for a robot at the origin."""
+    from tb_explore.msgs import Pose2D
+    from tb_explore.run.hooks import RunStart
+
+    return RunStart(
+        world="fake",
+        start=Pose2D(),
+        camera_offset=Pose2D(-0.118, 0.0, 0.0),
+        config=Config(),
+        map_origin=(-8.0, -8.0),
+        map_resolution=0.05,
+        map_shape=(320, 320),
+        strategy=None,
+    )
+
+
+def test_bumper_events_keep_kobuki_fields_constants_and_stamps(tmp_path: Path) -> None:
+    """Bumper events decode with the Kobuki values, the schema names the constants, and each
+    is logged at its own 50 Hz stamp."""
+    path = tmp_path / "bump.mcap"
+    rec = BagRecorder(path)
+    rec.on_start(fake_start())
+    press = BumperEvent(Bumper.RIGHT, BumperState.PRESSED, stamp=0.08, contact=(0.1, -0.1))
+    release = BumperEvent(Bumper.RIGHT, BumperState.RELEASED, stamp=0.14)
+    rec.on_tick(fake_tick(0.1, (press,)))
+    rec.on_tick(fake_tick(0.2, (release,)))
+    rec.on_end(None)
+    bumps = decoded(path, ["/mobile_base/events/bumper"])
+    assert [(m.bumper, m.state, t) for _, t, m in bumps] == [
+        (2, 1, 80_000_000),
+        (2, 0, 140_000_000),
+    ]
+    text = ros.schema_text(ros.BUMPER_EVENT)
+    assert "uint8 RIGHT=2" in text and "uint8 PRESSED=1" in text
+    # the first tick, then the end (the next 1 Hz map would be at t = 1 s)
+    assert [t for _, t, _ in decoded(path, ["/map"])] == [100_000_000, 200_000_000]
+
+
+def test_recorder_refuses_an_unwritable_path(tmp_path: Path) -> None:
+    """A bag path that cannot be written is a one-line TbExploreError before any run."""
+    from tb_explore.errors import TbExploreError
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(TbExploreError, match="cannot write the bag"):
+        BagRecorder(blocker / "run.mcap")
