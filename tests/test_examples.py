@@ -1,0 +1,61 @@
+"""The examples run as documented (short time limits), so they never rot."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+import tb_explore
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.mark.slow
+def test_wall_follower_follows_walls():
+    """The wall follower moves, spends most of its time following, and maps something."""
+    res = tb_explore.run("practice", f"{EXAMPLES / 'wall_follower.py'}:WallFollower", time_limit=60)
+    states = list(res.trajectory["state"])
+    assert states.count("follow") > len(states) / 3
+    assert res.summary["distance_m"] > 3.0
+    assert res.summary["coverage"] > 0.15
+
+
+@pytest.mark.slow
+def test_random_goal_explorer_reaches_goals():
+    """Random goals on the map: the navigator drives to several of them and the map grows."""
+    res = tb_explore.run(
+        "maze", f"{EXAMPLES / 'random_goal_explorer.py'}:RandomGoals", time_limit=90, seed=3
+    )
+    states = list(res.trajectory["state"])
+    assert "active" in states and "arrived" in states
+    assert res.summary["coverage"] > 0.3
+    assert res.summary["stop_reason"] in ("time_limit", "explored")
+
+
+@pytest.mark.slow
+def test_compare_sweep_runs_both_strategies(tmp_path):
+    """The example sweep file, cut to one world, one seed and 5 s, runs both strategies."""
+    spec = yaml.safe_load((EXAMPLES / "compare_sweep.yaml").read_text())
+    spec.update(worlds=["practice"], seeds=[0], time_limit=5)
+    sweep = EXAMPLES / "_test_sweep.yaml"  # beside the examples: strategy paths are relative
+    sweep.write_text(yaml.safe_dump(spec))
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "tb_explore", "sweep", str(sweep), "--out", str(tmp_path)],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+    finally:
+        sweep.unlink()
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "results.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    names = sorted(r["strategy"].rpartition(":")[2] for r in rows)
+    assert names == ["WallFollower", "frontier"]
+    assert all(r["status"] == "ok" for r in rows)
