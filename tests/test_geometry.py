@@ -14,6 +14,7 @@ from tb_explore.core.geometry import (
     to_world,
     to_world_array,
     wrap_angle,
+    wrap_angle_lower,
     wrap_angles,
 )
 from tb_explore.msgs import Pose2D
@@ -59,3 +60,27 @@ def test_to_world_camera_offset() -> None:
     assert to_local(pose, *to_world(pose, 0.3, 0.4)) == pytest.approx((0.3, 0.4))
     arr = to_world_array(pose, np.array([[-0.118, 0.0], [0.0, 1.0]]))
     assert arr == pytest.approx(np.array([[1.0, 0.882], [0.0, 1.0]]))
+
+
+@pytest.mark.parametrize(
+    ("a", "expected"),
+    [
+        (0.0, 0.0),
+        (math.pi, -math.pi),
+        (-math.pi, -math.pi),
+        (3 * math.pi, -math.pi),
+        (7.0, 7.0 - 2 * math.pi),
+        (-7.0, -7.0 + 2 * math.pi),
+    ],
+)
+def test_wrap_angle_lower_is_half_open_at_minus_pi(a, expected):
+    """wrap_angle_lower maps into [-pi, pi): +pi comes out as -pi."""
+    assert wrap_angle_lower(a) == pytest.approx(expected, abs=1e-12)
+    assert -math.pi <= wrap_angle_lower(a) < math.pi
+
+
+def test_wrap_angle_lower_agrees_with_wrap_angle_off_the_seam():
+    """Away from +-pi both wraps give the same bits."""
+    for a in np.linspace(-20.0, 20.0, 4001):
+        if abs(abs(wrap_angle(float(a))) - math.pi) > 1e-9:
+            assert wrap_angle_lower(float(a)) == wrap_angle(float(a))

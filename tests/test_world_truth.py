@@ -193,6 +193,19 @@ def test_reachable_free_clearance_and_blocked_start():
     assert not reachable_free(gt, 50.0, 50.0).any()
 
 
+def test_reachable_free_clearance_is_a_disc_of_cell_centres():
+    """Clearance blocks the cells whose centre lies within it of an occupied cell centre."""
+    w = world_of(("b", Geometry("box", pose(0.05, 0.05, 0.1), (0.04, 0.04, 0.2))))
+    gt = ground_truth(w, resolution=0.1, margin=1.0)
+    (r0, c0) = np.argwhere(gt.occupied)[0]
+    assert gt.occupied.sum() == 1
+    region = reachable_free(gt, gt.origin[0] + 0.05, gt.origin[1] + 0.05, clearance=0.2)
+    rows, cols = np.indices(gt.shape)
+    d2 = (rows - r0) ** 2 + (cols - c0) ** 2
+    assert np.array_equal(~region, d2 <= 4)  # 2 cells: 13 blocked, including (2, 0)
+    assert (~region).sum() == 13
+
+
 def test_footprint_hits():
     """Obstacles within a radius of a point are named; distant ones are not."""
     w = world_of(

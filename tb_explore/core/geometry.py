@@ -25,6 +25,11 @@ def wrap_angle(a: float) -> float:
     return w - math.pi
 
 
+def wrap_angle_lower(a: float) -> float:
+    """Wrap an angle [rad] into [-pi, pi): like :func:`wrap_angle`, but +pi becomes -pi."""
+    return (a + math.pi) % TWO_PI - math.pi
+
+
 def wrap_angles(a: np.ndarray) -> np.ndarray:
     """Vectorised :func:`wrap_angle`: angles [rad] into (-pi, pi]."""
     arr = np.asarray(a, dtype=float)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tb_explore.core.planning import distance_transform
 from tb_explore.world.truth import GroundTruth, reachable_free
 
 
@@ -42,19 +43,11 @@ class Scores:
 
 
 def _distance_within(mask: np.ndarray, cells: int) -> np.ndarray:
-    """Distance [cells] from each cell to the nearest cell of ``mask`` (0 inside), inf
-    beyond ``cells``."""
-    out = np.where(mask, 0.0, np.inf)
-    h, w = mask.shape
-    for dr in range(-cells, cells + 1):
-        for dc in range(-cells, cells + 1):
-            d = float(np.hypot(dr, dc))
-            if d > cells or d == 0.0:
-                continue
-            dst = out[max(0, dr) : h + min(0, dr), max(0, dc) : w + min(0, dc)]
-            src = mask[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
-            np.minimum(dst, np.where(src, d, np.inf), out=dst)
-    return out
+    """Distance [cells] from each cell centre to the nearest cell centre of ``mask`` (0
+    inside), inf beyond ``cells``."""
+    dist = distance_transform(mask, max_dist=cells + 1.0)
+    dist[dist > cells] = np.inf
+    return dist
 
 
 class Scorer:

@@ -27,6 +27,7 @@ import numpy as np
 
 from tb_explore.config import Config
 from tb_explore.core.depth import depth_to_scan
+from tb_explore.core.geometry import wrap_angle_lower
 from tb_explore.errors import StartPoseError
 from tb_explore.msgs import (
     Bumper,
@@ -75,11 +76,6 @@ class SensorFrame:
     odom: Odometry  # wheel encoders + gyro, starting at (0, 0, 0) at the start pose
 
 
-def _wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _ratio(a: float, b: float) -> tuple[int, int]:
     """a / b as an exact (numerator, denominator) of integers."""
     f = Fraction(a).limit_denominator(10**6) / Fraction(b).limit_denominator(10**6)
@@ -92,9 +88,8 @@ def _nth(n: int, period: tuple[int, int]) -> int:
 
 
 def _yaw_of(quat: tuple[float, float, float, float]) -> float:
-    """Heading [rad] of a frame's x axis projected on the floor."""
-    x, y, z, w = quat
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """Heading [rad] of a frame's x axis projected on the floor (quat: PyBullet's x, y, z, w)."""
+    return Quaternion(*quat).yaw
 
 
 class Simulation:
@@ -447,12 +442,12 @@ class Simulation:
         else:  # the CoM frame is parallel to base_footprint: one call fewer
             _, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self._client)
         yaw = _yaw_of(orn)
-        dtheta = _wrap(yaw - self._gyro_yaw)
+        dtheta = wrap_angle_lower(yaw - self._gyro_yaw)
         self._gyro_yaw = yaw
         mid = self._odom_theta + dtheta / 2.0
         self._odom_xy[0] += ds * math.cos(mid)
         self._odom_xy[1] += ds * math.sin(mid)
-        self._odom_theta = _wrap(self._odom_theta + dtheta)
+        self._odom_theta = wrap_angle_lower(self._odom_theta + dtheta)
         self._odom_v = r * (wl + wr) / 2.0
         self._odom_step = self._step
 
@@ -514,7 +509,7 @@ class Simulation:
                 )
                 if math.hypot(d[0], d[1]) < 0.5:
                     continue  # pushed from above or below: not a bumper
-                angle = _wrap(math.atan2(d[1], d[0]))
+                angle = wrap_angle_lower(math.atan2(d[1], d[0]))
                 if -centre <= angle <= centre:
                     which = Bumper.CENTER
                 elif centre < angle <= side:

@@ -26,6 +26,8 @@ from typing import Literal
 
 import numpy as np
 
+from tb_explore.core.frontier import label_components
+from tb_explore.core.planning import distance_transform
 from tb_explore.errors import WorldError
 from tb_explore.world.model import Geometry, World
 
@@ -511,33 +513,6 @@ def _obstacle_partners(
     return out[~inside]
 
 
-def _fill_runs(reached: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """Spread ``reached`` along each row over its runs of consecutive free cells."""
-    h, w = free.shape
-    starts = free.copy()
-    starts[:, 1:] &= ~free[:, :-1]
-    labels = np.cumsum(starts.ravel()).reshape(h, w)
-    hit = np.zeros(int(labels[-1, -1]) + 1 if labels.size else 1, dtype=bool)
-    hit[labels[reached & free]] = True
-    hit[0] = False
-    return free & hit[labels]
-
-
-def _dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
-    """Cells whose centre is within ``radius_cells`` of a marked cell's centre."""
-    if radius_cells <= 0.0 or not mask.any():
-        return mask.copy()
-    h, w = mask.shape
-    r = int(math.floor(radius_cells))
-    out = mask.copy()
-    for di in range(-r, r + 1):
-        for dj in range(-r, r + 1):
-            if (di or dj) and di * di + dj * dj <= radius_cells * radius_cells + 1e-9:
-                src = mask[max(0, -di) : h - max(0, di), max(0, -dj) : w - max(0, dj)]
-                out[max(0, di) : h - max(0, -di), max(0, dj) : w - max(0, -dj)] |= src
-    return out
-
-
 def reachable_free(gt: GroundTruth, x: float, y: float, clearance: float = 0.0) -> np.ndarray:
     """Bool (H, W): free cells 4-connected to the cell of (x, y) [m].
 
@@ -545,20 +520,16 @@ def reachable_free(gt: GroundTruth, x: float, y: float, clearance: float = 0.0) 
     centre count as blocked (the region a robot of that radius could drive its centre in).
     All False when (x, y) is outside the grid or blocked.
     """
-    blocked = _dilate(gt.occupied, max(0.0, float(clearance)) / gt.resolution)
-    free = ~blocked
+    radius = max(0.0, float(clearance)) / gt.resolution  # [cells]
+    if radius > 0.0:
+        free = distance_transform(gt.occupied, max_dist=radius + 1.0) > radius
+    else:
+        free = ~gt.occupied
     row, col = gt.world_to_cell(x, y)
-    out = np.zeros(gt.shape, dtype=bool)
     if not gt.in_bounds(row, col) or not free[row, col]:
-        return out
-    out[row, col] = True
-    free_t = np.ascontiguousarray(free.T)
-    while True:
-        grown = _fill_runs(out, free)
-        grown = _fill_runs(np.ascontiguousarray(grown.T), free_t).T
-        if np.array_equal(grown, out):
-            return grown
-        out = np.ascontiguousarray(grown)
+        return np.zeros(gt.shape, dtype=bool)
+    labels, _ = label_components(free, connectivity=4)
+    return labels == labels[row, col]
 
 
 def footprint_hits(gt: GroundTruth, x: float, y: float, radius: float) -> list[str]:
