@@ -144,33 +144,6 @@ def bar(frac: float, width: int) -> str:
     return f"[{'#' * filled}{'.' * (width - filled)}]"
 
 
-class ProgressBar:
-    """A one-line progress bar over simulated time on stderr (a terminal only)."""
-
-    def __init__(self, total: float, label: str, enabled: bool) -> None:
-        self.total = total
-        self.label = label
-        self.enabled = enabled and sys.stderr.isatty()
-        self._wall0 = time.perf_counter()
-
-    def __call__(self, t: float, coverage: float, state: str) -> None:
-        if not self.enabled:
-            return
-        frac = min(1.0, t / self.total) if self.total else 1.0
-        rate = t / max(1e-9, time.perf_counter() - self._wall0)
-        sys.stderr.write(
-            f"\r{self.label} {bar(frac, 28)} {t:5.0f}/{self.total:.0f} s"
-            f"  coverage {100 * coverage:5.1f}%  {state:<10.10} {rate:5.1f}x  "
-        )
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        """End the bar's line."""
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def default_out_dir(world: str, strategy: str, seed: int) -> Path:
     """A new folder under runs/ named after the run (the wall clock only names it)."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -184,6 +157,7 @@ def default_out_dir(world: str, strategy: str, seed: int) -> Path:
 
 def run_main(args: argparse.Namespace) -> int:
     """The main job: one contest trial and its outputs."""
+    from tb_explore.progress import RunProgress
     from tb_explore.run.job import JobOptions, JobSpec, run_job
     from tb_explore.run.registry import resolve_strategy, strategy_label
 
@@ -205,7 +179,7 @@ def run_main(args: argparse.Namespace) -> int:
         spec,
         out_dir,
         options,
-        progress_factory=lambda label, total: ProgressBar(total, label, not args.quiet),
+        progress_factory=lambda label, total: RunProgress(total, label, not args.quiet),
     )
     done = (
         f"explored at {s['explored_time_s']:.0f} s"

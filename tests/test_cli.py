@@ -94,9 +94,11 @@ def test_start_inside_an_obstacle(tmp_path):
 )
 def test_bad_arguments_are_one_line(args, capsys):
     """Malformed arguments give a one-line usage error and exit code 2."""
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    assert exc.value.code == 2
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error" in err[0]
 
