@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -110,6 +111,7 @@ class BagRecorder:
         self.depth_source = depth_source
         self.urdf_path = urdf_path
         self.counts: dict[str, int] = {}  # messages written per topic
+        self.write_time = 0.0  # [s] wall time spent converting and writing (benchmarks)
         self._fh: BinaryIO | None = None
         self._writer: Any = None
         self._channels: dict[str, int] = {}
@@ -163,6 +165,7 @@ class BagRecorder:
         """Write this tick's messages."""
         if self._writer is None:
             return
+        t0 = time.perf_counter()
         s = tick.stamp
         self._last_stamp = s
         for event in tick.bumper_events:
@@ -189,9 +192,11 @@ class BagRecorder:
         if s >= self._next_map - 1e-9:
             self._write("/map", s, ros.occupancy_grid(tick.grid, s))
             self._next_map = math.floor(s + 1e-9) + 1.0
+        self.write_time += time.perf_counter() - t0
 
     def on_end(self, record: Any) -> None:
         """Write the final map (the one saved as map.pgm) and the run's metadata; close."""
+        t0 = time.perf_counter()
         try:
             if self._writer is not None:
                 stamp = float(getattr(record, "sim_time", self._last_stamp))
@@ -207,6 +212,7 @@ class BagRecorder:
                 self._writer.add_metadata("tb_explore", self._meta)
         finally:
             self.close()
+            self.write_time += time.perf_counter() - t0
 
     # ------------------------------------------------------------------ writing
     def close(self) -> None:

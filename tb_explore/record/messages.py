@@ -12,7 +12,7 @@ Every converter takes the simulated stamp [s] and returns a rosbags message obje
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any
 
 import numpy as np
@@ -80,7 +80,9 @@ def stamp_ns(stamp: float) -> int:
     return int(round(stamp * NS_PER_S))
 
 
+@cache
 def _t(name: str) -> Any:
+    """The message class of a type name."""
     return typestore().types[name]
 
 
