@@ -34,10 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str]) -> int:
-    """Run the ``sweep`` command; returns the exit code."""
+    """Run the ``sweep`` command; returns the exit code.
+
+    Bad input is one line and exit code 2; a disk that fails while the sweep writes is one
+    line and exit code 1; Ctrl-C stops every run at once and exits with 130.
+    """
+    from tb_explore.run.outputs import OutputError
     from tb_explore.sweep.report import write_report
-    from tb_explore.sweep.runner import run_sweep
-    from tb_explore.sweep.spec import load_sweep
+    from tb_explore.sweep.runner import SweepLock, run_sweep
+    from tb_explore.sweep.spec import expand_sweep, parse_sweep
 
     args = build_parser().parse_args(list(argv))
     setup_logging(args.quiet, args.verbose)
@@ -46,20 +51,27 @@ def main(argv: Sequence[str]) -> int:
         return 2
     out_dir = args.out or Path("sweeps") / args.config.stem
     try:
-        sweep = load_sweep(args.config, out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        rows = run_sweep(
-            sweep, out_dir, args.workers, args.backend, args.address, progress=not args.quiet
-        )
+        plan = parse_sweep(args.config)  # everything checked before anything is written
+        with SweepLock(out_dir):
+            sweep = expand_sweep(plan, out_dir)
+            rows = run_sweep(
+                sweep, out_dir, args.workers, args.backend, args.address, progress=not args.quiet
+            )
+            report = write_report(out_dir, rows, sweep.columns)
+    except OutputError as exc:
+        sys.stderr.write(f"{PROG} sweep: error: {exc}\n")
+        return 1
     except TbExploreError as exc:
         sys.stderr.write(f"{PROG} sweep: error: {exc}\n")
         return 2
+    except OSError as exc:  # the report's files
+        sys.stderr.write(f"{PROG} sweep: error: cannot write to '{out_dir}': {exc.strerror}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write(
             f"\n{PROG} sweep: interrupted; finished runs are in {out_dir}/results.csv\n"
         )
         return 130
-    report = write_report(out_dir, rows, sweep.param_keys)
     failed = sum(1 for r in rows if r.get("status") != "ok")
     print(f"{len(rows)} runs ({failed} failed): {out_dir / 'results.csv'}, {report}")
     return 0
