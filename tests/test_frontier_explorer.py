@@ -9,12 +9,15 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
-from tb_explore.config import FrontierConfig, LimitsConfig, MapperConfig
+from tb_explore.config import Config, FrontierConfig, LimitsConfig, MapperConfig
 from tb_explore.control.base import Observation
-from tb_explore.control.frontier_explorer import FrontierExplorer, _Candidate
+from tb_explore.control.explore import frontier_cost, initial_turn, interior_flags, lower_bound
+from tb_explore.control.nav import arc_blocked, free_behind, plan_cells
+from tb_explore.control.strategies.frontier import FrontierExplorer
 from tb_explore.core.frontier import Frontier
 from tb_explore.core.geometry import pose2d_compose
 from tb_explore.core.grid import OccupancyMapper
+from tb_explore.core.planning import path_length
 from tb_explore.msgs import (
     Bumper,
     BumperEvent,
@@ -30,6 +33,7 @@ from tb_explore.msgs import (
     Quaternion,
     Twist,
 )
+from tb_explore.strategy import StrategyContext
 
 RES = 0.05  # [m/cell]
 CAM = Pose2D(-0.118, 0.0, 0.0)
@@ -99,7 +103,8 @@ def drive(
 
 
 def make(seed: int = 0, **kw: float) -> FrontierExplorer:
-    return FrontierExplorer(FrontierConfig(**kw), LimitsConfig(), np.random.default_rng(seed))
+    cfg = Config(frontier=FrontierConfig(**kw))
+    return FrontierExplorer(StrategyContext.create(cfg, seed=seed))
 
 
 def pose_at(r: float, c: float, theta: float = 0.0) -> Pose2D:
@@ -154,7 +159,7 @@ def test_frontier_reached_repeatedly_without_map_change_is_exhausted_then_done()
     ex = make()
     hist = drive(ex, grid_msg(occ, free), pose_at(40, 20), 200.0)
     assert ex.done
-    assert any(b.exhausted for b in ex._blacklist)
+    assert any(b.exhausted for b in ex.goals.blacklist)
     assert max(h[1].x for h in hist) > (69 - 9) * RES  # it did go and look first
 
 
@@ -218,10 +223,10 @@ def test_no_flip_flop_between_two_equal_goals() -> None:
     stamp = 0.0
     for _ in range(150):
         cmd = ex.step(Observation(stamp, None, (), odom(pose), grid, CAM))
-        if ex._arrivals:  # reached: choosing the other frontier next is no flip-flop
+        if ex.goals.arrivals:  # reached: choosing the other frontier next is no flip-flop
             break
-        if ex._goal is not None:
-            targets.append(ex._goal.target)
+        if ex.goals.goal is not None:
+            targets.append(ex.goals.goal.target)
         # wobble the heading a little each tick: symmetric noise must not flip the goal
         pose = step_kinematic(pose, cmd)
         pose = Pose2D(pose.x, pose.y, pose.theta + (0.05 if int(stamp * 10) % 2 else -0.05))
@@ -241,8 +246,8 @@ def goal_sides_when_pose_alternates(ex: FrontierExplorer) -> list[bool]:
         lean = 1 if k % 2 else -1  # towards the right gap, then the left one
         pose = pose_at(40, 39.5 + 2 * lean, math.pi / 2 - 0.3 * lean)
         ex.step(Observation(float(k), None, (), odom(pose), grid, CAM))
-        assert ex._goal is not None
-        sides.append(ex._goal.target[0] > 2.0)
+        assert ex.goals.goal is not None
+        sides.append(ex.goals.goal.target[0] > 2.0)
     return sides
 
 
@@ -264,18 +269,18 @@ def test_blacklisted_goal_is_skipped_and_lifted_when_map_changes() -> None:
     pose = pose_at(40, 55)
     obs = Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM)
     ex.step(obs)
-    assert ex._goal is not None and ex._goal.target[0] > 2.0  # the near one
-    ex._blacklist_goal(0.0, "test")
-    assert ex._goal is None
+    assert ex.goals.goal is not None and ex.goals.goal.target[0] > 2.0  # the near one
+    ex.goals.blacklist_goal(0.0, "test")
+    assert ex.goals.goal is None
     ex._state = "plan"
     ex.step(obs)
-    assert ex._goal is not None and ex._goal.target[0] < 2.0  # now the far one
+    assert ex.goals.goal is not None and ex.goals.goal.target[0] < 2.0  # now the far one
     # reveal space behind the near gap: its surroundings change, the entry is lifted
     free2 = free.copy()
     free2[30:50, 70:76] = True
     ex._state = "plan"
     ex.step(Observation(1.0, None, (), odom(pose), grid_msg(occ, free2), CAM))
-    assert ex._goal is not None and ex._goal.target[0] > 2.0
+    assert ex.goals.goal is not None and ex.goals.goal.target[0] > 2.0
 
 
 def test_only_blacklisted_frontiers_are_retried_not_done() -> None:
@@ -287,10 +292,10 @@ def test_only_blacklisted_frontiers_are_retried_not_done() -> None:
     pose = pose_at(40, 40)
     obs = Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM)
     ex.step(obs)
-    ex._blacklist_goal(0.0, "test")
+    ex.goals.blacklist_goal(0.0, "test")
     ex._state = "plan"
     ex.step(obs)
-    assert ex.state == "navigate" and ex._goal is not None
+    assert ex.state == "navigate" and ex.goals.goal is not None
     assert not ex.done
 
 
@@ -300,15 +305,15 @@ def test_frontier_without_a_plan_waits_for_a_map_change_then_done(
     """A frontier the wavefront reaches but A* finds no path to (here: A* made to fail) is
     blacklisted until the map changes, not retried as the last one left: the old rule sent
     the robot from back-off to turn to back-off for minutes; now the run ends."""
-    import tb_explore.control.frontier_explorer as fe
+    from tb_explore.core.planning import AStarGrid
 
-    monkeypatch.setattr(fe.AStarGrid, "path", lambda self, *a, **k: None)
+    monkeypatch.setattr(AStarGrid, "path", lambda self, *a, **k: None)
     occ, free = room()
     open_gap(occ, free, slice(30, 45), 69)
     ex = make()
     hist = drive(ex, grid_msg(occ, free), pose_at(40, 40), 120.0)
     assert ex.done
-    assert all(b.exhausted for b in ex._blacklist) and ex._blacklist
+    assert all(b.exhausted for b in ex.goals.blacklist) and ex.goals.blacklist
     assert sum(1 for a, b in pairwise(hist) if b[3] == "recover" != a[3]) <= 1
 
 
@@ -360,7 +365,7 @@ def test_stuck_robot_recovers_and_blacklists_goal() -> None:
             break
     assert ex.state == "recover"
     assert stamp >= FrontierConfig().stuck_timeout
-    assert len(ex._blacklist) >= 1
+    assert len(ex.goals.blacklist) >= 1
 
 
 def test_deterministic_given_seed() -> None:
@@ -473,7 +478,10 @@ def test_bump_with_wall_behind_turns_instead_of_reversing() -> None:
     ex._state = "plan"
     ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
     hit = (BumperEvent(Bumper.LEFT, BumperState.PRESSED, 0.1),)
-    assert ex._free_behind(pose, 0.15) < 0.5 * FrontierConfig().backoff_distance
+    assert (
+        free_behind(ex.nav.costmap, pose, 0.15, LimitsConfig().robot_radius)
+        < 0.5 * FrontierConfig().backoff_distance
+    )
     cmds = [ex.step(Observation(0.1, None, hit, odom(pose), grid, CAM))]
     xs = [pose.x]
     stamp = 0.2
@@ -501,7 +509,7 @@ def test_bump_leaves_a_virtual_wall_in_the_planner_only() -> None:
     before = grid.data.copy()
     hit = (BumperEvent(Bumper.CENTER, BumperState.PRESSED, 0.1, contact=(0.178, 0.0)),)
     ex.step(Observation(0.1, None, hit, odom(pose), grid, CAM))
-    marks = ex._bump_marks
+    marks = ex.nav.costmap.bump_marks
     assert marks is not None and np.array_equal(grid.data, before)
     rr, cc = np.nonzero(marks)
     xs, ys = (cc + 0.5) * RES, (rr + 0.5) * RES
@@ -513,20 +521,26 @@ def test_bump_leaves_a_virtual_wall_in_the_planner_only() -> None:
 
 
 def test_watchdog_fires_when_neither_pose_nor_map_change() -> None:
-    """Whatever the state machine believes, 45 s without motion or new map cells recovers."""
+    """Whatever the task, 45 s without motion or new map cells starts a recovery."""
     occ, free = room()
-    ex = make()
+    nav = make().nav
     grid = grid_msg(occ, free)
-    ex._set_grid(grid)
-    ex._state = "face"
     pose = pose_at(40, 40)
+    nav.observe(Observation(0.0, None, (), odom(pose), grid, CAM))
+    nav.spin(None)
     t = 0.0
-    while t < FrontierConfig().watchdog_timeout - 0.5:
-        assert not ex._no_progress_anywhere(t, Pose2D(pose.x, pose.y, t))  # turning only
+    while t < FrontierConfig().watchdog_timeout - 0.5:  # turning only: no progress
+        assert (
+            nav.observe(Observation(t, None, (), odom(Pose2D(pose.x, pose.y, t)), grid, CAM))
+            is None
+        )
+        nav.emit(0.0, 0.0)  # commanding nothing: never stuck
         t += 1.0
-    assert ex._no_progress_anywhere(FrontierConfig().watchdog_timeout + 0.1, pose)
+    timeout = FrontierConfig().watchdog_timeout + 0.1
+    assert nav.observe(Observation(timeout, None, (), odom(pose), grid, CAM)) == "watchdog"
+    assert nav.mode == "recover"
     # motion resets it
-    assert not ex._no_progress_anywhere(50.0, pose_at(40, 50))
+    assert not nav.watchdog.check(50.0, pose_at(40, 50), nav.costmap.known_cells())
 
 
 def test_facing_gives_up_after_a_half_turn_timeout() -> None:
@@ -537,8 +551,8 @@ def test_facing_gives_up_after_a_half_turn_timeout() -> None:
     grid = grid_msg(occ, free)
     pose = pose_at(40, 40)  # never turns: the heading error stays
     ex._state = "face"
-    ex._face_point = (pose.x - 1.0, pose.y)  # behind
-    ex._face_since = 0.0
+    ex.nav.observe(Observation(0.0, None, (), odom(pose), grid, CAM))
+    ex.nav.face(pose.x - 1.0, pose.y)  # behind
     ex.step(Observation(5.0, None, (), odom(pose), grid, CAM))
     assert ex.state == "face"
     limit = math.pi / LimitsConfig().max_angular + 3.0
@@ -555,10 +569,10 @@ def test_face_point_on_the_robot_is_not_faced() -> None:
     pose = pose_at(40, 40)
     ex._state = "plan"
     ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
-    assert ex._goal is not None
-    ex._goal.centroid = (pose.x + 0.05, pose.y)
+    assert ex.goals.goal is not None
+    ex.goals.goal.centroid = (pose.x + 0.05, pose.y)
     ex._arrive(Observation(0.1, None, (), odom(pose), grid, CAM), pose)
-    assert ex._face_point is None and ex.state != "face"
+    assert ex.state != "face" and ex.nav.mode != "face"
 
 
 def test_obstacle_memory_keeps_occupied_until_clearly_free() -> None:
@@ -575,25 +589,26 @@ def test_obstacle_memory_keeps_occupied_until_clearly_free() -> None:
         for _ in range(6):
             data = rng.choice([-1, 0, 10, 26, 27, 40, 64, 65, 100], (30, 30)).astype(dtype)
             info = MapMetaData(resolution=0.05, width=30, height=30, origin=Pose2D())
-            ex._set_grid(OccupancyGrid(Header(), info, data))
+            ex.nav.costmap.update(OccupancyGrid(Header(), info, data))
             ref |= data >= 65
             ref &= ~((data >= 0) & (data < forget))
-            assert np.array_equal(ex._memory, ref)
+            assert np.array_equal(ex.nav.costmap.memory, ref)
 
 
 def test_arc_check_blocks_swinging_into_a_wall_but_not_away() -> None:
     """A pursuit arc that would bring the base's edge to a known wall is refused (and the
     follower then turns in place); driving away from the same wall is allowed."""
     occ, free = room()
-    ex = FrontierExplorer(FrontierConfig(), LimitsConfig(), np.random.default_rng(0))
-    ex._set_grid(grid_msg(occ, free))
+    ex = make()
+    ex.nav.costmap.update(grid_msg(occ, free))
+    cm, params = ex.nav.costmap, ex.nav.follower.params
     wall_x = 10.5 * RES  # [m] centre of the wall column 10
     pose = Pose2D(wall_x + 0.235, 2.0, math.pi / 2)  # along the wall, edge 3 cm off the cell
-    assert ex._arc_blocked(pose, 0.25, 0.5)  # curving left: 2 cm towards the wall
-    assert not ex._arc_blocked(pose, 0.25, -0.5)  # curving right: away from it
-    assert not ex._arc_blocked(pose, 0.25, 0.0)  # straight along it: no closer
-    assert not ex._arc_blocked(Pose2D(1.5, 2.0, math.pi / 2), 0.25, 0.5)  # mid-room
-    assert not ex._arc_blocked(pose, 0.0, 0.5)  # turning in place is always allowed
+    assert arc_blocked(cm, pose, 0.25, 0.5, params)  # curving left: 2 cm towards the wall
+    assert not arc_blocked(cm, pose, 0.25, -0.5, params)  # curving right: away from it
+    assert not arc_blocked(cm, pose, 0.25, 0.0, params)  # straight along it: no closer
+    assert not arc_blocked(cm, Pose2D(1.5, 2.0, math.pi / 2), 0.25, 0.5, params)  # mid-room
+    assert not arc_blocked(cm, pose, 0.0, 0.5, params)  # turning in place is always allowed
 
 
 def test_lower_bound_never_exceeds_the_planned_cost() -> None:
@@ -601,10 +616,10 @@ def test_lower_bound_never_exceeds_the_planned_cost() -> None:
     occ, free = room()
     occ[30:60, 40] = True  # an inner wall to go around
     free[30:60, 40] = False
-    ex = FrontierExplorer(FrontierConfig(), LimitsConfig(), np.random.default_rng(0))
-    ex._set_grid(grid_msg(occ, free))
+    ex = make()
+    ex.nav.costmap.update(grid_msg(occ, free))
     pose = Pose2D(1.0, 2.0, 0.0)
-    maps = ex._prepare(pose)
+    maps = ex.nav.costmap.crop(pose)
     assert maps is not None
     rng = np.random.default_rng(2)
     checked = 0
@@ -613,10 +628,14 @@ def test_lower_bound_never_exceeds_the_planned_cost() -> None:
         if not maps.passable[r - maps.r0, c - maps.c0]:
             continue
         f = Frontier(np.array([[r, c]]), int(rng.integers(1, 80)), (r, c), (r, c), 0.0, (r, c), 0.0)
-        cand = _Candidate(f, (r - maps.r0, c - maps.c0), 0.0)
-        bound = ex._lower_bound(maps, cand)
-        if ex._evaluate(maps, pose, cand):
-            assert bound <= cand.cost + 1e-9
+        target = (r - maps.r0, c - maps.c0)
+        bound = lower_bound(ex.cfg, f, target, maps.robot, RES)
+        path = plan_cells(maps, maps.robot, target)
+        if path is not None:
+            pts = np.array([maps.to_world(*p) for p in path[:40]])
+            turn = initial_turn(pose, pts, ex.cfg.lookahead) if len(pts) > 1 else 0.0
+            cost = frontier_cost(ex.cfg, f, RES, path_length(path) * RES, turn)
+            assert bound <= cost + 1e-9
             checked += 1
     assert checked >= 10
 
@@ -645,17 +664,17 @@ def test_frontier_into_an_obstacle_interior_is_flagged() -> None:
     pose = pose_at(44, 44)
     ex._state = "plan"
     ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
-    maps = ex._prepare(pose)
+    maps = ex.nav.costmap.crop(pose)
     assert maps is not None
-    flags = ex._interior(maps, ex.last_frontiers)
+    flags = interior_flags(maps, ex.last_frontiers, ex.cfg)
     where = ["gap" if f.centroid[1] + maps.c0 > 60 else "hole" for f in ex.last_frontiers]
     assert dict(zip(where, flags, strict=True)) == {"hole": True, "gap": False}
     # a box too wide to be an obstacle's inside (a room seen through a door) is not flagged
     wide = make(interior_clearance=0.1)
-    wide._set_grid(grid)
-    maps = wide._prepare(pose)
+    wide.nav.costmap.update(grid)
+    maps = wide.nav.costmap.crop(pose)
     assert maps is not None
-    assert not any(wide._interior(maps, ex.last_frontiers))
+    assert not any(interior_flags(maps, ex.last_frontiers, wide.cfg))
 
 
 def test_unknown_sliver_between_free_cells_is_not_an_interior() -> None:
@@ -670,9 +689,9 @@ def test_unknown_sliver_between_free_cells_is_not_an_interior() -> None:
         ex = make(interior_share=share)
         ex._state = "plan"
         ex.step(Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM))
-        maps = ex._prepare(pose)
+        maps = ex.nav.costmap.crop(pose)
         assert maps is not None and len(ex.last_frontiers) == 1
-        assert ex._interior(maps, ex.last_frontiers) == [False]
+        assert interior_flags(maps, ex.last_frontiers, ex.cfg) == [False]
     # a slot between two walls, open at its end only, is the inside of an obstacle: flagged
     occ, free = room()
     occ[36:43, 30:33] = True
@@ -681,9 +700,9 @@ def test_unknown_sliver_between_free_cells_is_not_an_interior() -> None:
     ex = make()
     ex._state = "plan"
     ex.step(Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM))
-    maps = ex._prepare(pose)
+    maps = ex.nav.costmap.crop(pose)
     assert maps is not None and len(ex.last_frontiers) == 1
-    assert ex._interior(maps, ex.last_frontiers) == [True]
+    assert interior_flags(maps, ex.last_frontiers, ex.cfg) == [True]
 
 
 def test_interior_frontier_is_visited_only_after_real_ones() -> None:
@@ -697,8 +716,8 @@ def test_interior_frontier_is_visited_only_after_real_ones() -> None:
         ex = make(interior_penalty=penalty)
         ex._state = "plan"
         ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
-        assert ex._goal is not None
-        goals[penalty] = ex._goal.centroid[0]
+        assert ex.goals.goal is not None
+        goals[penalty] = ex.goals.goal.centroid[0]
     assert goals[FrontierConfig().interior_penalty] > 60 * RES  # the wall gap (x ~ 3.5 m)
     assert goals[1e-3] < 50 * RES  # the hole in the box (x ~ 2.25 m)
 
@@ -708,13 +727,15 @@ def test_back_off_ignores_obstacle_cells_under_the_base() -> None:
     obstacle: it does not stop a back-off; one just behind the base does."""
     occ, free = room()
     ex = make()
-    ex._set_grid(grid_msg(occ, free))
+    ex.nav.costmap.update(grid_msg(occ, free))
     pose = pose_at(40, 40)
-    assert ex._bump_marks is not None
-    ex._bump_marks[40, 37] = True  # 0.15 m behind the centre: under the base
-    assert ex._free_behind(pose, 0.15) == pytest.approx(0.15)
-    ex._bump_marks[40, 35] = True  # 0.25 m behind: just beyond the base's edge
-    assert ex._free_behind(pose, 0.15) < 0.1
+    assert ex.nav.costmap.bump_marks is not None
+    ex.nav.costmap.bump_marks[40, 37] = True  # 0.15 m behind the centre: under the base
+    assert free_behind(ex.nav.costmap, pose, 0.15, LimitsConfig().robot_radius) == pytest.approx(
+        0.15
+    )
+    ex.nav.costmap.bump_marks[40, 35] = True  # 0.25 m behind: just beyond the base's edge
+    assert free_behind(ex.nav.costmap, pose, 0.15, LimitsConfig().robot_radius) < 0.1
 
 
 def test_bump_marks_under_the_base_are_forgotten() -> None:
@@ -726,11 +747,11 @@ def test_bump_marks_under_the_base_are_forgotten() -> None:
     grid = grid_msg(occ, free)
     pose = pose_at(40, 40)
     ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
-    assert ex._bump_marks is not None
-    ex._bump_marks[40, 42] = True  # 0.1 m ahead: under the base
-    ex._bump_marks[40, 45] = True  # 0.25 m ahead: beyond the edge
+    assert ex.nav.costmap.bump_marks is not None
+    ex.nav.costmap.bump_marks[40, 42] = True  # 0.1 m ahead: under the base
+    ex.nav.costmap.bump_marks[40, 45] = True  # 0.25 m ahead: beyond the edge
     ex.step(Observation(0.1, None, (), odom(pose), grid, CAM))
-    assert not ex._bump_marks[40, 42] and ex._bump_marks[40, 45]
+    assert not ex.nav.costmap.bump_marks[40, 42] and ex.nav.costmap.bump_marks[40, 45]
 
 
 def test_held_bumper_turns_away_instead_of_driving_on() -> None:
@@ -739,20 +760,18 @@ def test_held_bumper_turns_away_instead_of_driving_on() -> None:
     the bumper lets go or contact_turn_timeout passes."""
     ex, grid, pose = navigating_in_gap_room()
     assert ex.state == "navigate"
-    free_cmd = ex._follow(pose)
+    follower, cm = ex.nav.follower, ex.nav.costmap
+    free_cmd = follower.command(pose, cm, {}, 1.0)
     assert free_cmd[0] > 0.0
     for bumper, sign in ((Bumper.LEFT, -1.0), (Bumper.RIGHT, 1.0)):
-        ex._held = {int(bumper): 0.0}
-        ex._now = 1.0
-        v, w = ex._follow(pose)
+        v, w = follower.command(pose, cm, {int(bumper): 0.0}, 1.0)
         assert v == 0.0 and w == pytest.approx(sign * LimitsConfig().max_angular)
-        ex._now = FrontierConfig().contact_turn_timeout + 0.1  # held too long: drive on
-        assert ex._follow(pose)[0] > 0.0
+        late = FrontierConfig().contact_turn_timeout + 0.1  # held too long: drive on
+        assert follower.command(pose, cm, {int(bumper): 0.0}, late)[0] > 0.0
     # the RELEASED event ends it
-    ex._held = {}
     press = (BumperEvent(Bumper.LEFT, BumperState.PRESSED, 0.1),)
     ex.step(Observation(5.0, None, press, odom(pose), grid, CAM))
-    assert ex._held == {int(Bumper.LEFT): 5.0}
+    assert ex.nav.held == {int(Bumper.LEFT): 5.0}
     release = (BumperEvent(Bumper.LEFT, BumperState.RELEASED, 0.1),)
     ex.step(Observation(5.1, None, release, odom(pose), grid, CAM))
-    assert ex._held == {}
+    assert ex.nav.held == {}

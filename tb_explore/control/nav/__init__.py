@@ -1,0 +1,60 @@
+"""Navigation (the move_base / nav2 half): costmap, global planner, path follower, recovery
+behaviours and the :class:`Navigator` that wires them for a strategy.
+
+``ctx.navigator()`` (on a :class:`~tb_explore.strategy.StrategyContext`) returns one bound to
+the run; ``Navigator(config)`` builds one from plain arguments.
+"""
+
+from tb_explore.control.nav.costmap import (
+    Costmap,
+    CostmapView,
+    InflationParams,
+    inflation_cost,
+)
+from tb_explore.control.nav.follower import (
+    FollowerParams,
+    PathFollower,
+    arc_blocked,
+    away_from_contact,
+    turn_rate,
+)
+from tb_explore.control.nav.navigator import FULL_TURN, STATUSES, Navigator
+from tb_explore.control.nav.planner import (
+    cells_length,
+    dense_path,
+    goal_cell,
+    plan_cells,
+    plan_to,
+)
+from tb_explore.control.nav.recovery import (
+    BackOff,
+    RecoveryParams,
+    StuckDetector,
+    Watchdog,
+    free_behind,
+)
+
+__all__ = [
+    "FULL_TURN",
+    "STATUSES",
+    "BackOff",
+    "Costmap",
+    "CostmapView",
+    "FollowerParams",
+    "InflationParams",
+    "Navigator",
+    "PathFollower",
+    "RecoveryParams",
+    "StuckDetector",
+    "Watchdog",
+    "arc_blocked",
+    "away_from_contact",
+    "cells_length",
+    "dense_path",
+    "free_behind",
+    "goal_cell",
+    "inflation_cost",
+    "plan_cells",
+    "plan_to",
+    "turn_rate",
+]

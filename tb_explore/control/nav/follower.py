@@ -1,0 +1,149 @@
+"""The path follower: pure pursuit, turning in place, an arc check and contact-aware turns.
+
+Poses and path points are in the map frame (x, y [m], yaw [rad] counter-clockwise,
+REP-103); commands are (v [m/s] forward, w [rad/s] counter-clockwise).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tb_explore.control.nav.costmap import Costmap
+from tb_explore.core.geometry import angle_diff
+from tb_explore.msgs import Bumper, Pose2D
+
+SEARCH_WINDOW = 40  # [points] of path ahead of the progress index searched for the closest
+MIN_APPROACH_SPEED = 0.08  # [m/s] the approach slow-down never goes below this
+APPROACH_GAIN = 0.8  # [1/s] speed = gain * remaining distance near the goal
+ARC_SAMPLES = 6  # points along the checked arc
+
+
+@dataclass(frozen=True)
+class FollowerParams:
+    """The follower's settings."""
+
+    max_linear: float = 0.25  # [m/s]
+    max_angular: float = math.pi / 6  # [rad/s]
+    robot_radius: float = 0.178  # [m]
+    lookahead: float = 0.35  # [m] pure-pursuit lookahead
+    turn_in_place: float = math.radians(60.0)  # [rad] heading error that turns in place
+    face_tolerance: float = math.radians(10.0)  # [rad] heading error the arc check ignores
+    contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
+    arc_check_time: float = 0.6  # [s] the followed arc is checked this far ahead (0: off)
+    arc_clearance: float = 0.02  # [m] gap to an obstacle the arc must keep
+
+
+def turn_rate(err: float, max_angular: float) -> float:
+    """Yaw rate [rad/s] that turns towards a heading error ``err`` [rad]: 2 err, capped."""
+    return float(np.clip(2.0 * err, -max_angular, max_angular))
+
+
+def arc_blocked(costmap: Costmap, pose: Pose2D, v: float, w: float, params: FollowerParams) -> bool:
+    """True if driving (v [m/s], w [rad/s]) for ``arc_check_time`` brings the robot's edge
+    within ``arc_clearance`` of an obstacle cell of the costmap, and closer than now."""
+    horizon = params.arc_check_time
+    if horizon <= 0.0 or v <= 0.0 or not costmap.ready:
+        return False
+    res = costmap.resolution
+    rad = params.robot_radius + 0.5 * res + params.arc_clearance  # [m] to cell centres
+    reach = rad + v * horizon + res
+    ox, oy = costmap.obstacle_centres(pose, int(math.ceil(reach / res)) + 1)
+    if ox.size == 0:
+        return False
+    now = float(np.hypot(ox - pose.x, oy - pose.y).min())
+    t = np.linspace(horizon / ARC_SAMPLES, horizon, ARC_SAMPLES)  # [s]
+    if abs(w) < 1e-6:
+        px = pose.x + v * t * math.cos(pose.theta)
+        py = pose.y + v * t * math.sin(pose.theta)
+    else:
+        th = pose.theta + w * t
+        px = pose.x + (v / w) * (np.sin(th) - math.sin(pose.theta))
+        py = pose.y - (v / w) * (np.cos(th) - math.cos(pose.theta))
+    ahead = float(np.hypot(ox[None, :] - px[:, None], oy[None, :] - py[:, None]).min())
+    return ahead < rad and ahead < now - 1e-3
+
+
+def away_from_contact(held: dict[int, float], alpha: float, max_angular: float) -> float:
+    """Turn rate [rad/s] away from the pressed bumpers ``held`` (bumper -> [s] pressed
+    since); towards the path (heading error ``alpha`` [rad]) when the contact is ahead or on
+    both sides."""
+    left = int(Bumper.LEFT) in held
+    right = int(Bumper.RIGHT) in held
+    if left != right:
+        return -max_angular if left else max_angular
+    return max_angular if alpha >= 0.0 else -max_angular
+
+
+class PathFollower:
+    """Pure pursuit along a dense world path (N, 2) [m] towards a target point [m].
+
+    The progress index moves to the closest path point in a window ahead; the carrot is the
+    first point at least ``lookahead`` away. A heading error above ``turn_in_place`` turns in
+    place; speed falls near the target; while a bumper stays pressed (up to
+    ``contact_turn_timeout``) it turns away from the contact instead of driving on; an arc
+    that would swing the base into an obstacle turns in place towards the path first.
+    """
+
+    def __init__(self, params: FollowerParams) -> None:
+        self.params = params
+        self.path = np.zeros((0, 2))  # [m] world points
+        self.target: tuple[float, float] = (0.0, 0.0)  # [m]
+        self.index = 0  # progress along the path
+
+    def set_path(self, path: np.ndarray, target: tuple[float, float]) -> None:
+        """Follow ``path`` (N, 2) [m] from its start towards ``target`` [m]."""
+        self.path = np.asarray(path, np.float64).reshape(-1, 2)
+        self.target = (float(target[0]), float(target[1]))
+        self.index = 0
+
+    def clear(self) -> None:
+        """Forget the path."""
+        self.path = np.zeros((0, 2))
+        self.index = 0
+
+    def ahead(self, n: int) -> np.ndarray:
+        """Every second one of the next ``n`` path points from the progress index."""
+        return self.path[self.index : self.index + n : 2]
+
+    def command(
+        self, pose: Pose2D, costmap: Costmap, held: dict[int, float], now: float
+    ) -> tuple[float, float]:
+        """This tick's (v [m/s], w [rad/s]); ``held``: bumpers pressed now -> [s] since when;
+        ``now`` [s]: this tick's stamp. (0, 0) without a path."""
+        p = self.params
+        pts = self.path
+        if len(pts) == 0:
+            return 0.0, 0.0
+        lo = self.index
+        hi = min(len(pts), lo + SEARCH_WINDOW)
+        d = np.hypot(pts[lo:hi, 0] - pose.x, pts[lo:hi, 1] - pose.y)
+        self.index = lo + int(np.argmin(d))
+        ahead = np.hypot(pts[self.index :, 0] - pose.x, pts[self.index :, 1] - pose.y)
+        beyond = np.flatnonzero(ahead >= p.lookahead)
+        j = self.index + int(beyond[0]) if beyond.size else len(pts) - 1
+        tx, ty = pts[j]
+        alpha = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
+        if abs(alpha) > p.turn_in_place:
+            return 0.0, turn_rate(alpha, p.max_angular)
+        dist_l = max(math.hypot(tx - pose.x, ty - pose.y), 1e-3)
+        curvature = 2.0 * math.sin(alpha) / dist_l  # [1/m]
+        remaining = math.hypot(self.target[0] - pose.x, self.target[1] - pose.y)
+        v = p.max_linear * max(math.cos(alpha), 0.0)
+        v = min(v, max(MIN_APPROACH_SPEED, APPROACH_GAIN * remaining))
+        w = curvature * v
+        if abs(w) > p.max_angular:
+            v *= p.max_angular / abs(w)
+            w = math.copysign(p.max_angular, w)
+        if v > 0.0 and held and now - min(held.values()) < p.contact_turn_timeout:
+            # A bumper is still pressed (no room to back off): driving on would push the
+            # obstacle, the wheels slip and odometry drifts. Turn in place away from the
+            # contact until it lets go.
+            return 0.0, away_from_contact(held, alpha, p.max_angular)
+        if abs(alpha) > p.face_tolerance and arc_blocked(costmap, pose, v, w, p):
+            # The arc would swing the base into an obstacle (pure pursuit cuts corners):
+            # turn in place towards the path first (a round base turns freely).
+            return 0.0, turn_rate(alpha, p.max_angular)
+        return v, w

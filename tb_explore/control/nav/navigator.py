@@ -1,0 +1,450 @@
+"""The Navigator: drive the robot to a point of the map, as move_base / nav2 does.
+
+A strategy asks ``go_to(x, y)`` and calls ``step(obs)`` every control tick; the navigator
+keeps the costmap, plans with A*, follows the plan with pure pursuit, backs off after bumps,
+recovers when stuck, replans when the map blocks the path (and every ``replan_period``), and
+ends with ``status`` ``arrived`` or ``failed`` (``reason`` says why). Its settings are the
+frontier strategy's (``config.frontier``: costmap, follower and recovery keys; ``config.limits``
+for the speeds and the robot's radius; ``config.mapper`` for the occupancy thresholds).
+
+Frames and units (REP-103): every point and pose is in the map (world) frame, x, y [m], yaw
+[rad] counter-clockwise from +x; commands are v [m/s] forward and w [rad/s] counter-clockwise.
+Timers run on the observations' simulated stamps [s].
+
+The lower-level calls (``observe``, ``command``, ``emit``, ``follow_path``, ``spin``,
+``face``, ``recover``, ``path_blocked``) let a strategy with its own goal logic (the frontier
+strategy) use the same costmap, planner, follower and recovery behaviours tick by tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from tb_explore.config import Config
+from tb_explore.control.base import Observation
+from tb_explore.control.nav.costmap import Costmap, InflationParams
+from tb_explore.control.nav.follower import FollowerParams, PathFollower, turn_rate
+from tb_explore.control.nav.planner import plan_to
+from tb_explore.control.nav.recovery import BackOff, RecoveryParams, StuckDetector, Watchdog
+from tb_explore.core.geometry import angle_diff
+from tb_explore.core.planning import load_compiled_kernels
+from tb_explore.msgs import BumperState, Pose2D, Twist
+
+if TYPE_CHECKING:
+    from tb_explore.strategy import StrategyContext
+
+log = logging.getLogger(__name__)
+
+STATUSES = ("idle", "active", "arrived", "failed")
+FULL_TURN = 2.0 * math.pi - 0.05  # [rad] a spin this far counts as a full turn
+MOVING_MODES = ("navigate", "face", "turn", "spin")  # modes the stuck detector watches
+PROGRESS_DISTANCE = 0.1  # [m] a plan this much shorter than the best so far is progress
+PROGRESS_CELLS = 20  # newly known map cells that count as progress
+
+
+class Navigator:
+    """Plan and drive to goals on the robot's own map (see the module docstring).
+
+    ``config``: the run's configuration (default ``Config()``); ``rng``: the random source of
+    the recovery turns (default: seeded with 0).
+    """
+
+    def __init__(self, config: Config | None = None, *, rng: np.random.Generator | None = None):
+        cfg = config or Config()
+        fc, lim = cfg.frontier, cfg.limits
+        self.config = cfg
+        self.limits = lim
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        load_compiled_kernels()
+        self.costmap = Costmap(
+            occupied_threshold=cfg.mapper.occupied_threshold,
+            free_threshold=cfg.mapper.free_threshold,
+            obstacle_memory=fc.obstacle_memory,
+            bump_halfwidth=fc.bump_mark_halfwidth,
+            bump_depth=fc.bump_mark_depth,
+            inflation=InflationParams(
+                robot_radius=lim.robot_radius,
+                lethal_padding=fc.lethal_padding,
+                inflation_margin=fc.inflation_margin,
+                wall_falloff=fc.wall_falloff,
+                unknown_cost=fc.unknown_cost,
+            ),
+        )
+        self.follower = PathFollower(
+            FollowerParams(
+                max_linear=lim.max_linear,
+                max_angular=lim.max_angular,
+                robot_radius=lim.robot_radius,
+                lookahead=fc.lookahead,
+                turn_in_place=math.radians(fc.turn_in_place_deg),
+                face_tolerance=math.radians(fc.face_tolerance_deg),
+                contact_turn_timeout=fc.contact_turn_timeout,
+                arc_check_time=fc.arc_check_time,
+                arc_clearance=fc.arc_clearance,
+            )
+        )
+        rp = RecoveryParams(
+            robot_radius=lim.robot_radius,
+            max_angular=lim.max_angular,
+            backoff_distance=fc.backoff_distance,
+            backoff_speed=fc.backoff_speed,
+            backoff_timeout=fc.backoff_timeout,
+            bump_turn=math.radians(fc.bump_turn_deg),
+            recovery_turn=math.radians(fc.recovery_turn_deg),
+            stuck_timeout=fc.stuck_timeout,
+            stuck_distance=fc.stuck_distance,
+            stuck_rotation=fc.stuck_rotation,
+            watchdog_timeout=fc.watchdog_timeout,
+            watchdog_distance=fc.watchdog_distance,
+        )
+        self.recovery = BackOff(rp)
+        self.stuck = StuckDetector(rp)
+        self.watchdog = Watchdog(rp)
+        self.goal_tolerance = fc.goal_tolerance  # [m] go_to arrives this close
+        self.yaw_tolerance = math.radians(fc.face_tolerance_deg)  # [rad] facing this well
+        self.replan_period = fc.replan_period  # [s] go_to replans this often
+        self.no_progress_timeout = fc.no_progress_timeout  # [s] go_to fails after this
+        self.path_check_distance = fc.path_check_distance  # [m] see path_blocked
+        self._task = ""  # "", "goto", "path", "spin", "face", "heading"
+        self._status = "idle"
+        self._reason: str | None = None
+        self._pose = Pose2D()
+        self._now = 0.0  # [s] the latest observation's stamp
+        self._held: dict[int, float] = {}  # bumpers pressed now -> [s] when pressed
+        self._last_cmd = (0.0, 0.0)
+        self._event: str | None = None
+        # task data
+        self._goal = (0.0, 0.0)  # [m] go_to / follow_path target
+        self._yaw: float | None = None  # [rad] go_to's final heading
+        self._tolerance: float | None = None  # [m] follow_path's arrival distance
+        self._spin_angle: float | None = None  # [rad] spin's total turn (None: endless)
+        self._spin_rate = 0.0  # [rad/s]
+        self._spun = 0.0  # [rad]
+        self._spin_last_yaw = 0.0  # [rad]
+        self._face_point = (0.0, 0.0)  # [m]
+        self._face_since = 0.0  # [s]
+        self._face_timeout = 0.0  # [s]
+        self._face_tol = 0.0  # [rad]
+        # go_to's plan bookkeeping
+        self._replan_due = False
+        self._next_plan: float | None = None  # [s]
+        self._since: float | None = None  # [s] when progress was last made
+        self._best_remaining = math.inf  # [m]
+        self._known_at_progress = 0
+
+    @classmethod
+    def from_context(cls, ctx: StrategyContext) -> Navigator:
+        """A navigator bound to a run: its configuration and its random source."""
+        return cls(ctx.config, rng=ctx.rng)
+
+    # ----------------------------------------------------------------- state
+    @property
+    def status(self) -> str:
+        """``idle`` (no task yet or cancelled), ``active`` (a task under way), ``arrived``
+        (the last task completed) or ``failed`` (see ``reason``)."""
+        return self._status
+
+    @property
+    def reason(self) -> str | None:
+        """Why the last task failed (e.g. ``"no path"``, ``"no progress"``); None otherwise."""
+        return self._reason
+
+    @property
+    def path(self) -> np.ndarray:
+        """The plan being followed: world points (N, 2) [m] (x, y, map frame); (0, 2) when
+        there is none."""
+        if self._task in ("goto", "path") and len(self.follower.path):
+            return self.follower.path.copy()
+        return np.zeros((0, 2))
+
+    @property
+    def goal(self) -> tuple[float, float] | None:
+        """The current go_to / follow_path target x, y [m]; None without one."""
+        return self._goal if self._task in ("goto", "path") else None
+
+    @property
+    def mode(self) -> str:
+        """What the robot is doing: ``idle``, ``navigate``, ``spin``, ``face``, ``turn``,
+        ``backoff`` (after a bump), ``recover`` (after stuck / watchdog / a request)."""
+        if self.recovery.active:
+            return self.recovery.phase
+        return {"": "idle", "goto": "navigate", "path": "navigate", "heading": "turn"}.get(
+            self._task, self._task
+        )
+
+    @property
+    def recovering(self) -> bool:
+        """True while a back-off or a recovery (and its turn) is under way."""
+        return self.recovery.active
+
+    @property
+    def spun(self) -> float:
+        """[rad] how far the current spin has turned (always >= 0)."""
+        return self._spun
+
+    @property
+    def held(self) -> dict[int, float]:
+        """The bumpers pressed now (``Bumper`` value -> [s] stamp of the press)."""
+        return dict(self._held)
+
+    @property
+    def event(self) -> str | None:
+        """What the latest ``observe`` reacted to: ``"bump"``, ``"stuck"``, ``"watchdog"``
+        or None."""
+        return self._event
+
+    # ----------------------------------------------------------------- tasks
+    def go_to(
+        self, x: float, y: float, yaw: float | None = None, *, path: np.ndarray | None = None
+    ) -> None:
+        """Drive to world point x, y [m], then turn to ``yaw`` [rad] if given.
+
+        ``path``: world points (N, 2) [m] already planned to it (used until the first
+        replan); otherwise the next ``step`` plans. Replaces any current task.
+        """
+        self._start_task("goto")
+        self._goal = (float(x), float(y))
+        self._yaw = None if yaw is None else float(yaw)
+        self._since = None
+        self._best_remaining = math.inf
+        self._next_plan = None
+        if path is not None and len(path):
+            self.follower.set_path(np.asarray(path, np.float64), self._goal)
+            self._replan_due = False
+        else:
+            self._replan_due = True
+
+    def follow_path(
+        self,
+        path: np.ndarray,
+        target: tuple[float, float] | None = None,
+        *,
+        tolerance: float | None = None,
+    ) -> None:
+        """Follow a path planned elsewhere, world points (N, 2) [m], without replanning it.
+
+        ``target`` [m] (default: the last point) slows the approach; within ``tolerance``
+        [m] of it the task is ``arrived`` (None: never, the caller decides). The caller
+        replans (see ``path_blocked``). Replaces any current task.
+        """
+        pts = np.asarray(path, np.float64).reshape(-1, 2)
+        end = target if target is not None else (tuple(pts[-1]) if len(pts) else self._goal)
+        self._start_task("path")
+        self._goal = (float(end[0]), float(end[1]))
+        self._tolerance = tolerance
+        self.follower.set_path(pts, self._goal)
+
+    def spin(self, angle: float | None = FULL_TURN) -> None:
+        """Turn in place at the yaw-rate cap by ``angle`` [rad] (counter-clockwise when
+        positive); None turns counter-clockwise until another task replaces it."""
+        self._start_task("spin")
+        self._spin_angle = None if angle is None else abs(float(angle))
+        self._spin_rate = math.copysign(self.limits.max_angular, 1.0 if angle is None else angle)
+        self._spun = 0.0
+        self._spin_last_yaw = self._pose.theta
+
+    def face(
+        self, x: float, y: float, tolerance: float | None = None, timeout: float | None = None
+    ) -> None:
+        """Turn in place towards world point x, y [m] until the heading error is within
+        ``tolerance`` [rad] (default ``face_tolerance_deg``) or ``timeout`` [s] passed
+        (default: half a turn's time plus 3 s)."""
+        self._start_task("face")
+        self._face_point = (float(x), float(y))
+        self._face_tol = self.yaw_tolerance if tolerance is None else float(tolerance)
+        self._face_timeout = (
+            math.pi / self.limits.max_angular + 3.0 if timeout is None else float(timeout)
+        )
+        self._face_since = self._now
+
+    def cancel(self) -> None:
+        """Drop the task and any recovery: status ``idle``, commands stop."""
+        self._task = ""
+        self._status = "idle"
+        self._reason = None
+        self.follower.clear()
+        self.recovery.cancel()
+
+    def recover(self, why: str = "requested") -> None:
+        """Start a recovery now (back off, then turn to a random side); ``why`` is logged."""
+        log.debug("recovery (%s) at (%.2f, %.2f)", why, self._pose.x, self._pose.y)
+        self.recovery.recover(self.costmap, self._now, self._pose, self.rng)
+        self.watchdog.reset()
+        self.stuck.reset()
+
+    def path_blocked(self) -> bool:
+        """True if an occupied cell of the latest map lies within the robot's radius of the
+        path ahead: every second point of the next ``path_check_distance / resolution``
+        points of the dense path (about half a cell apart: about half that distance)."""
+        if not self.costmap.ready or self._task not in ("goto", "path"):
+            return False
+        n = int(self.path_check_distance / self.costmap.resolution)
+        return self.costmap.path_blocked(self.follower.ahead(n), self.limits.robot_radius)
+
+    # ----------------------------------------------------------------- the tick
+    def step(self, obs: Observation) -> Twist:
+        """Observe, then this tick's command for the task, capped to the speed limits."""
+        self.observe(obs)
+        v, w = self.command()
+        return self.emit(v, w)
+
+    def observe(self, obs: Observation) -> str | None:
+        """Take this tick's observation: the map into the costmap, bumper events (marks,
+        contacts), then the reactions: a new bump starts a back-off (unless one is under
+        way), else being stuck or the watchdog starts a recovery. Returns the reaction
+        (``"bump"``, ``"stuck"``, ``"watchdog"``) or None."""
+        self._now = obs.stamp
+        pose = obs.odom.pose2d
+        self._pose = pose
+        if obs.grid is not None:
+            self.costmap.update(obs.grid)
+        pressed = [e for e in obs.bumper_events if e.state == BumperState.PRESSED]
+        for event in obs.bumper_events:
+            if event.state == BumperState.PRESSED:
+                self._held.setdefault(int(event.bumper), obs.stamp)
+            else:
+                self._held.pop(int(event.bumper), None)
+        radius = self.limits.robot_radius
+        self.costmap.clear_under(pose, radius)
+        for event in pressed:
+            self.costmap.mark_bump(pose, event, radius)
+        mode = self.mode
+        self._event = None
+        if pressed and mode not in ("backoff", "recover"):
+            log.debug("bump at (%.2f, %.2f): backing off", pose.x, pose.y)
+            self.recovery.after_bump(self.costmap, obs.stamp, pose, pressed[-1].bumper, self.rng)
+            self.stuck.reset()
+            self._event = "bump"
+        elif self.stuck.check(obs.stamp, pose, mode in MOVING_MODES, self._last_cmd):
+            self.recover("stuck")
+            self._event = "stuck"
+        elif self._watchdog_fires(mode):
+            self.recover("watchdog: no motion, no new map")
+            self._event = "watchdog"
+        return self._event
+
+    def command(self) -> tuple[float, float]:
+        """This tick's (v [m/s], w [rad/s]) for the recovery under way or the task, from the
+        latest ``observe``. When a behaviour ends in this call (a recovery, a spin, a face
+        turn, an arrival, a failure) it returns (0, 0) and ``status`` / ``recovering`` say
+        so; the caller may give a new task and call again in the same tick. A go_to resumes
+        by itself after a recovery (replanning)."""
+        pose = self._pose
+        if self.recovery.active:
+            cmd = self.recovery.command(self._now, pose)
+            if cmd is not None:
+                return cmd
+            self.stuck.reset()
+            if self._task != "goto":
+                return 0.0, 0.0
+            self._replan_due = True
+        task = self._task
+        if task == "spin":
+            self._spun += abs(angle_diff(pose.theta, self._spin_last_yaw))
+            self._spin_last_yaw = pose.theta
+            if self._spin_angle is not None and self._spun >= self._spin_angle:
+                return self._end("arrived")
+            return 0.0, self._spin_rate
+        if task == "face":
+            fx, fy = self._face_point
+            err = angle_diff(math.atan2(fy - pose.y, fx - pose.x), pose.theta)
+            if abs(err) <= self._face_tol or self._now - self._face_since > self._face_timeout:
+                return self._end("arrived")
+            return 0.0, turn_rate(err, self.limits.max_angular)
+        if task == "path":
+            dist = math.hypot(self._goal[0] - pose.x, self._goal[1] - pose.y)
+            if self._tolerance is not None and dist <= self._tolerance:
+                return self._end("arrived")
+            return self.follower.command(pose, self.costmap, self._held, self._now)
+        if task == "goto":
+            return self._goto_command(pose)
+        if task == "heading":
+            assert self._yaw is not None
+            err = angle_diff(self._yaw, pose.theta)
+            if abs(err) <= self.yaw_tolerance:
+                return self._end("arrived")
+            return 0.0, turn_rate(err, self.limits.max_angular)
+        return 0.0, 0.0
+
+    def emit(self, v: float, w: float) -> Twist:
+        """Clip a command to the speed caps, remember it (the stuck detector compares the
+        odometry with what was commanded) and return it as a Twist. ``step`` does this; a
+        strategy that mixes its own commands with ``command``'s calls it once per tick."""
+        v = float(np.clip(v, -self.limits.max_linear, self.limits.max_linear))
+        w = float(np.clip(w, -self.limits.max_angular, self.limits.max_angular))
+        self._last_cmd = (v, w)
+        return Twist.from_vw(v, w)
+
+    # ----------------------------------------------------------------- internals
+    def _start_task(self, task: str) -> None:
+        self._task = task
+        self._status = "active"
+        self._reason = None
+
+    def _end(self, status: str, reason: str | None = None) -> tuple[float, float]:
+        self._task = ""
+        self._status = status
+        self._reason = reason
+        self.follower.clear()
+        if reason:
+            log.debug("navigation failed: %s", reason)
+        return 0.0, 0.0
+
+    def _watchdog_fires(self, mode: str) -> bool:
+        if not self.costmap.ready or mode in ("backoff", "recover"):
+            return False
+        if mode == "idle":  # standing still on purpose is no lack of progress
+            self.watchdog.reset(self._now, self._pose, self.costmap.known_cells())
+            return False
+        return self.watchdog.check(self._now, self._pose, self.costmap.known_cells())
+
+    def _goto_command(self, pose: Pose2D) -> tuple[float, float]:
+        now = self._now
+        if self._since is None:
+            self._since = now
+            self._known_at_progress = self.costmap.known_cells()
+        if self._next_plan is None:
+            self._next_plan = now + self.replan_period
+        replan = self._replan_due or now >= self._next_plan or self.path_blocked()
+        if replan and not self._plan(pose):
+            return 0.0, 0.0
+        if now - self._since > self.no_progress_timeout:
+            return self._end("failed", "no progress")
+        gx, gy = self._goal
+        if math.hypot(gx - pose.x, gy - pose.y) <= self.goal_tolerance:
+            if self._yaw is None:
+                return self._end("arrived")
+            self._task = "heading"
+            self.follower.clear()
+            return self.command()
+        return self.follower.command(pose, self.costmap, self._held, now)
+
+    def _plan(self, pose: Pose2D) -> bool:
+        """Replan the go_to; False if it failed (status set) or there is no map yet."""
+        now = self._now
+        self._replan_due = False
+        self._next_plan = now + self.replan_period
+        view = self.costmap.crop(pose, include=(self._goal,))
+        if view is None:  # no map yet: wait (the progress timer runs)
+            if self._since is not None and now - self._since > self.no_progress_timeout:
+                self._end("failed", "no map")
+            return False
+        path, why = plan_to(view, self._goal[0], self._goal[1], self.goal_tolerance)
+        if why:
+            self._end("failed", why)
+            return False
+        self.follower.set_path(path, self._goal)
+        remaining = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
+        known = self.costmap.known_cells()
+        if (
+            remaining < self._best_remaining - PROGRESS_DISTANCE
+            or known > self._known_at_progress + PROGRESS_CELLS
+        ):
+            self._since = now
+            self._known_at_progress = known
+        self._best_remaining = min(self._best_remaining, remaining)
+        return True

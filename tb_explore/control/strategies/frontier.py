@@ -1,0 +1,230 @@
+"""Frontier exploration: explore_lite's goal choice driving the public Navigator.
+
+A short state machine over :class:`~tb_explore.control.explore.FrontierGoals` (which frontier
+to go to) and :class:`~tb_explore.control.nav.Navigator` (costmap, planner, path follower,
+recovery):
+
+- ``start``: a full spin in place (the camera sees only 60 deg);
+- every ``replan_period`` (and whenever the map blocks the path ahead) choose a goal and hand
+  its A* path to the navigator (``navigate``); a goal without progress for
+  ``no_progress_timeout``, or hit by ``max_bumps_per_goal`` bumps, is blacklisted;
+- on arrival turn to ``face`` the frontier, then ``spin`` a full turn where much around the
+  robot is still unknown;
+- with no frontier left, a confirmation ``spin``: replan every period, leave for a frontier
+  seen in two replans in a row, be ``done`` when a whole turn found none;
+- bumps, being stuck and the watchdog are the navigator's (``backoff``, ``recover`` and the
+  ``turn`` after them); after each the goal is chosen afresh.
+
+Deterministic given the context's rng; all timers run on ``obs.stamp``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import TYPE_CHECKING
+
+from tb_explore.control.base import Observation
+from tb_explore.control.explore import BLOCKED, NONE, OK, UNPLANNABLE, FrontierGoals
+from tb_explore.control.nav import FULL_TURN, Navigator
+from tb_explore.core.frontier import Frontier
+from tb_explore.msgs import Pose2D, Twist
+
+if TYPE_CHECKING:
+    from tb_explore.strategy import StrategyContext
+
+log = logging.getLogger(__name__)
+
+NOMAP = "nomap"  # a choice without a map yet
+FACE_MIN_DISTANCE = 0.15  # [m] a frontier centroid nearer than this is not faced
+SPIN_MIN_DISTANCE = 1.0  # [m] from the last spin's place for another opportunistic spin
+
+
+class FrontierExplorer:
+    """Frontier exploration strategy (see the module docstring); built from a
+    :class:`~tb_explore.strategy.StrategyContext`."""
+
+    name = "frontier"
+
+    def __init__(self, ctx: StrategyContext) -> None:
+        self.cfg = ctx.config.frontier
+        self.limits = ctx.limits
+        self.nav = Navigator.from_context(ctx)
+        self.goals = FrontierGoals(self.cfg, self.nav.costmap)
+        self._state = "start"
+        self._done = False
+        self.done_time: float | None = None
+        self._next_plan = -math.inf  # [s]
+        self._spin_kind = ""  # "initial", "confirm" or "look"
+        self._confirm_seen: tuple[float, float] | None = None  # [m] frontier centroid
+        self._last_spin: tuple[float, float, float] | None = None  # stamp [s], x, y [m]
+
+    # ----------------------------------------------------------------- protocol
+    @property
+    def state(self) -> str:
+        """What the strategy is doing: start, spin, navigate, face, backoff, recover, turn,
+        done."""
+        if not self._done and self.nav.recovering:
+            return self.nav.mode
+        return self._state
+
+    @property
+    def done(self) -> bool:
+        """True once no reachable frontier is left (after a confirmation spin)."""
+        return self._done
+
+    @property
+    def last_frontiers(self) -> list[Frontier]:
+        """The frontiers of the latest goal choice (for inspection and plots)."""
+        return self.goals.last_frontiers
+
+    def step(self, obs: Observation) -> Twist:
+        """This tick's velocity command."""
+        if self._done:
+            return Twist()
+        event = self.nav.observe(obs)
+        goal = self.goals.goal
+        if event == "bump" and goal is not None:
+            goal.bumps += 1
+            if goal.bumps >= self.cfg.max_bumps_per_goal:
+                self.goals.blacklist_goal(obs.stamp, "too many bumps")
+        elif event in ("stuck", "watchdog"):
+            self.goals.blacklist_goal(obs.stamp, event)
+        v, w = self._dispatch(obs, obs.odom.pose2d)
+        return self.nav.emit(v, w)
+
+    # ----------------------------------------------------------------- states
+    def _dispatch(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
+        if self.nav.recovering:
+            cmd = self.nav.command()
+            return cmd if self.nav.recovering else self._replan_and_go(obs, pose)
+        if self._state == "start":
+            self._start_spin("initial")
+        if self._state == "spin":
+            return self._do_spin(obs, pose)
+        if self._state == "face":
+            return self._do_face(obs, pose)
+        if self._state == "navigate":
+            return self._do_navigate(obs, pose)
+        return self._replan_and_go(obs, pose)
+
+    def _replan(self, obs: Observation, pose: Pose2D, force: bool) -> str:
+        """Choose the goal now: ``ok``, ``none``, ``blocked``, ``unplannable`` or ``nomap``."""
+        self._next_plan = obs.stamp + self.cfg.replan_period
+        view = self.nav.costmap.crop(pose)
+        if view is None:
+            return NOMAP
+        return self.goals.choose(view, pose, obs.stamp, force)
+
+    def _replan_and_go(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
+        return self._handle(self._replan(obs, pose, force=True), obs.stamp)
+
+    def _handle(self, status: str, stamp: float) -> tuple[float, float]:
+        """Act on a choice: ok: follow the goal's path; blocked / unplannable: recovery;
+        nomap: look around; none (no frontier reachable): the confirmation spin."""
+        if status == OK:
+            goal = self.goals.goal
+            assert goal is not None
+            self._state = "navigate"
+            self.nav.follow_path(goal.path, goal.target)
+            return self.nav.command()
+        if status in (BLOCKED, UNPLANNABLE):
+            self.goals.blacklist_goal(stamp, status)
+            self.nav.recover(status)
+            return 0.0, 0.0
+        self._start_spin("look" if status == NOMAP else "confirm")
+        return 0.0, self.limits.max_angular
+
+    def _start_spin(self, kind: str) -> None:
+        self._state = "spin"
+        self._spin_kind = kind
+        self.nav.spin(None if kind == "confirm" else FULL_TURN)
+
+    def _do_spin(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
+        cmd = self.nav.command()
+        if self._spin_kind == "confirm":
+            return self._confirm_step(obs, pose, self.nav.spun >= FULL_TURN)
+        if self.nav.status == "arrived":
+            self._last_spin = (obs.stamp, pose.x, pose.y)
+            return self._replan_and_go(obs, pose)
+        return cmd
+
+    def _confirm_step(self, obs: Observation, pose: Pose2D, complete: bool) -> tuple[float, float]:
+        """One tick of the confirmation spin (no frontier was left): replan every period;
+        leave for a frontier found in two replans in a row (a single sighting is usually a
+        few wall cells flickering between free and occupied as the scans graze them), be
+        done when a whole turn found none."""
+        if obs.stamp < self._next_plan:
+            return 0.0, self.limits.max_angular
+        status = self._replan(obs, pose, force=True)
+        goal = self.goals.goal
+        seen = goal.centroid if status == OK and goal is not None else None
+        previous, self._confirm_seen = self._confirm_seen, seen
+        repeated = (
+            seen is not None
+            and previous is not None
+            and math.hypot(seen[0] - previous[0], seen[1] - previous[1])
+            <= self.cfg.blacklist_radius
+        )
+        if status == OK and repeated:
+            return self._handle(status, obs.stamp)
+        if complete and status == NONE:
+            self._last_spin = (obs.stamp, pose.x, pose.y)
+            self._done = True
+            self._state = "done"
+            self.done_time = float(obs.stamp)
+            self.goals.goal = None
+            log.info("exploration done at t=%.1f s", obs.stamp)
+            return 0.0, 0.0
+        if complete and status not in (OK, NOMAP):  # blocked, unplannable: recover
+            return self._handle(status, obs.stamp)
+        # turning on: the spin is not complete, there is no map yet, or a frontier was seen
+        # once (the next replan, one period later, decides)
+        return 0.0, self.limits.max_angular
+
+    def _do_navigate(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
+        goal = self.goals.goal
+        if goal is None:
+            return self._replan_and_go(obs, pose)
+        if obs.stamp >= self._next_plan or self.nav.path_blocked():
+            status = self._replan(obs, pose, force=False)
+            if status != OK:
+                return self._handle(status, obs.stamp)
+            goal = self.goals.goal
+            assert goal is not None
+            self.nav.follow_path(goal.path, goal.target)
+        if obs.stamp - goal.since > self.cfg.no_progress_timeout:
+            self.goals.blacklist_goal(obs.stamp, "no progress")
+            return self._replan_and_go(obs, pose)
+        if math.hypot(goal.target[0] - pose.x, goal.target[1] - pose.y) <= self.cfg.goal_tolerance:
+            return self._arrive(obs, pose)
+        return self.nav.command()
+
+    def _arrive(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
+        centroid = self.goals.arrived(obs.stamp)
+        self._state = "face"
+        if math.hypot(centroid[0] - pose.x, centroid[1] - pose.y) < FACE_MIN_DISTANCE:
+            # The frontier is around the robot, not ahead: no direction to face.
+            return self._replan_and_go(obs, pose)
+        self.nav.face(centroid[0], centroid[1])
+        return self._do_face(obs, pose)
+
+    def _do_face(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
+        cmd = self.nav.command()
+        if self.nav.status != "arrived":
+            return cmd
+        if self._spin_pays(obs.stamp, pose):
+            self._start_spin("look")
+            return self._do_spin(obs, pose)
+        return self._replan_and_go(obs, pose)
+
+    def _spin_pays(self, stamp: float, pose: Pose2D) -> bool:
+        """A full turn pays where much around the robot is still unknown."""
+        last = self._last_spin
+        if last is not None and (
+            stamp - last[0] < self.cfg.spin_min_interval
+            or math.hypot(pose.x - last[1], pose.y - last[2]) < SPIN_MIN_DISTANCE
+        ):
+            return False
+        share = self.nav.costmap.unknown_share(pose.x, pose.y, self.cfg.spin_radius)
+        return self.nav.costmap.ready and share > self.cfg.spin_unknown_fraction

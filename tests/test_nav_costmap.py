@@ -1,0 +1,155 @@
+"""The navigation costmap's layers on hand-drawn grids, through its public functions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tb_explore.control.nav import Costmap, InflationParams, inflation_cost
+from tb_explore.msgs import (
+    Bumper,
+    BumperEvent,
+    BumperState,
+    Header,
+    MapMetaData,
+    OccupancyGrid,
+    Pose2D,
+)
+
+
+def grid_of(data: np.ndarray, res: float = 0.05, origin=(0.0, 0.0)) -> OccupancyGrid:
+    h, w = data.shape
+    info = MapMetaData(res, w, h, Pose2D(origin[0], origin[1], 0.0))
+    return OccupancyGrid(Header(), info, np.asarray(data, np.int8))
+
+
+def room(n: int = 40) -> np.ndarray:
+    """A known n x n room: walls (100) on the border, free (0) inside."""
+    data = np.zeros((n, n), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    return data
+
+
+def test_thresholds_come_from_the_mapper_probabilities() -> None:
+    """Occupied at >= 100 * occupied_threshold, free below 100 * free_threshold."""
+    data = np.full((10, 10), 50, np.int8)
+    data[5, 5] = 64
+    data[5, 6] = 65
+    data[2, 2] = 19
+    data[2, 3] = 20
+    for occ_thr, free_thr, occupied, free in (
+        (0.65, 0.196, {(5, 6)}, {(2, 2)}),
+        (0.60, 0.25, {(5, 5), (5, 6)}, {(2, 2), (2, 3)}),
+    ):
+        cm = Costmap(occupied_threshold=occ_thr, free_threshold=free_thr)
+        cm.update(grid_of(data))
+        view = cm.crop(Pose2D(0.25, 0.25, 0.0))
+        assert view is not None
+        assert set(zip(*np.nonzero(view.obstacles), strict=True)) == occupied
+        assert set(zip(*np.nonzero(view.free), strict=True)) == free
+
+
+def test_obstacle_memory_keeps_a_wall_that_turns_unknown() -> None:
+    """A cell once occupied stays an obstacle while unknown, is forgotten once clearly free."""
+    cm = Costmap(obstacle_memory=1.0)
+    data = room()
+    cm.update(grid_of(data))
+    data2 = data.copy()
+    data2[0, 10] = -1  # the wall cell is no longer seen
+    data2[0, 11] = 0  # and this one reads free
+    cm.update(grid_of(data2))
+    assert cm.memory is not None
+    assert cm.memory[0, 10] and not cm.memory[0, 11]
+
+
+def test_cell_world_round_trip_uses_the_grid_resolution_and_origin() -> None:
+    """cell() and world() follow the grid's own resolution and origin (not 0.05 m)."""
+    cm = Costmap()
+    cm.update(grid_of(room(), res=0.1, origin=(-2.0, 1.0)))
+    assert cm.cell(-2.0 + 0.35, 1.0 + 0.72) == (7, 3)
+    assert cm.world(7, 3) == pytest.approx((-2.0 + 0.35, 1.0 + 0.75))
+
+
+def test_inflation_is_lethal_within_the_padded_radius() -> None:
+    """Lethal closer than radius + padding to an obstacle, finite beyond, cheapest far away."""
+    obstacles = np.zeros((41, 41), bool)
+    obstacles[20, 20] = True
+    params = InflationParams(robot_radius=0.2, lethal_padding=0.05, inflation_margin=0.1)
+    cost = inflation_cost(obstacles, np.zeros_like(obstacles), 0.05, params)
+    assert math.isinf(cost[20, 24])  # 0.20 m
+    assert math.isfinite(cost[20, 25])  # 0.25 m: the lethal zone ends
+    assert cost[20, 26] > cost[20, 40] == 1.0
+
+
+def test_cost_rule_is_replaceable() -> None:
+    """Costmap.cost_rule decides the crop's cost (the one place inflation is defined)."""
+    cm = Costmap()
+    cm.cost_rule = lambda obstacles, unknown, res, params: np.where(obstacles, np.inf, 7.0)
+    cm.update(grid_of(room()))
+    view = cm.crop(Pose2D(1.0, 1.0, 0.0))
+    assert view is not None
+    assert set(np.unique(view.cost[view.free])) == {7.0}
+
+
+def test_bump_mark_is_a_short_wall_ahead_and_is_cleared_under_the_base() -> None:
+    """A centre hit marks cells ahead of the bumper, not the map; cells under the base are
+    cleared again."""
+    cm = Costmap(bump_halfwidth=0.2, bump_depth=0.1)
+    grid = grid_of(room(60))
+    cm.update(grid)
+    before = grid.data.copy()
+    pose = Pose2D(1.0, 1.5, 0.0)
+    hit = BumperEvent(Bumper.CENTER, BumperState.PRESSED, 0.0, contact=(0.178, 0.0))
+    cm.mark_bump(pose, hit, 0.178)
+    assert cm.bump_marks is not None and np.array_equal(grid.data, before)
+    rr, cc = np.nonzero(cm.bump_marks)
+    xs, ys = (cc + 0.5) * 0.05, (rr + 0.5) * 0.05
+    assert xs.min() >= pose.x + 0.178 - 1e-9
+    assert 0.35 <= ys.max() - ys.min() <= 0.5
+    view = cm.crop(Pose2D(0.5, 0.5, 0.0))
+    assert view is not None and view.obstacles[rr - view.r0, cc - view.c0].all()
+    n_before = int(cm.bump_marks.sum())
+    on = Pose2D(pose.x + 0.25, pose.y, 0.0)  # the robot moved onto the mark
+    cm.clear_under(on, 0.178)
+    rr, cc = np.nonzero(cm.bump_marks)
+    d = np.hypot((cc + 0.5) * 0.05 - on.x, (rr + 0.5) * 0.05 - on.y)
+    assert 0 < rr.size < n_before and d.min() >= 0.178 - 0.05
+
+
+def test_crop_escapes_when_the_robot_stands_in_the_lethal_zone() -> None:
+    """A robot pressed against a wall gets a finite cost at its own cell (it can plan out)."""
+    cm = Costmap()
+    cm.update(grid_of(room()))
+    view = cm.crop(Pose2D(0.12, 1.0, 0.0))  # 0.07 m from the wall cell's far face
+    assert view is not None
+    assert math.isfinite(view.cost[view.robot])
+    assert not view.passable[view.robot] or view.cost[view.robot] > 1.0
+
+
+def test_path_blocked_and_obstacle_centres() -> None:
+    """path_blocked sees an occupied cell within the radius of a point; obstacle_centres
+    lists the occupied cells near the robot in world coordinates."""
+    data = room()
+    data[20, 20] = 100
+    cm = Costmap()
+    cm.update(grid_of(data, res=0.1))
+    # (cell distances at 0.1 m/cell: 0.1 m from the obstacle cell blocks, 0.2 m does not)
+    assert cm.path_blocked(np.array([[1.0, 1.0], [2.15, 2.05]]), 0.2)
+    assert not cm.path_blocked(np.array([[1.0, 1.0], [2.25, 2.05]]), 0.2)
+    assert not cm.path_blocked(np.zeros((0, 2)), 0.2)
+    ox, oy = cm.obstacle_centres(Pose2D(2.05, 2.05, 0.0), 2)
+    assert list(zip(ox, oy, strict=True)) == [pytest.approx((2.05, 2.05))]
+
+
+def test_signature_and_known_cells() -> None:
+    """signature counts free / occupied / unknown cells within 1 m; known_cells the map's."""
+    data = np.full((60, 60), -1, np.int8)
+    data[:30] = 0
+    data[30, :] = 100
+    cm = Costmap()
+    cm.update(grid_of(data))
+    assert cm.known_cells() == 31 * 60
+    free, occ, unknown = cm.signature(1.5, 1.525)  # row 30, the wall row
+    assert (free, occ, unknown) == (41 * 20, 41, 41 * 20)
