@@ -98,6 +98,9 @@ def test_topics_schemas_and_counts(recorded) -> None:
     assert counts["/map"] == int(TIME_LIMIT) + 1 + 1  # 1 Hz from t = 0, and at the end
     events = sum(len(t.bumper_events) for t in capture.ticks)
     assert counts["/mobile_base/events/bumper"] == events
+    states = [t.state for t in capture.ticks]
+    changes = 1 + sum(a != b for a, b in zip(states, states[1:], strict=False))
+    assert counts["/strategy/state"] == changes
 
 
 def test_rosbags_reader_lists_the_same(recorded) -> None:
@@ -202,7 +205,9 @@ def test_ground_truth_and_cmd_vel(recorded) -> None:
         assert (cmd.linear.x, cmd.angular.z) == (tick.cmd.v, tick.cmd.w)
 
 
-def fake_tick(stamp: float, events: tuple = ()) -> object:
+def fake_tick(
+    stamp: float, events: tuple = (), strategy: object = None, state: str = "test"
+) -> object:
     """A TickInfo at rest at the origin, with ``events``."""
     from tb_explore.core.grid import OccupancyMapper
     from tb_explore.msgs import Odometry, Pose2D, Twist
@@ -220,8 +225,8 @@ def fake_tick(stamp: float, events: tuple = ()) -> object:
         cmd=Twist(),
         grid=grid,
         grid_changed=False,
-        state="test",
-        strategy=None,
+        state=state,
+        strategy=strategy,
     )
 
 
@@ -262,6 +267,37 @@ def test_bumper_events_keep_kobuki_fields_constants_and_stamps(tmp_path: Path) -
     assert "uint8 RIGHT=2" in text and "uint8 PRESSED=1" in text
     # the first tick, then the end (the next 1 Hz map would be at t = 1 s)
     assert [t for _, t, _ in decoded(path, ["/map"])] == [100_000_000, 200_000_000]
+
+
+def test_plan_goal_and_state_are_written_on_change(tmp_path: Path) -> None:
+    """/plan, /goal_pose and /strategy/state are written when the strategy's change."""
+    from types import SimpleNamespace
+
+    path = tmp_path / "plan.mcap"
+    rec = BagRecorder(path)
+    rec.on_start(fake_start())
+    strategy = SimpleNamespace(plan=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]), goal=(1.0, 1.0))
+    for k in range(3):  # the same plan for three ticks: written once
+        rec.on_tick(fake_tick(0.1 * (k + 1), strategy=strategy))
+    strategy.plan = np.array([[0.0, 0.0], [0.0, 2.0]])
+    strategy.goal = (0.0, 2.0)
+    rec.on_tick(fake_tick(0.4, strategy=strategy, state="face"))
+    rec.on_end(None)
+    plans = decoded(path, ["/plan"])
+    assert [t for _, t, _ in plans] == [100_000_000, 400_000_000]
+    first = plans[0][2]
+    assert first.header.frame_id == "map"
+    assert [(p.pose.position.x, p.pose.position.y) for p in first.poses] == [
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (1.0, 1.0),
+    ]
+    q = first.poses[0].pose.orientation  # each pose heads to the next point: +x
+    assert (q.z, q.w) == (0.0, 1.0)
+    goals = decoded(path, ["/goal_pose"])
+    assert [(m.pose.position.x, m.pose.position.y) for _, _, m in goals] == [(1.0, 1.0), (0.0, 2.0)]
+    states = decoded(path, ["/strategy/state"])
+    assert [(t, m.data) for _, t, m in states] == [(100_000_000, "test"), (400_000_000, "face")]
 
 
 def test_recorder_refuses_an_unwritable_path(tmp_path: Path) -> None:

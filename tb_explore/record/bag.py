@@ -18,6 +18,10 @@ topic                       type                                    when
 /mobile_base/events/bumper  kobuki_ros_interfaces/msg/BumperEvent   each bumper state change
 /ground_truth/pose          geometry_msgs/msg/PoseStamped           each tick (frame map =
                                                                     world)
+/plan                       nav_msgs/msg/Path                       when the strategy's plan
+                                                                    changes (nav2's topic)
+/goal_pose                  geometry_msgs/msg/PoseStamped           when its goal changes
+/strategy/state             std_msgs/msg/String                     when its state changes
 /camera/depth/image_raw     sensor_msgs/msg/Image (32FC1)           each scan, with depth on
 /camera/depth/camera_info   sensor_msgs/msg/CameraInfo              with each image
 ==========================  ======================================  ===========================
@@ -36,9 +40,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import numpy as np
+
 from tb_explore.errors import TbExploreError
 from tb_explore.msgs import DepthImage, OccupancyGrid, Pose2D
 from tb_explore.record import messages as ros
+from tb_explore.record.strategy_info import strategy_plan
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +64,9 @@ TOPICS: dict[str, str] = {
     "/cmd_vel": ros.TWIST,
     "/mobile_base/events/bumper": ros.BUMPER_EVENT,
     "/ground_truth/pose": ros.POSE_STAMPED,
+    "/plan": ros.PATH,
+    "/goal_pose": ros.POSE_STAMPED,
+    "/strategy/state": ros.STRING,
 }
 DEPTH_TOPICS: dict[str, str] = {
     "/camera/depth/image_raw": ros.IMAGE,
@@ -120,6 +130,9 @@ class BagRecorder:
         self._last_stamp = 0.0
         self._meta: dict[str, str] = {}
         self._warned_depth = False
+        self._state: str | None = None
+        self._plan = np.zeros((0, 2))
+        self._goal: tuple[float, float] | None = None
         try:  # refuse an unusable output path before the run, not after it
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.path, "wb")  # noqa: SIM115 (closed in close())
@@ -188,6 +201,7 @@ class BagRecorder:
         )
         self._write("/cmd_vel", s, ros.twist(tick.cmd))
         self._write("/ground_truth/pose", s, ros.pose_stamped(s, "map", tick.true_pose))
+        self._write_strategy(s, tick)
         self._last_grid = tick.grid
         if s >= self._next_map - 1e-9:
             self._write("/map", s, ros.occupancy_grid(tick.grid, s))
@@ -229,6 +243,22 @@ class BagRecorder:
         n = self.counts[topic]
         self._writer.add_message(self._channels[topic], ns, ros.serialize(msg), ns, sequence=n)
         self.counts[topic] = n + 1
+
+    def _write_strategy(self, s: float, tick: Any) -> None:
+        """The strategy's state label, plan and goal, each when it changes."""
+        if tick.state != self._state:
+            self._state = tick.state
+            self._write("/strategy/state", s, ros.string(str(tick.state)))
+        plan, goal = strategy_plan(tick.strategy)
+        if plan is None:
+            plan = np.zeros((0, 2))
+        if not np.array_equal(plan, self._plan):
+            self._plan = plan.copy()
+            self._write("/plan", s, ros.path(s, "map", plan))
+        if goal != self._goal and goal is not None:
+            yaw = math.atan2(goal[1] - tick.pose.y, goal[0] - tick.pose.x)
+            self._write("/goal_pose", s, ros.pose_stamped(s, "map", Pose2D(*goal, yaw)))
+        self._goal = goal
 
     def _write_depth(self, tick: Any) -> None:
         depth = getattr(tick, "depth", None)

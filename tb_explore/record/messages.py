@@ -256,3 +256,25 @@ def camera_info(
         binning_y=0,
         roi=roi,
     )
+
+
+PATH = "nav_msgs/msg/Path"
+STRING = "std_msgs/msg/String"
+
+
+def path(stamp: float, frame_id: str, points: np.ndarray) -> Any:
+    """nav_msgs/Path of world points (N, 2) [m]; each pose heads to the next point."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    d = np.diff(pts, axis=0)
+    yaws = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
+    yaws = np.append(yaws, yaws[-1] if len(yaws) else 0.0)
+    poses = [
+        pose_stamped(stamp, frame_id, Pose2D(float(x), float(y), float(a)))
+        for (x, y), a in zip(pts, yaws, strict=True)
+    ]
+    return _t(PATH)(header=header(stamp, frame_id), poses=poses)
+
+
+def string(text: str) -> Any:
+    """std_msgs/String."""
+    return _t(STRING)(data=text)

@@ -16,12 +16,8 @@ Closing it stops the drawing, nothing else: the run goes on and writes all its o
 Without a display the view draws off-screen into an Agg canvas, only when asked
 (``draw()``, ``save_png``) unless ``offscreen=True`` (benchmarks, tests).
 
-What a strategy can show (read defensively, each optional):
-
-- ``strategy.plan``: the planned path, an (N, 2) array of world x, y [m]
-  (also read from ``strategy.navigator_path`` or ``strategy.navigator.path``);
-- ``strategy.goal``: the goal, world (x, y) [m] (a tuple, an array, or an object with
-  ``x``/``y`` or ``target``; also read from ``strategy.navigator.goal``).
+The strategy's plan and goal are read as ``tb_explore.record.strategy_info`` describes
+(``strategy.plan`` / ``strategy.goal``, or its navigator's ``path`` / ``goal``).
 """
 
 from __future__ import annotations
@@ -39,6 +35,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from tb_explore.msgs import LaserScan, OccupancyGrid, Pose2D
+from tb_explore.record.strategy_info import strategy_plan
 
 log = logging.getLogger(__name__)
 
@@ -53,73 +50,6 @@ def window_available() -> bool:
 
     backend = matplotlib.get_backend().lower()
     return not (backend.startswith("module://") or any(backend == b for b in _NON_WINDOW_BACKENDS))
-
-
-def _as_xy(value: Any) -> tuple[float, float] | None:
-    """A world point (x, y) [m] from a tuple, array or object with x/y or target."""
-    if value is None:
-        return None
-    for attr in ("target", "position"):
-        inner = getattr(value, attr, None)
-        if inner is not None and inner is not value:
-            return _as_xy(inner)
-    if hasattr(value, "x") and hasattr(value, "y"):
-        x, y = float(value.x), float(value.y)
-    else:
-        try:
-            arr = np.asarray(value, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            return None
-        if arr.size < 2:
-            return None
-        x, y = float(arr[0]), float(arr[1])
-    return (x, y) if math.isfinite(x) and math.isfinite(y) else None
-
-
-def _as_path(value: Any) -> np.ndarray | None:
-    """An (N, 2) array of world points [m], or None."""
-    if value is None:
-        return None
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return None
-    if arr.ndim != 2 or arr.shape[1] < 2 or len(arr) == 0:
-        return None
-    return arr[:, :2]
-
-
-def strategy_plan(strategy: Any) -> tuple[np.ndarray | None, tuple[float, float] | None]:
-    """A strategy's plan ((N, 2) world points [m]) and goal ((x, y) [m]), None if it shows none."""
-    if strategy is None:
-        return None, None
-    navigator = getattr(strategy, "navigator", None)
-    plan = None
-    for source in (strategy, navigator):
-        if source is None:
-            continue
-        for attr in ("plan", "navigator_path", "path"):
-            if source is strategy and attr == "path":
-                continue  # a strategy's own "path" may be anything; navigator.path is the plan
-            try:
-                plan = _as_path(getattr(source, attr, None))
-            except Exception:  # a property of the user's strategy failed: show no plan
-                plan = None
-            if plan is not None:
-                break
-        if plan is not None:
-            break
-    goal = None
-    for source in (strategy, navigator):
-        if source is None:
-            continue
-        try:
-            goal = _as_xy(getattr(source, "goal", None))
-        except Exception:
-            goal = None
-        if goal is not None:
-            break
-    return plan, goal
 
 
 class _Track:
