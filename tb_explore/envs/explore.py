@@ -218,7 +218,10 @@ class ExploreEnv(gym.Env):
         """
         if self._done or self.session is None:
             raise ResetNeeded("the episode has ended: call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        try:
+            a = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            a = np.full(1, np.nan)
         if a.shape != (2,) or not np.isfinite(a).all():
             raise ValueError(
                 f"action must be two finite numbers (v [m/s], w [rad/s]), got {action!r}"
