@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tb_explore.core import announce_kernel_compile, core_kernel_modules
 from tb_explore.sim import _cull_kernel as kern
 from tb_explore.sim.bodies import BuiltWorld
 from tb_explore.sim.camera import DepthCamera, projection_matrix, view_matrix
@@ -104,6 +105,7 @@ class BandCuller:
     def __init__(
         self, client: int, built: BuiltWorld, robot: int, camera: DepthCamera, shortcuts: Shortcuts
     ) -> None:
+        announce_kernel_compile([*core_kernel_modules(), kern])  # before the first render
         self.client = client
         self.camera = camera
         self.shortcuts = shortcuts
