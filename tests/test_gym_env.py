@@ -277,11 +277,13 @@ def test_bad_keywords_are_refused(kwargs, match):
 
 
 @pytest.mark.slow
-def test_make_with_module_prefix_in_a_fresh_process():
-    """'tb_explore.envs:tb_explore/Explore-v0' makes the env with no import of one's own."""
+@pytest.mark.parametrize("module", ["tb_explore", "tb_explore.envs"])
+def test_make_with_module_prefix_in_a_fresh_process(module):
+    """'<module>:tb_explore/Explore-v0' makes the env with no import of one's own (Gymnasium
+    1.x imports the module named before the colon, which registers the environment)."""
     code = (
         "import gymnasium as gym; "
-        "env = gym.make('tb_explore.envs:tb_explore/Explore-v0', world='practice', "
+        f"env = gym.make('{module}:tb_explore/Explore-v0', world='practice', "
         "time_limit=1.0); obs, _ = env.reset(seed=0); print(sorted(obs)); env.close()"
     )
     out = subprocess.run(
