@@ -34,6 +34,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from tb_explore.core.geometry import pose2d_compose
 from tb_explore.msgs import LaserScan, OccupancyGrid, Pose2D
 from tb_explore.record.strategy_info import strategy_plan
 
@@ -153,7 +154,7 @@ class LiveView:
             fig = Figure(figsize=(size_in, size_in), dpi=dpi)
             FigureCanvasAgg(fig)
         self.figure = fig
-        ax = fig.add_axes((0.1, 0.17, 0.86, 0.76))
+        ax = fig.add_axes((0.1, 0.19, 0.86, 0.74))
         self.ax = ax
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]", labelpad=1)
@@ -179,7 +180,7 @@ class LiveView:
         self._robot = Circle((0, 0), self.radius, fill=False, color="tab:blue", lw=1.5)
         ax.add_patch(self._robot)
         (self._heading,) = ax.plot([], [], color="tab:blue", lw=1.5)
-        fig.legend(loc="lower center", ncol=6, fontsize=7, frameon=False, handlelength=1.5)
+        fig.legend(loc="lower center", ncol=3, fontsize=7, frameon=False, handlelength=1.5)
         self._status = fig.text(0.5, 0.965, "", ha="center", va="center", fontsize=9)
         # blitting: the axes, ticks and legend are drawn once into a background, then only
         # these are drawn over it at each refresh (a full redraw when the limits change)
@@ -245,7 +246,7 @@ class LiveView:
         st.v, st.w = tick.cmd.v, tick.cmd.w
         if tick.scan is not None:
             st.scan = tick.scan
-            st.scan_pose = _compose(tick.pose, self.camera)
+            st.scan_pose = pose2d_compose(tick.pose, self.camera)
         for event in tick.bumper_events:
             if int(event.state) == 1 and event.contact is not None:
                 st.bumps.append(_to_world(tick.pose, *event.contact))
@@ -432,11 +433,6 @@ class LiveView:
         self.ax.set_xlim(limits[0], limits[1])
         self.ax.set_ylim(limits[2], limits[3])
         self._background = None
-
-
-def _compose(a: Pose2D, b: Pose2D) -> Pose2D:
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, a.theta + b.theta)
 
 
 def _to_world(pose: Pose2D, x: float, y: float) -> tuple[float, float]:

@@ -1,0 +1,240 @@
+"""Reading a run back from a bag: one ``ReplayFrame`` per control tick, for the replay.
+
+Ticks are the ``/tf`` messages (map -> odom -> base_footprint gives the robot's map pose);
+the other topics attach to the tick at or after their stamp: ``/scan``, ``/map``,
+``/cmd_vel``, ``/ground_truth/pose``, ``/strategy/state``, ``/plan``, ``/goal_pose`` and the
+bumper events. The camera mount comes from ``/tf_static``. Topics a bag lacks are left out
+of its frames (a bag from elsewhere with ``/tf``, ``/scan`` and ``/map`` replays too).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tb_explore.errors import TbExploreError
+from tb_explore.msgs import (
+    Header,
+    LaserScan,
+    MapMetaData,
+    OccupancyGrid,
+    Pose2D,
+)
+from tb_explore.record import messages as ros
+
+BUMPER_TOPICS = ("/mobile_base/events/bumper", "/events/bumper")
+# [rad] where each bumper (LEFT, CENTER, RIGHT) is marked when a bag has no contact point
+BUMPER_BEARINGS = (math.radians(60.0), 0.0, math.radians(-60.0))
+BASE_RADIUS = 0.178  # [m] Kobuki base
+
+
+@dataclass
+class ReplayFrame:
+    """One control tick of a recorded run."""
+
+    t: float  # [s] simulated
+    pose: Pose2D  # map-frame pose of base_footprint (what the robot believed)
+    true_pose: Pose2D | None = None  # ground truth, when recorded
+    v: float = 0.0  # [m/s] command
+    w: float = 0.0  # [rad/s] command
+    state: str | None = None  # the strategy's state when it changed here
+    scan: LaserScan | None = None  # a scan taken at this tick
+    grid: OccupancyGrid | None = None  # a map published at this tick
+    plan: np.ndarray | None = None  # a new plan (N, 2) [m] at this tick
+    goal: tuple[float, float] | None = None  # a new goal [m] at this tick
+    bumps: list[tuple[float, float]] = field(default_factory=list)  # [m] world hit points
+
+
+@dataclass
+class RecordedRun:
+    """A run read back: its frames, the camera mount and its metadata."""
+
+    frames: list[ReplayFrame]
+    camera: Pose2D  # base_footprint -> camera_depth_frame, planar
+    meta: dict[str, str]
+    source: str
+
+
+def _yaw(q: Any) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _planar(tf: Any) -> Pose2D:
+    t = tf.translation
+    return Pose2D(float(t.x), float(t.y), _yaw(tf.rotation))
+
+
+def _compose(a: Pose2D, b: Pose2D) -> Pose2D:
+    c, s = math.cos(a.theta), math.sin(a.theta)
+    return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, a.theta + b.theta)
+
+
+def _seconds(stamp: Any) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _scan(msg: Any) -> LaserScan:
+    return LaserScan(
+        header=Header(_seconds(msg.header.stamp), msg.header.frame_id),
+        angle_min=float(msg.angle_min),
+        angle_max=float(msg.angle_max),
+        angle_increment=float(msg.angle_increment),
+        time_increment=float(msg.time_increment),
+        scan_time=float(msg.scan_time),
+        range_min=float(msg.range_min),
+        range_max=float(msg.range_max),
+        ranges=np.asarray(msg.ranges, dtype=np.float32),
+    )
+
+
+def _grid(msg: Any) -> OccupancyGrid:
+    info = msg.info
+    o = info.origin
+    origin = Pose2D(float(o.position.x), float(o.position.y), _yaw(o.orientation))
+    data = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
+    meta = MapMetaData(float(info.resolution), int(info.width), int(info.height), origin)
+    return OccupancyGrid(Header(_seconds(msg.header.stamp), msg.header.frame_id), meta, data)
+
+
+def bag_file(path: Path) -> Path:
+    """The MCAP file of a path: the file itself, or the one .mcap file in a folder."""
+    if path.is_dir():
+        found = sorted(path.glob("*.mcap"))
+        if not found:
+            raise TbExploreError(f"no .mcap bag in '{path}'")
+        return found[0]
+    return path
+
+
+def read_bag(path: str | Path) -> RecordedRun:
+    """Read a bag (an .mcap file, or a folder holding one) into per-tick frames."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    file = bag_file(Path(path))
+    frames: list[ReplayFrame] = []
+    pending_scans: list[LaserScan] = []
+    pending_bumps: list[int] = []
+    camera_chain: dict[tuple[str, str], Pose2D] = {}
+    map_to_odom = Pose2D()
+    meta: dict[str, str] = {}
+    current: ReplayFrame | None = None
+    try:
+        with open(file, "rb") as fh:
+            reader = make_reader(fh)
+            for record in reader.iter_metadata():
+                if record.name == "tb_explore":
+                    meta = dict(record.metadata)
+            for schema, channel, message in reader.iter_messages(log_time_order=True):
+                topic = channel.topic
+                if schema is None or schema.encoding != "ros2msg":
+                    continue
+                if topic not in _WANTED and topic not in BUMPER_TOPICS:
+                    continue
+                msg = ros.deserialize(message.data, schema.name)
+                t = message.log_time / 1e9
+                if topic == "/tf_static":
+                    for tf in msg.transforms:
+                        key = (tf.header.frame_id, tf.child_frame_id)
+                        camera_chain[key] = _planar(tf.transform)
+                elif topic == "/tf":
+                    base = None
+                    for tf in msg.transforms:
+                        parent, child = tf.header.frame_id, tf.child_frame_id
+                        if (parent, child) == ("map", "odom"):
+                            map_to_odom = _planar(tf.transform)
+                        elif parent == "odom" and child.startswith("base_"):
+                            base = _planar(tf.transform)
+                    if base is None:
+                        continue
+                    current = ReplayFrame(t, _compose(map_to_odom, base))
+                    if pending_scans:
+                        current.scan = pending_scans[-1]
+                        pending_scans.clear()
+                    for which in pending_bumps:
+                        current.bumps.append(_bump_point(current.pose, which))
+                    pending_bumps.clear()
+                    frames.append(current)
+                elif topic == "/scan":
+                    pending_scans.append(_scan(msg))
+                elif topic in BUMPER_TOPICS:
+                    if int(msg.state) == 1:
+                        pending_bumps.append(int(msg.bumper))
+                elif current is None:
+                    continue
+                elif topic == "/map":
+                    current.grid = _grid(msg)
+                elif topic == "/cmd_vel":
+                    current.v, current.w = float(msg.linear.x), float(msg.angular.z)
+                elif topic == "/ground_truth/pose":
+                    p = msg.pose
+                    current.true_pose = Pose2D(p.position.x, p.position.y, _yaw(p.orientation))
+                elif topic == "/strategy/state":
+                    current.state = str(msg.data)
+                elif topic == "/plan":
+                    pts = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
+                    current.plan = np.array(pts, dtype=float).reshape(-1, 2)
+                elif topic == "/goal_pose":
+                    current.goal = (float(msg.pose.position.x), float(msg.pose.position.y))
+    except OSError as exc:
+        raise TbExploreError(f"cannot read the bag '{file}': {exc.strerror}") from None
+    except (McapError, ValueError, KeyError, AssertionError) as exc:
+        raise TbExploreError(f"'{file}' is not a readable MCAP bag ({exc})") from None
+    if not frames:
+        raise TbExploreError(f"'{file}' has no /tf map -> odom -> base_footprint to replay")
+    scan_frame = next((f.scan.header.frame_id for f in frames if f.scan is not None), "")
+    return RecordedRun(frames, _camera(camera_chain, scan_frame), meta, str(file))
+
+
+_WANTED = (
+    "/tf",
+    "/tf_static",
+    "/scan",
+    "/map",
+    "/cmd_vel",
+    "/ground_truth/pose",
+    "/strategy/state",
+    "/plan",
+    "/goal_pose",
+)
+
+
+def _bump_point(pose: Pose2D, which: int) -> tuple[float, float]:
+    """Where a bumper touched, on the base edge in the bumper's direction (world [m])."""
+    a = pose.theta + BUMPER_BEARINGS[which if 0 <= which < 3 else 1]
+    return (pose.x + BASE_RADIUS * math.cos(a), pose.y + BASE_RADIUS * math.sin(a))
+
+
+def _camera(chain: dict[tuple[str, str], Pose2D], target: str) -> Pose2D:
+    """base_footprint -> ``target`` (the scan's frame) from the static transforms, planar;
+    the identity when the chain does not reach it."""
+    pose = Pose2D()
+    frame = "base_footprint"
+    for _ in range(len(chain)):
+        if frame == target:
+            return pose
+        step = next(((p, c) for p, c in chain if p == frame and _leads_to(chain, c, target)), None)
+        if step is None:
+            break
+        pose = _compose(pose, chain[step])
+        frame = step[1]
+    return pose if frame == target else Pose2D()
+
+
+def _leads_to(chain: dict[tuple[str, str], Pose2D], frame: str, target: str) -> bool:
+    """True when ``target`` is ``frame`` or below it in the static tree."""
+    seen = {frame}
+    todo = [frame]
+    while todo:
+        f = todo.pop()
+        if f == target:
+            return True
+        for p, c in chain:
+            if p == f and c not in seen:
+                seen.add(c)
+                todo.append(c)
+    return False
