@@ -1,15 +1,18 @@
-"""Compiled (numba) loops of the wavefront and of component labelling.
+"""Compiled (numba) grid loops: wavefront sweeps, component labels, distances, segments.
 
-Both reproduce the numpy formulations they replace bit for bit:
+Each gives the same values, bit for bit, as the numpy formulation its docstring states:
 
 - :func:`wavefront_rounds` runs the directional sweeps of
   :func:`tb_explore.core.planning.wavefront_distance`: along each line a running minimum
   of ``d - off`` plus ``off`` (forward), then a running minimum of that plus ``off_r``,
-  less ``off_r`` (backward), round after round. The same IEEE operations on the same
-  operands as the numpy formulation it replaced give the same value on every passable
-  cell; the sentinel index (outside the grid) reads as inf and is never written.
+  less ``off_r`` (backward), round after round (the same IEEE operations on the same
+  operands, so the same value on every passable cell); the sentinel index (outside the
+  grid) reads as inf and is never written.
 - :func:`label_rowmajor` numbers the components of a mask in row-major order of their
   first cell, the numbering :func:`tb_explore.core.frontier.label_components` documents.
+- :func:`squared_distances` is the distance transform of
+  :func:`tb_explore.core.planning.distance_transform` (exact integers in float64).
+- :func:`segment_clear` is the line-of-sight test of :func:`tb_explore.core.planning.line_of_sight`.
 """
 
 from __future__ import annotations

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tb_explore.config import MapperConfig
+from tb_explore.core import announce_kernel_compile
 from tb_explore.core._endpoint_kernel import cell_max_weights, centre_push, push_and_weight
 from tb_explore.core.geometry import to_world_array
 from tb_explore.msgs import Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
@@ -135,6 +136,7 @@ class OccupancyMapper:
     """A square log-odds occupancy grid of ``cfg.size`` metres centred on ``center``."""
 
     def __init__(self, cfg: MapperConfig, center: tuple[float, float] = (0.0, 0.0)) -> None:
+        announce_kernel_compile()  # a run builds its mapper before any kernel runs
         self.cfg = cfg
         self.resolution = float(cfg.resolution)  # [m/cell]
         n = int(round(cfg.size / cfg.resolution))

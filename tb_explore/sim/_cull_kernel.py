@@ -1,8 +1,7 @@
 """The compiled per-render loops of :class:`tb_explore.sim.culling.BandCuller`.
 
-Two numba kernels, one before and one after each band render, replace some hundred small
-numpy calls (whose overhead, not their arithmetic, cost about half a millisecond per render
-with the 42 parts of the 2021 practice world):
+Two numba kernels, one before and one after each band render (as numpy these would be some
+hundred small calls per render, whose overhead would dominate):
 
 - ``classify``: per part, whether it can never reach the band (wholly outside one plane of
   the band's view, empty once clipped to the view of the band's columns, or beyond the

@@ -1,39 +1,25 @@
 """Draw only what can reach the scan band: cheaper TinyRenderer renders, identical scans.
 
-TinyRenderer's cost is almost all per shaded pixel (about 0.12 us each, measured here): a
-body outside the view costs next to nothing, but every body in view is shaded wherever it
-covers the band, even where a nearer body later overwrites it (back faces are culled; the
-draw order is the creation order, so overdraw is common). A band render of the 2021
-practice world shades several layers per pixel. ``BandCuller`` hides (alpha 0, which
+TinyRenderer's cost is per shaded pixel, and every body in view is shaded wherever it covers
+the band, even where a nearer body later overwrites it. ``BandCuller`` hides (alpha 0, which
 TinyRenderer skips) what cannot change the *published* depth of the band:
 
-- ``floor``: a ground plane the band's rays meet only at or beyond ``max_depth`` (always the
-  case for a level camera: rows 235..244 look at most 0.47 deg down and meet the floor
-  tens of metres away). Checked at every render from the camera's true attitude, so a
-  tilted robot that could see the floor draws it.
+- ``floor``: a ground plane the band's rays meet only at or beyond ``max_depth``, checked at
+  every render from the camera's true attitude (a tilted robot that could see it draws it);
 - ``robot``: the robot's own visuals, when a render at setup (band plus margin rows, robot
-  alone) writes no pixel. The robot moves rigidly with its camera, so once is enough.
-- ``far``: static parts whose bounding box lies entirely outside the band, behind the near
-  plane, beyond the far plane, or at z-depth >= ``max_depth`` (their pixels and whatever
-  they hide read NaN either way).
-- ``duplicates``: static parts with exactly the same corners as an earlier one (the same
-  triangles give the same fragments: the depth buffer keeps the nearest, unchanged).
-- ``occluded``: static parts whose bounding box lies, in every band pixel it could cover,
-  behind what is drawn. Chosen from the previous render; after each render every hidden
-  part is checked against the new depth and, if it might show, drawn and the band
-  rendered again. The scan is therefore bit-identical to a render of everything.
+  alone) writes no pixel (the robot moves rigidly with its camera);
+- ``far``: static parts whose bounding box lies outside the band, behind the near plane,
+  beyond the far plane, or at z-depth >= ``max_depth``;
+- ``duplicates``: static parts with exactly the corners of an earlier one (same fragments);
+- ``occluded``: static parts whose box lies, in every band pixel it could cover, behind what
+  the previous render drew. After each render every hidden part is checked against the new
+  depth and, if it might show, drawn and the band rendered again.
 
-Why identical: a hidden part's every fragment would sit in the columns its box spans once
-clipped to the view, at a z-depth >= the clipped box's nearest point (less the renderer's
-depth error, ``DEPTH_REL``), which is behind the drawn depth there, so it would lose every
-depth test (or be overwritten by the same nearer fragment). Meshes and dynamic bodies are
-never culled.
-
-The per-render work (classifying every part before a render, checking the hidden ones
-after it) runs in two compiled kernels, ``tb_explore.sim._cull_kernel``: for the 42 parts
-of the 2021 practice world about 0.02 ms per render in a tight loop and 0.05-0.1 ms inside a
-run (caches cold after the physics steps), where the numpy version took 0.5-0.9 ms. Only
-visibility toggles go through PyBullet, and only for parts whose state changes.
+Why identical: a hidden part's fragments would sit in the columns its clipped box spans, at
+a z-depth >= the box's nearest point less the renderer's depth error (``DEPTH_REL``), behind
+the drawn depth there, so they would lose every depth test. Meshes and dynamic bodies are
+never culled. The per-render work runs in the compiled kernels of
+``tb_explore.sim._cull_kernel``; only visibility changes go through PyBullet.
 """
 
 from __future__ import annotations
@@ -43,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.core import announce_kernel_compile, core_kernel_modules
 from tb_explore.sim import _cull_kernel as kern
 from tb_explore.sim.bodies import BuiltWorld
 from tb_explore.sim.camera import DepthCamera, projection_matrix, view_matrix
@@ -52,8 +37,8 @@ from tb_explore.sim.quiet import pybullet
 log = logging.getLogger(__name__)
 
 
-# TinyRenderer's depth reads up to 0.07 % nearer than the true surface (float32 arithmetic;
-# worst of 426 part renders in test_culling): every depth comparison keeps this safe margin.
+# TinyRenderer's depth may read slightly nearer than the true surface (float32 arithmetic):
+# every depth comparison keeps this margin, well above the largest error test_culling sees.
 DEPTH_REL = 0.01  # relative depth margin
 DEPTH_MARGIN = 1e-3  # [m] absolute depth margin on top of it
 PIXEL_MARGIN = 2  # [px] added around a part's projected rectangle
@@ -105,7 +90,6 @@ class BandCuller:
     def __init__(
         self, client: int, built: BuiltWorld, robot: int, camera: DepthCamera, shortcuts: Shortcuts
     ) -> None:
-        announce_kernel_compile([*core_kernel_modules(), kern])  # before the first render
         self.client = client
         self.camera = camera
         self.shortcuts = shortcuts

@@ -442,9 +442,8 @@ def ground_truth(
     per_model: list[tuple[str, list[Footprint], float, float]] = []
     for model in world.obstacles:
         # What the robot can perceive: the bumpers feel collision shapes, the camera sees
-        # visual ones. Gazebo worlds do not always keep the two equal (the 2021 "empty"
-        # world's border walls are 5 m long to the camera but 3.66 m to the physics), and a
-        # wall the camera sees closes the arena for the robot's map.
+        # visual ones. Gazebo worlds do not always keep the two equal, and a wall the camera
+        # sees closes the arena for the robot's map, so both count.
         shapes = [g for link in model.links for g in (*link.collisions, *link.visuals)]
         fps: list[Footprint] = []
         bottoms: list[float] = []
