@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import json
 import textwrap
 
 import pytest
@@ -142,3 +143,107 @@ def test_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch):
     path = _write(tmp_path, "worlds: [maze]\ntime_limit: 1\n")
     code = sweep_main([str(path), "--backend", "ray", "--out", str(tmp_path / "o"), "--quiet"])
     assert code == 2
+
+
+SPINNER = """
+from tb_explore import Twist
+
+
+class Spinner:
+    state = "spinning"
+
+    def __init__(self, ctx):
+        self.w = float(ctx.params.get("w", 0.3))
+
+    def step(self, obs):
+        return Twist.from_vw(0.0, self.w)
+"""
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+DRIVER = """
+import json, os, sys
+from pathlib import Path
+from tb_explore.sweep.runner import run_sweep
+from tb_explore.sweep.spec import load_sweep
+
+sweep_file, out, strategy_file, address = sys.argv[1:5]
+sweep = load_sweep(Path(sweep_file), Path(out))
+os.remove(strategy_file)  # the workers can only have the code the task carries
+rows = run_sweep(sweep, Path(out), 1, backend="ray", address=address, progress=False)
+print(json.dumps([[r["status"], r.get("error", ""), r.get("strategy_name", "")] for r in rows]))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray extra not installed")
+def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
+    """On a cluster started with `ray start --head`, a file strategy deleted after the sweep
+    was loaded still runs (its source travels with the task) and its states are recorded."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "spinner.py").write_text(SPINNER)
+    sweep_file = src / "sweep.yaml"
+    sweep_file.write_text(
+        "worlds: [maze]\nstrategies: [spinner.py:Spinner]\ntime_limit: 3\n"
+        "strategy_params: {w: [0.2, 0.4]}\n"
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    port = _free_port()
+    env = {**os.environ, "RAY_AUTH_MODE": "disabled", "RAY_USAGE_STATS_ENABLED": "0"}
+    head = subprocess.Popen(
+        ["ray", "start", "--head", "--port", str(port), "--num-cpus", "1"]
+        + ["--include-dashboard", "false", "--disable-usage-stats", "--block"],
+        cwd=elsewhere,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group: stopped below, nothing else is
+    )
+    try:
+        deadline = time.monotonic() + 90
+        while True:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            assert head.poll() is None and time.monotonic() < deadline, "ray head did not start"
+            time.sleep(1)
+        out = tmp_path / "out"
+        done = subprocess.run(
+            [sys.executable, "-c", DRIVER, str(sweep_file), str(out), str(src / "spinner.py")]
+            + [f"127.0.0.1:{port}"],
+            cwd=elsewhere,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        rows = json.loads(done.stdout.strip().splitlines()[-1])
+        assert rows == [["ok", "", "Spinner"], ["ok", "", "Spinner"]]
+        results = _read(out / "results.csv")
+        assert [r["strategy_params.w"] for r in results] == ["0.2", "0.4"]
+        traj = _read(out / "runs" / results[0]["run_id"] / "trajectory.csv")
+        assert {r["state"] for r in traj} == {"spinning"}
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+            head.wait(timeout=30)

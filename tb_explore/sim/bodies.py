@@ -4,23 +4,35 @@ One body per link: a compound of its collision shapes and a compound of its visu
 placed at the link's world pose. Static models get mass 0. Planes become ``GEOM_PLANE``
 bodies (TinyRenderer draws their collision shape; PyBullet has no plane visual). A shape
 PyBullet rejects is skipped with a warning; building never raises for one bad shape.
+
+Mesh files are checked before PyBullet sees them: it crashes the process on some broken
+files (an ASCII or truncated STL as a convex shape, a COLLADA file without its schema) and
+silently makes an empty shape of others (an OBJ without faces). A world without an upward
+ground plane gets one at z = 0, with a warning, so the robot does not fall.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from tb_explore.errors import WorldError
 from tb_explore.sim.quiet import pybullet
+from tb_explore.world._sdf_text import read_xml
 from tb_explore.world.model import Geometry, Link, Model, Transform, World
 
 log = logging.getLogger(__name__)
 
 FAR_AWAY = 1.0e4  # [m] links farther than this from the origin are skipped (flown away)
+ADDED_GROUND = "ground_plane (added)"  # the name of the floor added to a world without one
+NO_GROUND_WARNING = "the world has no ground plane: one was added at z = 0"
+_COLLADA = "{http://www.collada.org/2005/11/COLLADASchema}"
 
 
 @dataclass(frozen=True)
@@ -100,6 +112,73 @@ def _check(g: Geometry) -> str | None:
     return None
 
 
+def _obj_problem(path: Path) -> str | None:
+    vertices = faces = 0
+    with open(path, "rb") as fh:
+        for line in fh:
+            if line.startswith(b"v "):
+                vertices += 1
+            elif line.startswith(b"f "):
+                faces += 1
+            if vertices >= 3 and faces >= 1:
+                return None
+    return f"OBJ file '{path}' has no faces ({vertices} vertices, {faces} faces)"
+
+
+def _stl_problem(path: Path) -> str | None:
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    if len(head) == 84:
+        (count,) = struct.unpack("<I", head[80:84])
+        if count > 0 and size == 84 + 50 * count:
+            return None
+    if head.lstrip().lower().startswith(b"solid"):
+        return f"STL file '{path}' is ASCII; PyBullet reads binary STL only"
+    return f"STL file '{path}' is not a valid binary STL ({size} bytes)"
+
+
+def _dae_problem(path: Path, visual: bool) -> str | None:
+    if not visual:
+        return f"COLLADA file '{path}': PyBullet cannot use .dae meshes for collision"
+    try:
+        root = read_xml(path, "mesh file")
+    except WorldError as exc:
+        return str(exc)
+    if root.tag != f"{_COLLADA}COLLADA":
+        return f"COLLADA file '{path}' has no COLLADA 1.4 root element"
+    for tag in ("triangles", "polylist", "polygons"):
+        if root.find(f".//{_COLLADA}{tag}") is not None:
+            return None
+    return f"COLLADA file '{path}' has no triangles"
+
+
+@functools.lru_cache(maxsize=256)
+def _mesh_problem_cached(path: str, visual: bool, _stamp: tuple[int, int]) -> str | None:
+    p = Path(path)
+    ext = p.suffix.lower()
+    try:
+        if ext == ".obj":
+            return _obj_problem(p)
+        if ext == ".stl":
+            return _stl_problem(p)
+        if ext == ".dae":
+            return _dae_problem(p, visual)
+    except OSError as exc:
+        return f"mesh file '{path}' cannot be read: {exc.strerror}"
+    return f"mesh file '{path}': format '{ext}' is not supported (.obj, .stl, .dae)"
+
+
+def mesh_problem(path: str, visual: bool) -> str | None:
+    """Why PyBullet cannot use the mesh file ``path`` (as a visual or a collision shape),
+    or None when it can: checked here because PyBullet crashes on some broken files."""
+    try:
+        st = Path(path).stat()
+    except OSError as exc:
+        return f"mesh file '{path}' cannot be read: {exc.strerror}"
+    return _mesh_problem_cached(path, visual, (st.st_mtime_ns, st.st_size))
+
+
 def _shape_kwargs(g: Geometry, visual: bool, static: bool) -> dict:
     """Keyword arguments of createCollisionShape / createVisualShape for one geometry."""
     if g.kind == "box":
@@ -134,6 +213,8 @@ class _Builder:
     def shape(self, g: Geometry, link: Link, visual: bool, static: bool, where: str) -> int:
         """Create one shape in the link's frame; -1 (with a warning) when it fails."""
         why = _check(g)
+        if why is None and g.kind == "mesh":
+            why = mesh_problem(str(g.mesh_path), visual)
         if why is not None:
             self.warn(f"{where}: skipped {g.kind} ({why})")
             return -1
@@ -269,6 +350,11 @@ def build_world(world: World, client: int) -> BuiltWorld:
             b.link(model, link)
         if model.is_ground:
             b.floor.update(bid for bid, n in b.names.items() if n.startswith(f"{model.name}/"))
+    if not any(normal[2] > 0.7 for _, _, normal in b.planes):
+        b.warn(NO_GROUND_WARNING)
+        plane = Geometry("plane", Transform(), (0.0, 0.0, 1.0, 100.0, 100.0))
+        ground = Link("link", Transform(), (plane,), ())
+        b.link(Model(ADDED_GROUND, True, (ground,)), ground)
     return BuiltWorld(
         tuple(b.bodies),
         frozenset(b.floor),
