@@ -244,7 +244,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_main(args)
     except TbExploreError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
-        return 2
+        return getattr(exc, "exit_code", 2)  # 1 for a disk that failed (OutputError)
     except KeyboardInterrupt:
         sys.stderr.write(f"\n{PROG}: interrupted\n")
         return 130

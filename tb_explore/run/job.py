@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from tb_explore.config import Config, load_config, with_overrides
-from tb_explore.errors import ConfigError, TbExploreError
+from tb_explore.errors import ConfigError
 from tb_explore.msgs import Pose2D
 
 MAX_SEED = 2**63 - 1  # seeds are integers 0 .. MAX_SEED (numpy's SeedSequence takes them all)
@@ -133,11 +133,11 @@ def simulate_job(
 
 
 def prepare_out_dir(out_dir: Path) -> None:
-    """Create ``out_dir``, or refuse it in one line (before simulating, not after)."""
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise TbExploreError(f"cannot write outputs to '{out_dir}': {exc.strerror}") from None
+    """Create ``out_dir`` and prove it writable, or refuse it in one line (before
+    simulating, not after)."""
+    from tb_explore.run.outputs import check_writable
+
+    check_writable(out_dir)
 
 
 def run_job(
