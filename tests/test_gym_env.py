@@ -181,7 +181,7 @@ def test_truncated_at_time_limit_with_summary(make_env):
     """time_limit 2 s: 20 steps, the 20th truncated (not terminated) with the summary; a
     further step needs a reset."""
     env = make_env(time_limit=2.0)
-    env.reset(seed=0)
+    env.reset(seed=4)
     flags = [env.step(np.zeros(2, np.float32))[2:] for _ in range(20)]
     assert all(not t and not tr for t, tr, _ in flags[:-1])
     terminated, truncated, info = flags[-1]
@@ -189,6 +189,7 @@ def test_truncated_at_time_limit_with_summary(make_env):
     summary = info["summary"]
     assert summary["stop_reason"] == "time_limit" and summary["sim_time_s"] == 2.0
     assert summary["strategy"] == "gym" and summary["coverage"] == round(info["coverage"], 4)
+    assert summary["seed"] == 4
     assert len(env.unwrapped.session.record.rows) == 21  # ticks 0..20, as run_contest records
     with pytest.raises(ResetNeeded):
         env.step(np.zeros(2, np.float32))

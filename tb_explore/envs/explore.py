@@ -172,7 +172,6 @@ class ExploreEnv(gym.Env):
 
         self.sim: Any = None
         self.session: Any = None  # the episode's tb_explore.run.loop.ContestSession
-        self._seed = 0  # the last seed given to reset (recorded in the summary)
         self._done = True
         self._bumpers = np.zeros(3, np.int8)
         self._cells = 0  # reachable free cells the map marks free
@@ -190,8 +189,6 @@ class ExploreEnv(gym.Env):
         episode. The same seed gives the same episode bit for bit.
         """
         super().reset(seed=seed)
-        if seed is not None:
-            self._seed = int(seed)
         unknown = set(options or {}) - {"start"}
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid: ['start']")
@@ -311,7 +308,7 @@ class ExploreEnv(gym.Env):
                 self.cfg,
                 start,
                 self.time_limit,
-                seed=self._seed,
+                seed=int(self.np_random_seed),  # the last seed given (else a drawn one)
                 strategy_label="gym",
             )
         except BaseException:
