@@ -92,8 +92,11 @@ def map_picture(
             disc = (rr + 0.5 - pr) ** 2 + (cc + 0.5 - pc) ** 2 <= rad * rad
             img[lo_r:hi_r, lo_c:hi_c][disc] = ROBOT_RGB
         steps = np.linspace(0.0, rad, max(2, int(rad) + 1))
-        hr = np.floor(pr - steps * math.sin(pose.theta)).astype(np.int64)
-        hc = np.floor(pc + steps * math.cos(pose.theta)).astype(np.int64)
-        ok = (hr >= 0) & (hr < height) & (hc >= 0) & (hc < width)
-        img[hr[ok], hc[ok]] = HEADING_RGB
+        hr = np.floor(pr - 0.5 - steps * math.sin(pose.theta)).astype(np.int64)
+        hc = np.floor(pc - 0.5 + steps * math.cos(pose.theta)).astype(np.int64)
+        for dr in (0, 1):  # 2 px wide
+            for dc in (0, 1):
+                r, c = hr + dr, hc + dc
+                ok = (r >= 0) & (r < height) & (c >= 0) & (c < width)
+                img[r[ok], c[ok]] = HEADING_RGB
     return np.ascontiguousarray(img)
