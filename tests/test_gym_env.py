@@ -249,6 +249,29 @@ def test_render_rgb_array(make_env):
     assert env.render() is not img  # a new array each call
 
 
+def test_map_picture_on_a_tiny_grid():
+    """Known cells: free white, occupied black, unknown and undecided grey, +y up, the robot
+    disc where its pose is."""
+    from tb_explore.msgs import Header, MapMetaData, OccupancyGrid, Pose2D
+    from tb_explore.viz import env_render as er
+
+    data = np.full((4, 6), -1, np.int8)
+    data[0, :] = 0  # the lowest row free
+    data[0, 5] = 100  # occupied, lower right
+    data[1, 0] = 50  # undecided
+    info = MapMetaData(resolution=0.5, width=6, height=4, origin=Pose2D(0.0, 0.0, 0.0))
+    grid = OccupancyGrid(Header(0.0, "map"), info, data)
+    img = er.map_picture(grid, scale=2)
+    assert img.shape == (8, 12, 3) and img.dtype == np.uint8
+    assert tuple(img[7, 0]) == er.FREE_RGB and tuple(img[6, 9]) == er.FREE_RGB  # bottom row
+    assert tuple(img[7, 11]) == er.OCCUPIED_RGB
+    assert tuple(img[5, 0]) == er.UNKNOWN_RGB and tuple(img[0, 0]) == er.UNKNOWN_RGB
+    with_robot = er.map_picture(grid, scale=2, pose=Pose2D(1.5, 1.5, 0.0), robot_radius=0.6)
+    assert tuple(with_robot[3, 6]) == er.ROBOT_RGB  # 4 px/m: (1.625, 1.125) m, 0.4 m away
+    assert tuple(with_robot[1, 7]) == er.HEADING_RGB  # ahead (+x) of the centre
+    assert tuple(with_robot[0, 0]) == er.UNKNOWN_RGB
+
+
 def test_close_twice_and_without_reset(make_env):
     """close() is safe before a reset and twice after one."""
     env = make_env(time_limit=5.0)
