@@ -26,10 +26,10 @@ import numpy as np
 
 from tb_explore.config import Config
 from tb_explore.control.base import Observation
-from tb_explore.control.nav.costmap import Costmap, InflationParams
-from tb_explore.control.nav.follower import FollowerParams, PathFollower, turn_rate
+from tb_explore.control.nav.follower import PathFollower, turn_rate
 from tb_explore.control.nav.planner import plan_to
-from tb_explore.control.nav.recovery import BackOff, RecoveryParams, StuckDetector, Watchdog
+from tb_explore.control.nav.recovery import BackOff, StuckDetector, Watchdog
+from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
 from tb_explore.core.geometry import angle_diff
 from tb_explore.core.planning import load_compiled_kernels
 from tb_explore.msgs import BumperState, Pose2D, Twist
@@ -60,47 +60,9 @@ class Navigator:
         self.limits = lim
         self.rng = rng if rng is not None else np.random.default_rng(0)
         load_compiled_kernels()
-        self.costmap = Costmap(
-            occupied_threshold=cfg.mapper.occupied_threshold,
-            free_threshold=cfg.mapper.free_threshold,
-            obstacle_memory=fc.obstacle_memory,
-            bump_halfwidth=fc.bump_mark_halfwidth,
-            bump_depth=fc.bump_mark_depth,
-            inflation=InflationParams(
-                robot_radius=lim.robot_radius,
-                lethal_padding=fc.lethal_padding,
-                inflation_margin=fc.inflation_margin,
-                wall_falloff=fc.wall_falloff,
-                unknown_cost=fc.unknown_cost,
-            ),
-        )
-        self.follower = PathFollower(
-            FollowerParams(
-                max_linear=lim.max_linear,
-                max_angular=lim.max_angular,
-                robot_radius=lim.robot_radius,
-                lookahead=fc.lookahead,
-                turn_in_place=math.radians(fc.turn_in_place_deg),
-                face_tolerance=math.radians(fc.face_tolerance_deg),
-                contact_turn_timeout=fc.contact_turn_timeout,
-                arc_check_time=fc.arc_check_time,
-                arc_clearance=fc.arc_clearance,
-            )
-        )
-        rp = RecoveryParams(
-            robot_radius=lim.robot_radius,
-            max_angular=lim.max_angular,
-            backoff_distance=fc.backoff_distance,
-            backoff_speed=fc.backoff_speed,
-            backoff_timeout=fc.backoff_timeout,
-            bump_turn=math.radians(fc.bump_turn_deg),
-            recovery_turn=math.radians(fc.recovery_turn_deg),
-            stuck_timeout=fc.stuck_timeout,
-            stuck_distance=fc.stuck_distance,
-            stuck_rotation=fc.stuck_rotation,
-            watchdog_timeout=fc.watchdog_timeout,
-            watchdog_distance=fc.watchdog_distance,
-        )
+        self.costmap = costmap_from_config(cfg)
+        self.follower = PathFollower(follower_params(cfg))
+        rp = recovery_params(cfg)
         self.recovery = BackOff(rp)
         self.stuck = StuckDetector(rp)
         self.watchdog = Watchdog(rp)
@@ -119,12 +81,13 @@ class Navigator:
         self._event: str | None = None
         # task data
         self._goal = (0.0, 0.0)  # [m] go_to / follow_path target
+        self._arrive_at = (0.0, 0.0)  # [m] where go_to arrives (the goal, or moved out of a wall)
         self._yaw: float | None = None  # [rad] go_to's final heading
         self._tolerance: float | None = None  # [m] follow_path's arrival distance
         self._spin_angle: float | None = None  # [rad] spin's total turn (None: endless)
         self._spin_rate = 0.0  # [rad/s]
         self._spun = 0.0  # [rad]
-        self._spin_last_yaw = 0.0  # [rad]
+        self._spin_last_yaw: float | None = None  # [rad]
         self._face_point = (0.0, 0.0)  # [m]
         self._face_since = 0.0  # [s]
         self._face_timeout = 0.0  # [s]
@@ -204,10 +167,13 @@ class Navigator:
         """Drive to world point x, y [m], then turn to ``yaw`` [rad] if given.
 
         ``path``: world points (N, 2) [m] already planned to it (used until the first
-        replan); otherwise the next ``step`` plans. Replaces any current task.
+        replan); otherwise the next ``step`` plans. A goal in an obstacle's lethal zone is
+        moved to the nearest non-lethal cell within ``goal_tolerance`` (failed if there is
+        none). Replaces any current task.
         """
         self._start_task("goto")
         self._goal = (float(x), float(y))
+        self._arrive_at = self._goal
         self._yaw = None if yaw is None else float(yaw)
         self._since = None
         self._best_remaining = math.inf
@@ -245,7 +211,7 @@ class Navigator:
         self._spin_angle = None if angle is None else abs(float(angle))
         self._spin_rate = math.copysign(self.limits.max_angular, 1.0 if angle is None else angle)
         self._spun = 0.0
-        self._spin_last_yaw = self._pose.theta
+        self._spin_last_yaw = None  # the next command's heading starts the count
 
     def face(
         self, x: float, y: float, tolerance: float | None = None, timeout: float | None = None
@@ -334,6 +300,9 @@ class Navigator:
         so; the caller may give a new task and call again in the same tick. A go_to resumes
         by itself after a recovery (replanning)."""
         pose = self._pose
+        if self._task == "goto" and self._no_progress():
+            self.recovery.cancel()
+            return self._end("failed", "no progress")
         if self.recovery.active:
             cmd = self.recovery.command(self._now, pose)
             if cmd is not None:
@@ -344,7 +313,8 @@ class Navigator:
             self._replan_due = True
         task = self._task
         if task == "spin":
-            self._spun += abs(angle_diff(pose.theta, self._spin_last_yaw))
+            last = pose.theta if self._spin_last_yaw is None else self._spin_last_yaw
+            self._spun += abs(angle_diff(pose.theta, last))
             self._spin_last_yaw = pose.theta
             if self._spin_angle is not None and self._spun >= self._spin_angle:
                 return self._end("arrived")
@@ -409,12 +379,15 @@ class Navigator:
             self._known_at_progress = self.costmap.known_cells()
         if self._next_plan is None:
             self._next_plan = now + self.replan_period
-        replan = self._replan_due or now >= self._next_plan or self.path_blocked()
+        blocked = self.path_blocked()
+        if blocked:  # the map changed under the plan: measure progress on the new one
+            self._best_remaining = math.inf
+        replan = self._replan_due or now >= self._next_plan or blocked
         if replan and not self._plan(pose):
             return 0.0, 0.0
-        if now - self._since > self.no_progress_timeout:
+        if self._no_progress():
             return self._end("failed", "no progress")
-        gx, gy = self._goal
+        gx, gy = self._arrive_at
         if math.hypot(gx - pose.x, gy - pose.y) <= self.goal_tolerance:
             if self._yaw is None:
                 return self._end("arrived")
@@ -422,6 +395,9 @@ class Navigator:
             self.follower.clear()
             return self.command()
         return self.follower.command(pose, self.costmap, self._held, now)
+
+    def _no_progress(self) -> bool:
+        return self._since is not None and self._now - self._since > self.no_progress_timeout
 
     def _plan(self, pose: Pose2D) -> bool:
         """Replan the go_to; False if it failed (status set) or there is no map yet."""
@@ -437,7 +413,11 @@ class Navigator:
         if why:
             self._end("failed", why)
             return False
-        self.follower.set_path(path, self._goal)
+        end = (float(path[-1, 0]), float(path[-1, 1]))
+        # a goal moved out of an obstacle's lethal zone is reached at the moved point
+        moved = view.to_cell(*end) != view.to_cell(*self._goal)
+        self._arrive_at = end if moved else self._goal
+        self.follower.set_path(path, self._arrive_at)
         remaining = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
         known = self.costmap.known_cells()
         if (
