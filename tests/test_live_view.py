@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -212,3 +215,46 @@ def test_a_real_run_with_the_view_is_the_same_run(tmp_path: Path) -> None:
     assert viewed.rows == plain.rows
     assert view.draws >= 2  # the first tick and the end
     view.save_png(tmp_path / "run.png")
+
+
+WINDOW_SCRIPT = """
+import matplotlib
+matplotlib.use("TkAgg")
+import matplotlib.pyplot as plt
+from tb_explore.config import Config
+from tb_explore.run.job import simulate
+from tb_explore.viz.live import LiveView
+
+view = LiveView(refresh_hz=50.0, budget=1.0)
+assert view.has_window
+
+
+class Closer:
+    def on_tick(self, tick):
+        if abs(tick.stamp - 1.0) < 1e-6:
+            self.draws = view.draws
+            plt.close(view.figure)  # what the window's close button does
+
+
+closer = Closer()
+record = simulate("maze.sdf", Config(), "frontier", time_limit=2.0, observers=[view, closer])
+assert view.closed and not view.has_window
+assert closer.draws >= 2 and view.draws == closer.draws  # nothing drawn after closing
+assert record.stop_reason == "time_limit" and len(record.rows) == 21
+print("ok")
+"""
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run")
+def test_window_under_xvfb_draws_and_closes_without_ending_the_run() -> None:
+    """In a real Tk window (on Xvfb) the view draws during the run; closing the window
+    stops the drawing and the run goes on to its end."""
+    pytest.importorskip("tkinter")
+    result = subprocess.run(
+        ["xvfb-run", "-a", sys.executable, "-c", WINDOW_SCRIPT],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip().endswith("ok")

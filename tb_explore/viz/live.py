@@ -119,7 +119,8 @@ class LiveView:
         self.title = title
         self.closed = False  # the window was closed: no more drawing
         self.paused = False  # space toggles it (replay pauses on it)
-        self.draw_time = 0.0  # [s] wall time spent drawing
+        self.draw_time = 0.0  # [s] wall time spent drawing, after the first frame
+        self.setup_time = 0.0  # [s] wall time of the first frame (fonts, window)
         self.draws = 0
         self.view_state = ViewState()
         self.camera = Pose2D()
@@ -284,13 +285,17 @@ class LiveView:
             self.figure.canvas.blit(self.figure.bbox)
             self.figure.canvas.flush_events()
         spent = time.perf_counter() - t0
-        self.draw_time += spent
-        self.draws += 1
-        # at most refresh_hz, and drawing never more than ``budget`` of the wall time since
-        # the first draw (a slow full redraw is paid back by waiting longer afterwards)
         now = time.perf_counter()
         if self._first_draw is None:
-            self._first_draw = t0
+            # the first frame loads fonts and maps the window: a one-off setup cost, kept
+            # apart so it does not hold back the refreshes after it
+            self._first_draw = now
+            self.setup_time = spent
+        else:
+            self.draw_time += spent
+        self.draws += 1
+        # at most refresh_hz, and drawing never more than ``budget`` of the wall time since
+        # the first frame (a slow redraw is paid back by waiting longer afterwards)
         self._next_draw = max(
             now + 1.0 / self.refresh_hz, self._first_draw + self.draw_time / self.budget
         )
