@@ -140,6 +140,8 @@ def execute_run(task: dict[str, Any], out_dir: str) -> dict[str, Any]:
             outcome = _outcome_of(summary)
         except KeyboardInterrupt:
             return {"status": "interrupted"}
+        except OutputError as exc:  # the disk failed: every later run would fail too
+            return {"status": "error", "error": str(exc), "fatal": True}
         except TbExploreError as exc:
             outcome = {"status": "error", "error": str(exc)}
         except Exception as exc:  # a bug in one run must not stop the sweep
@@ -608,6 +610,9 @@ def _run_locked(
         ]
 
     def on_done(run: SweepRun, outcome: dict[str, Any], staging: Path) -> None:
+        if outcome.get("fatal"):  # a disk error: stop the sweep, keep nothing of the run
+            shutil.rmtree(staging, ignore_errors=True)
+            raise OutputError(outcome["error"])
         _commit(runs_dir, run.run_id, staging)
         outcomes[run.run_id] = outcome
         bar.update(outcome["status"] == "ok")

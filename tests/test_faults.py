@@ -1,0 +1,483 @@
+"""Faults a careless or hostile user meets: each ends in a correct run or one line and an exit
+code, and nothing left behind claims to be complete (issue 18).
+
+Full and read-only disks are tmpfs mounts (the tests run as root, so file modes stop
+nothing); where mounting is not permitted those tests skip. "Not a folder" is a path under
+a file. The Ray case of a cluster already running on the machine is in test_sweep.py (it
+shares that test's `ray start --head`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tb_explore.cli import main as cli_main
+from tb_explore.config import Config, load_config, with_overrides
+from tb_explore.errors import ConfigError
+from tb_explore.sweep.cli import main as sweep_main
+from tb_explore.sweep.runner import (
+    SPEC_FILE,
+    SweepLock,
+    finished_outcome,
+    run_sweep,
+    write_results,
+)
+from tb_explore.sweep.spec import load_sweep, parse_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 9)}]\n" for i in range(8)
+)  # 9**9 strings once expanded: a few hundred bytes of YAML
+
+
+def _one_line(err: str) -> str:
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def _cli(args: list[str], cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run(
+        [sys.executable, "-m", "tb_explore", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str = "64k", read_only: bool = False) -> Iterator[Path]:
+    """A small tmpfs mounted at ``path`` for the block (skips where mounting is refused)."""
+    if os.name != "posix" or os.geteuid() != 0:
+        pytest.skip("mounting a tmpfs needs root")
+    path.mkdir(parents=True, exist_ok=True)
+    opts = f"size={size}" + (",ro" if read_only else "")
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(path)], capture_output=True
+    )
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+def test_alias_bomb_config_value_is_one_quick_line(tmp_path, capsys):
+    """A YAML alias bomb as a config value is refused in one line, fast, without its
+    expansion in the message."""
+    cfg = _write(tmp_path / "bomb.yaml", BOMB + "limits:\n  max_linear: *i\n")
+    t0 = time.monotonic()
+    assert cli_main(["--world", "maze", "--config", str(cfg), "--quiet"]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert time.monotonic() - t0 < 5.0
+    assert "expand to more than" in line and len(line) < 400
+
+
+@pytest.mark.parametrize("where", ["strategy_params: {w: *i}\n", "params: {a.b: *i}\n"])
+def test_alias_bomb_in_a_sweep_file_is_refused(tmp_path, where):
+    """The sweep file goes through the same checked loader."""
+    path = _write(tmp_path / "s.yaml", BOMB + "worlds: [maze]\n" + where)
+    with pytest.raises(ConfigError, match="expand to more than") as exc:
+        parse_sweep(path)
+    assert len(str(exc.value)) < 400
+
+
+def test_config_that_contains_itself_is_refused(tmp_path):
+    """A recursive YAML value (an alias inside its own anchor) is one line."""
+    with pytest.raises(ConfigError, match="contains itself"):
+        load_config(_write(tmp_path / "c.yaml", "strategy_params: &a {w: *a}\n"))
+
+
+def test_config_and_sweep_files_over_1_mb_are_refused(tmp_path):
+    """Config and sweep files are read only up to 1 MB."""
+    big = tmp_path / "big.yaml"
+    big.write_text("# " + "x" * 1_100_000 + "\n")
+    with pytest.raises(ConfigError, match="larger than 1 MB"):
+        load_config(big)
+    with pytest.raises(ConfigError, match="larger than 1 MB"):
+        parse_sweep(big)
+
+
+def test_long_bad_value_is_not_printed_whole(tmp_path):
+    """A bad value is quoted in a short message, however long it is."""
+    cfg = _write(tmp_path / "c.yaml", "limits:\n  max_linear: [" + ", ".join(["1"] * 5000) + "]\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(cfg)
+    assert "limits.max_linear" in str(exc.value) and len(str(exc.value)) <= 300
+
+
+@pytest.mark.parametrize(
+    "override, needle",
+    [
+        ({"mapper.resolution": 0.0001}, "TB of memory"),
+        ({"mapper.size": 2000.0}, "GB of memory"),
+        ({"camera.width": 100000, "camera.height": 100000}, "camera.width"),
+    ],
+)
+def test_sizes_needing_too_much_memory_are_one_line(override, needle):
+    """A map or image that would need more than 4 GB is refused before anything is made,
+    with the memory it would take."""
+    with pytest.raises(ConfigError, match=needle) as exc:
+        with_overrides(Config(), override)
+    assert "\n" not in str(exc.value)
+
+
+def test_cli_map_needing_terabytes_exits_2(tmp_path, capsys):
+    """The same through the command line: one line, exit 2."""
+    cfg = _write(tmp_path / "c.yaml", "mapper:\n  resolution: 0.0001\n")
+    assert cli_main(["--world", "maze", "--config", str(cfg), "--quiet"]) == 2
+    assert "TB of memory" in _one_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("seeds", ["[-1]", "[9223372036854775808]", "[1.5]"])
+def test_sweep_seeds_out_of_range_are_one_line(tmp_path, capsys, seeds):
+    """Sweep seeds are integers 0 .. 2**63 - 1 like --seed."""
+    path = _write(tmp_path / "s.yaml", f"worlds: [maze]\nseeds: {seeds}\n")
+    assert sweep_main([str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert "seed" in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_sweep_generating_too_many_worlds_writes_nothing(tmp_path, capsys):
+    """`generate: {count: 100000}` is refused before a world is written."""
+    path = _write(tmp_path / "s.yaml", "worlds: [{generate: {kind: open, count: 100000}}]\n")
+    out = tmp_path / "o"
+    assert sweep_main([str(path), "--out", str(out), "--quiet"]) == 2
+    assert "at most 1000" in _one_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_depth_to_scan_plot_to_a_missing_folder(tmp_path):
+    """tools/depth_to_scan --plot into a missing folder: one line, exit 2, nothing rendered."""
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "depth_to_scan"), "--world", "maze"]
+        + ["--plot", str(tmp_path / "no" / "such" / "scan.png")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2
+    assert "does not exist" in _one_line(done.stderr)
+
+
+# --------------------------------------------------------------------------- output paths
+
+
+def test_out_under_a_file_is_one_line_before_simulating(tmp_path, capsys):
+    """--out below a file (not a folder) is refused before the run."""
+    (tmp_path / "f").write_text("x")
+    t0 = time.monotonic()
+    code = cli_main(["--world", "maze", "--out", str(tmp_path / "f" / "sub"), "--quiet"])
+    assert code == 2
+    assert "cannot write outputs" in _one_line(capsys.readouterr().err)
+    assert time.monotonic() - t0 < 20.0
+
+
+def test_read_only_out_is_one_line_before_simulating(tmp_path, capsys):
+    """A read-only --out (an existing folder on a read-only mount) is refused up front."""
+    with tmpfs(tmp_path / "ro", read_only=True) as ro:
+        code = cli_main(["--world", "maze", "--out", str(ro), "--quiet", "--time-limit", "600"])
+        assert code == 2
+        assert "Read-only file system" in _one_line(capsys.readouterr().err)
+
+
+def test_sweep_out_on_a_read_only_mount(tmp_path, capsys):
+    """A sweep whose --out cannot be written is one line and exit 2, nothing run."""
+    path = _write(tmp_path / "s.yaml", "worlds: [maze]\ntime_limit: 600\n")
+    with tmpfs(tmp_path / "ro", read_only=True) as ro:
+        assert sweep_main([str(path), "--out", str(ro / "sweep"), "--quiet"]) == 2
+        assert "Read-only file system" in _one_line(capsys.readouterr().err)
+
+
+@pytest.mark.slow
+def test_disk_full_mid_run_exits_1_and_claims_nothing(tmp_path):
+    """A disk that fills while the outputs are written: exit 1, one line, no summary.json
+    and no half-written files or staging folders left."""
+    with tmpfs(tmp_path / "small", size="64k") as small:
+        out = small / "run"
+        done = _cli(["--world", "maze", "--time-limit", "5", "--out", str(out), "--quiet"], ROOT)
+        assert done.returncode == 1, done.stderr
+        assert "No space left on device" in _one_line(done.stderr)
+        assert out.is_dir() and list(out.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_sweep_disk_full_stops_with_exit_1(tmp_path):
+    """A sweep on a disk that fills stops at the first run with exit 1 and one line; no run
+    folder is left that looks finished."""
+    path = _write(tmp_path / "s.yaml", "worlds: [maze]\nseeds: [0, 1]\ntime_limit: 5\n")
+    with tmpfs(tmp_path / "small", size="64k") as small:
+        out = small / "sweep"
+        done = _cli(["sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"], ROOT)
+        assert done.returncode == 1, done.stderr
+        assert "No space left on device" in _one_line(done.stderr)
+        assert list((out / "runs").iterdir()) == []
+
+
+def test_interrupt_while_writing_leaves_no_summary(tmp_path, monkeypatch):
+    """A second Ctrl-C while the outputs are written leaves no summary.json and no staging."""
+    import tb_explore
+    import tb_explore.viz.plots as plots
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "save_coverage_png", interrupted)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        tb_explore.run("maze", seed=0, time_limit=1.0, out_dir=out)
+    assert sorted(p.name for p in out.iterdir()) == []
+
+
+def test_rewrite_of_a_folder_never_mixes_two_runs(tmp_path):
+    """Writing a run into a folder holding another run's outputs replaces them as a whole:
+    a stale map.gif goes, summary.json is the new one."""
+    import tb_explore
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "map.gif").write_bytes(b"old")
+    (out / "summary.json").write_text('{"seed": 99}')
+    result = tb_explore.run("maze", seed=3, time_limit=1.0, out_dir=out)
+    assert json.loads((out / "summary.json").read_text())["seed"] == 3
+    assert not (out / "map.gif").exists()
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    assert result.summary["seed"] == 3
+
+
+# --------------------------------------------------------------------------- sweeps: honesty
+
+
+MISSING = "worlds: [no_such_world.sdf]\nseeds: [0]\n"
+
+
+def test_interrupted_or_failed_runs_are_never_finished(tmp_path):
+    """A run folder counts as finished only with its spec hash and a stop reason of its own."""
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    (run_dir / SPEC_FILE).write_text(json.dumps({"spec_hash": "h"}))
+    for reason, finished in [
+        ("time_limit", True),
+        ("explored", True),
+        ("explored_unreachable_left", True),
+        ("interrupted", False),
+        ("strategy_error", False),
+    ]:
+        (run_dir / "summary.json").write_text(json.dumps({"stop_reason": reason}))
+        assert (finished_outcome(run_dir, "h") is not None) is finished, reason
+        assert finished_outcome(run_dir, "other") is None
+    (run_dir / "summary.json").write_text('{"stop_reason": "time_li')  # half written
+    assert finished_outcome(run_dir, "h") is None
+
+
+def _hashes(path: Path, out: Path) -> dict[str, str]:
+    return {r.run_id: r.spec_hash for r in load_sweep(path, out).runs}
+
+
+def test_spec_hash_covers_what_defines_a_run(tmp_path):
+    """Changing the world file's contents, the strategy file, the time limit, a config file
+    value or a parameter changes the run's spec hash; touching nothing keeps it."""
+    world = tmp_path / "w.sdf"
+    world.write_text((ROOT / "worlds" / "maze.sdf").read_text())
+    (tmp_path / "s.py").write_text(
+        "class S:\n    def __init__(self, ctx): pass\n    def step(self, obs): ...\n"
+    )
+    (tmp_path / "base.yaml").write_text("limits:\n  max_linear: 0.2\n")
+    text = (
+        "worlds: [w.sdf]\nstrategies: [frontier, s.py:S]\ntime_limit: 30\nconfig: base.yaml\n"
+        "params: {frontier.gain_weight: [0.6]}\nstrategy_params: {k: [1]}\n"
+    )
+    path = _write(tmp_path / "sweep.yaml", text)
+    out = tmp_path / "out"
+    base = _hashes(path, out)
+    assert _hashes(path, out) == base
+    changes = [
+        (world, world.read_text().replace("maze", "maze ", 1)),
+        (tmp_path / "base.yaml", "limits:\n  max_linear: 0.21\n"),
+        (path, text.replace("time_limit: 30", "time_limit: 31")),
+        (path, text.replace("[0.6]", "[0.61]")),
+    ]
+    for file, new in changes:
+        old = file.read_text()
+        file.write_text(new)
+        now = _hashes(path, out)
+        file.write_text(old)
+        assert set(now.values()).isdisjoint(base.values()), file.name
+    (tmp_path / "s.py").write_text((tmp_path / "s.py").read_text() + "# edited\n")
+    now = _hashes(path, out)
+    changed = {k for k in base if now.get(k) != base[k]}
+    assert changed == {k for k in base if "__S-" in k}  # only the file strategy's runs
+
+
+def test_same_class_name_in_two_files_gets_two_run_ids(tmp_path):
+    """Two strategies whose classes share a name are two runs, not one folder."""
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        (tmp_path / sub / "explorer.py").write_text(
+            "class Explorer:\n    def __init__(self, ctx): pass\n    def step(self, obs): ...\n"
+        )
+    path = _write(
+        tmp_path / "s.yaml",
+        "worlds: [maze]\nstrategies: [a/explorer.py:Explorer, b/explorer.py:Explorer]\n",
+    )
+    ids = [r.run_id for r in load_sweep(path, tmp_path / "o").runs]
+    assert len(set(ids)) == 2 and all("Explorer" in i for i in ids)
+
+
+def test_second_sweep_on_the_same_folder_is_refused(tmp_path, capsys):
+    """While one process owns a sweep folder, another sweep there is one line, exit 2."""
+    path = _write(tmp_path / "s.yaml", MISSING)
+    out = tmp_path / "o"
+    with SweepLock(out):
+        code = _cli(["sweep", str(path), "--out", str(out), "--quiet"], tmp_path)
+    assert code.returncode == 2
+    line = _one_line(code.stderr)
+    assert "in use by another sweep" in line and f"pid {os.getpid()}" in line
+
+
+def test_stale_lock_is_taken_over_with_a_warning(tmp_path):
+    """A lock file left by a process that died is taken over, with a warning naming it."""
+    path = _write(tmp_path / "s.yaml", MISSING)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "sweep.lock").write_text('{"pid": 999999, "host": "gone"}\n')
+    done = _cli(["sweep", str(path), "--out", str(out)], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "took over the lock" in done.stderr and "pid 999999 on host gone" in done.stderr
+    assert not (out / "sweep.lock").exists()
+
+
+def test_folder_of_another_sweep_is_refused(tmp_path, capsys):
+    """A --out that holds another sweep's results is refused in one line."""
+    first = _write(tmp_path / "first.yaml", MISSING)
+    second = _write(tmp_path / "second.yaml", MISSING)
+    out = tmp_path / "o"
+    assert sweep_main([str(first), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert sweep_main([str(second), "--out", str(out), "--quiet"]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "another sweep" in line and "first.yaml" in line
+
+
+def test_results_temporary_files_are_unique(tmp_path):
+    """Writers of results.csv never share a temporary file (each ends complete)."""
+    path = tmp_path / "results.csv"
+    rows = [{"run_id": f"r{i}", "x": i} for i in range(200)]
+    errors: list[BaseException] = []
+
+    def writer() -> None:
+        try:
+            for _ in range(20):
+                write_results(path, rows)
+        except BaseException as exc:  # noqa: BLE001 - collected for the assertion
+            errors.append(exc)
+
+    threads = [threading.Thread(target=writer) for _ in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    assert len(_rows(path)) == 200
+    assert [p.name for p in tmp_path.iterdir()] == ["results.csv"]
+
+
+@pytest.mark.slow
+def test_resume_reruns_a_changed_spec_and_keeps_the_rest(tmp_path):
+    """A re-run skips finished runs; a changed time limit or config value runs again."""
+    base = tmp_path / "base.yaml"
+    base.write_text("frontier:\n  gain_weight: 0.6\n")
+    text = "worlds: [maze]\nseeds: [0]\ntime_limit: 2\nconfig: base.yaml\n"
+    path = _write(tmp_path / "s.yaml", text)
+    out = tmp_path / "o"
+    first = run_sweep(load_sweep(path, out), out, workers=1, progress=False)
+    summary = out / "runs" / first[0]["run_id"] / "summary.json"
+    stamp = summary.stat().st_mtime_ns
+    run_sweep(load_sweep(path, out), out, workers=1, progress=False)
+    assert summary.stat().st_mtime_ns == stamp  # finished: not run again
+    path.write_text(text.replace("time_limit: 2", "time_limit: 3"))
+    again = run_sweep(load_sweep(path, out), out, workers=1, progress=False)
+    assert float(again[0]["sim_time_s"]) == pytest.approx(3.0)
+    assert [float(r["sim_time_s"]) for r in _rows(out / "results.csv")] == [3.0]
+    stamp = summary.stat().st_mtime_ns
+    base.write_text("frontier:\n  gain_weight: 0.7\n")
+    run_sweep(load_sweep(path, out), out, workers=1, progress=False)
+    assert summary.stat().st_mtime_ns != stamp  # the config changed: run again
+
+
+def _wait_for(cond, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workers", [1, 2])
+def test_ctrl_c_stops_the_sweep_and_keeps_no_cut_short_run(tmp_path, workers):
+    """Ctrl-C: exit 130 at once, queued runs never start (not even after the command has
+    exited), no run is kept, results.csv lists none; the next invocation runs them all."""
+    path = _write(tmp_path / "s.yaml", "worlds: [maze]\nseeds: [0, 1, 2]\ntime_limit: 60\n")
+    out = tmp_path / "o"
+    runs = out / "runs"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tb_explore", "sweep", str(path), "--out", str(out)]
+        + ["--workers", str(workers), "--quiet"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        started = _wait_for(lambda: runs.is_dir() and any(runs.iterdir()), 120)
+        assert started, "no run started"
+        time.sleep(4.0)  # well inside the runs (60 s each)
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=60)
+        assert time.monotonic() - t0 < 20.0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    time.sleep(3.0)  # a queued run going on after the exit would show up now
+    assert list(runs.iterdir()) == []
+    assert _rows(out / "results.csv") == []
+    assert not (out / "sweep.lock").exists()
