@@ -23,6 +23,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from conftest import arena_world
 
 from tb_explore.cli import main as cli_main
 from tb_explore.config import Config, load_config, with_overrides
@@ -481,3 +482,107 @@ def test_ctrl_c_stops_the_sweep_and_keeps_no_cut_short_run(tmp_path, workers):
     assert list(runs.iterdir()) == []
     assert _rows(out / "results.csv") == []
     assert not (out / "sweep.lock").exists()
+
+
+# --------------------------------------------------------------------------- silent nonsense
+
+
+def _walls_only(half: float = 3.0):
+    """arena_world's four walls without its floor."""
+    world = arena_world(half)
+    return type(world)(world.name, world.source, tuple(world.obstacles))
+
+
+def test_world_without_ground_gets_one_and_a_warning(make_sim):
+    """A world without a floor gets a ground plane at z = 0 and says so: the robot drives
+    instead of falling with its wheels spinning."""
+    from tb_explore.msgs import Pose2D, Twist
+    from tb_explore.run.checks import world_warnings
+    from tb_explore.sim.bodies import NO_GROUND_WARNING
+
+    world = _walls_only()
+    sim = make_sim(world, start=Pose2D(0.0, 0.0, 0.0))
+    assert NO_GROUND_WARNING in sim.built.warnings
+    for _ in range(30):
+        sim.apply(Twist.from_vw(0.2, 0.0))
+        sim.advance(0.1)
+    assert sim.true_pose().x > 0.3  # [m] 3 s at 0.2 m/s, less the ramp
+    warnings = world_warnings(world, Config(), Pose2D(), sim.built.warnings)
+    assert warnings == [NO_GROUND_WARNING]
+    grounded = make_sim(arena_world())
+    assert NO_GROUND_WARNING not in grounded.built.warnings
+
+
+def test_map_smaller_than_the_world_warns():
+    """A 60 m world and the 16 m map: a warning naming the size that would hold it; the
+    bundled worlds and a map that fits give none."""
+    from tb_explore.msgs import Pose2D
+    from tb_explore.run.checks import world_warnings
+    from tb_explore.world.sdf import load_world
+
+    big = arena_world(30.0)
+    (line,) = world_warnings(big, Config(), Pose2D())
+    assert "does not cover the world" in line and "at least 61 m" in line
+    assert world_warnings(big, with_overrides(Config(), {"mapper.size": 61.0}), Pose2D()) == []
+    for name in ("maze", "practice"):
+        world = load_world(name)
+        assert world_warnings(world, Config(), world.start or Pose2D()) == []
+    off_centre = Pose2D(2.5, 0.0, 0.0)  # an 8 m map from x = 2.5 misses x < -1.5
+    assert world_warnings(
+        arena_world(3.0), with_overrides(Config(), {"mapper.size": 8.0}), off_centre
+    )
+
+
+MESH_SCRIPT = """
+import sys
+from pathlib import Path
+from conftest import arena_world
+from tb_explore.config import Config
+from tb_explore.sim.simulation import Simulation
+from tb_explore.world.model import Geometry, Link, Model, Transform
+
+folder = Path(sys.argv[1])
+shapes = []
+for i, name in enumerate(sorted(p.name for p in folder.iterdir())):
+    pose = Transform((1.0, -1.0 + 0.5 * i, 0.3))
+    shapes.append((name, Geometry("mesh", pose, (0.2, 0.2, 0.2), mesh_path=str(folder / name))))
+models = tuple(
+    Model(f"m{i}", False, (Link("l", g.pose, (g,), (g,), 1.0),))
+    for i, (_, g) in enumerate(shapes)
+)
+with Simulation(arena_world(3.0, models), Config()) as sim:
+    sim.advance(0.5)
+    print("\\n".join(sim.built.warnings))
+"""
+
+
+def test_meshes_pybullet_cannot_use_are_warnings_not_crashes(tmp_path):
+    """Broken meshes on dynamic models (convex shapes, where PyBullet crashes on some) are
+    skipped with a warning each; good ones load without one."""
+    import struct
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "ascii.stl").write_text(
+        "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+        "vertex 0 1 0\nendloop\nendfacet\nendsolid t\n"
+    )
+    (meshes / "truncated.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 1000))
+    (meshes / "empty.obj").write_text("")
+    (meshes / "noschema.dae").write_text("<COLLADA></COLLADA>")
+    (meshes / "good.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n")
+    tri = struct.pack("<12fH", 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0)
+    (meshes / "good.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 1) + tri)
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{ROOT / 'tests'}"}
+    done = subprocess.run(
+        [sys.executable, "-c", MESH_SCRIPT, str(meshes)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    warnings = done.stdout.strip().splitlines()
+    for bad in ("ascii.stl", "truncated.stl", "empty.obj", "noschema.dae"):
+        assert any(bad in w for w in warnings), (bad, warnings)
+    assert not any("good." in w for w in warnings), warnings
