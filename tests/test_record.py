@@ -308,3 +308,44 @@ def test_recorder_refuses_an_unwritable_path(tmp_path: Path) -> None:
     blocker.write_text("x")
     with pytest.raises(TbExploreError, match="cannot write the bag"):
         BagRecorder(blocker / "run.mcap")
+
+
+@pytest.mark.slow
+def test_depth_images_hold_the_scans_rows(tmp_path: Path) -> None:
+    """With record_depth, each scan comes with the full 32FC1 image in the optical frame;
+    converting the decoded image gives the run's scan bit for bit; the run is unchanged."""
+    from tb_explore.core.depth import depth_to_scan
+    from tb_explore.msgs import CameraInfo, DepthImage, Header, Pose2D
+    from tb_explore.run.job import simulate
+    from tb_explore.run.loop import run_contest
+    from tb_explore.run.registry import resolve_strategy
+    from tb_explore.sim.simulation import Simulation
+    from tb_explore.world.sdf import load_world
+
+    cfg = Config()
+    world = load_world("maze.sdf")
+    path = tmp_path / "depth.mcap"
+    rec = BagRecorder(path, record_depth=True)
+    capture = Capture()
+    start = world.start or Pose2D()
+    with Simulation(world, cfg, start=start) as sim:
+        rec.depth_source = lambda: sim.render_depth(full=True)
+        record = run_contest(
+            sim, world, cfg, resolve_strategy("frontier"), 0, start, 1.0, observers=[rec, capture]
+        )
+    plain = simulate("maze.sdf", cfg, "frontier", time_limit=1.0)
+    assert record.rows == plain.rows
+    scans = [t.scan for t in capture.ticks if t.scan is not None]
+    images = decoded(path, ["/camera/depth/image_raw"])
+    infos = decoded(path, ["/camera/depth/camera_info"])
+    assert len(images) == len(infos) == len(scans) == 11
+    for (_, log_time, img), scan in zip(images, scans, strict=True):
+        assert (img.encoding, img.height, img.width, img.step) == ("32FC1", 480, 640, 2560)
+        assert img.header.frame_id == "camera_depth_optical_frame"
+        assert log_time == round(scan.header.stamp * 1e9)
+        data = np.frombuffer(bytes(img.data), "<f4").reshape(480, 640)
+        depth = DepthImage(Header(scan.header.stamp, "camera_depth_frame"), CameraInfo(), data)
+        again = depth_to_scan(depth, cfg.scan, scan.header.stamp, scan.scan_time)
+        assert again.ranges.tobytes() == scan.ranges.tobytes()
+    k = infos[0][2].k
+    assert (k[0], k[2], k[4], k[5]) == (554.2563, 320.5, 554.2563, 240.5)
