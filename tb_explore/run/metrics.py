@@ -69,9 +69,7 @@ class Scorer:
     ) -> None:
         self.truth = truth
         self.region = reachable_free(truth, start_xy[0], start_xy[1])
-        rows, cols = np.indices(truth.occupied.shape)
-        xs = truth.origin[0] + (cols + 0.5) * truth.resolution
-        ys = truth.origin[1] + (rows + 0.5) * truth.resolution
+        xs, ys = truth.cell_centers()
         mc = np.floor((xs - map_origin[0]) / map_resolution).astype(np.int64)
         mr = np.floor((ys - map_origin[1]) / map_resolution).astype(np.int64)
         inside = (mr >= 0) & (mr < map_shape[0]) & (mc >= 0) & (mc < map_shape[1])

@@ -323,6 +323,13 @@ def _cells_of(
     return rows[ok], cols[ok]
 
 
+def _centres_of(
+    rows: np.ndarray, cols: np.ndarray, origin: tuple[float, float], res: float
+) -> np.ndarray:
+    """World (x, y) [m] (N, 2) of the centres of cells (rows, cols)."""
+    return np.stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res], axis=1)
+
+
 def _inside(fp: Footprint, pts: np.ndarray) -> np.ndarray:
     """Bool (M,) of points (M, 2) [m] inside (or on) the footprint (a sliver: none)."""
     if fp.kind == "disc":
@@ -366,7 +373,7 @@ def _thin_partners(
     rows, cols = _cells_of(line, origin, res, shape)
     cells = np.unique(rows * w + cols)
     rows, cols = cells // w, cells % w
-    centre = np.stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res], axis=1)
+    centre = _centres_of(rows, cols, origin, res)
     keep = ~_inside(fp, centre)
     rows, cols = rows[keep], cols[keep]
     offsets = np.linspace(-_TOUCH, res + _TOUCH, _OVERLAP_SAMPLES)  # [m] from a cell corner
@@ -505,7 +512,7 @@ def _obstacle_partners(
     out = np.unique(np.concatenate(pairs), axis=0)
     w = shape[1]
     rows, cols = out[:, 0] // w, out[:, 0] % w
-    centre = np.stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res], axis=1)
+    centre = _centres_of(rows, cols, origin, res)
     inside = np.zeros(len(out), dtype=bool)
     for fp in fps:
         inside |= _inside(fp, centre)
