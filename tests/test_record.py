@@ -206,7 +206,12 @@ def test_ground_truth_and_cmd_vel(recorded) -> None:
 
 
 def fake_tick(
-    stamp: float, events: tuple = (), strategy: object = None, state: str = "test"
+    stamp: float,
+    events: tuple = (),
+    strategy: object = None,
+    state: str = "test",
+    odom: object = None,
+    map_to_odom: object = None,
 ) -> object:
     """A TickInfo at rest at the origin, with ``events``."""
     from tb_explore.core.grid import OccupancyMapper
@@ -218,8 +223,8 @@ def fake_tick(
         stamp=stamp,
         scan=None,
         bumper_events=events,
-        odom=Odometry(),
-        map_to_odom=Pose2D(),
+        odom=odom if odom is not None else Odometry(),
+        map_to_odom=map_to_odom if map_to_odom is not None else Pose2D(),
         pose=Pose2D(),
         true_pose=Pose2D(),
         cmd=Twist(),
@@ -230,14 +235,14 @@ def fake_tick(
     )
 
 
-def fake_start() -> object:
-    """A RunStart for a robot at the origin."""
+def fake_start(start: object = None) -> object:
+    """A RunStart for a robot at ``start`` (the origin by default)."""
     from tb_explore.msgs import Pose2D
     from tb_explore.run.hooks import RunStart
 
     return RunStart(
         world="fake",
-        start=Pose2D(),
+        start=start if start is not None else Pose2D(),
         camera_offset=Pose2D(-0.118, 0.0, 0.0),
         config=Config(),
         map_origin=(-8.0, -8.0),
@@ -298,6 +303,27 @@ def test_plan_goal_and_state_are_written_on_change(tmp_path: Path) -> None:
     assert [(m.pose.position.x, m.pose.position.y) for _, _, m in goals] == [(1.0, 1.0), (0.0, 2.0)]
     states = decoded(path, ["/strategy/state"])
     assert [(t, m.data) for _, t, m in states] == [(100_000_000, "test"), (400_000_000, "face")]
+
+
+def test_a_bag_for_slam_leaves_map_to_odom_out(tmp_path: Path) -> None:
+    """map_tf=False writes only odom -> base_footprint on /tf; the replay reader then puts
+    the odom frame at the start pose from the bag's metadata."""
+    from tb_explore.msgs import Odometry, Pose2D
+    from tb_explore.record.read import read_bag
+
+    start = Pose2D(1.0, 2.0, math.pi / 2)
+    path = tmp_path / "slam.mcap"
+    rec = BagRecorder(path, map_tf=False)
+    rec.on_start(fake_start(start))
+    odom = Odometry(pose=Pose2D(1.0, 0.0, 0.0).to_pose())
+    rec.on_tick(fake_tick(0.1, odom=odom, map_to_odom=start))
+    rec.on_end(None)
+    ((_, _, msg),) = decoded(path, ["/tf"])
+    assert [(t.header.frame_id, t.child_frame_id) for t in msg.transforms] == [
+        ("odom", "base_footprint")
+    ]
+    (frame,) = read_bag(path).frames
+    assert (frame.pose.x, frame.pose.y) == pytest.approx((1.0, 3.0))
 
 
 def test_recorder_refuses_an_unwritable_path(tmp_path: Path) -> None:

@@ -104,8 +104,10 @@ class BagRecorder:
     Use as a run observer (``on_start``, ``on_tick``, ``on_end``). With ``record_depth`` it
     also writes the full depth image at each scan; it needs ``depth_source``, a callable that
     renders the full image at the current pose (``lambda: sim.render_depth(full=True)``),
-    set before the first tick. ``urdf_path`` names the robot whose camera mount the static
-    transforms use (the bundled TurtleBot 2 when None). Recording never changes the run.
+    set before the first tick (or a ``render_depth`` callable on the RunStart). ``urdf_path``
+    names the robot whose camera mount the static transforms use (the bundled TurtleBot 2
+    when None). ``map_tf=False`` leaves map -> odom out of /tf: a bag to feed a SLAM node
+    (slam_toolbox, gmapping), which publishes its own. Recording never changes the run.
     """
 
     def __init__(
@@ -114,12 +116,14 @@ class BagRecorder:
         record_depth: bool = False,
         depth_source: Callable[[], DepthImage] | None = None,
         urdf_path: str | Path | None = None,
+        map_tf: bool = True,
     ) -> None:
         require_record_extra()
         self.path = Path(path)
         self.record_depth = record_depth
         self.depth_source = depth_source
         self.urdf_path = urdf_path
+        self.map_tf = map_tf
         self.counts: dict[str, int] = {}  # messages written per topic
         self.write_time = 0.0  # [s] wall time spent converting and writing (benchmarks)
         self._fh: BinaryIO | None = None
@@ -189,16 +193,10 @@ class BagRecorder:
                 self._write_depth(tick)
         odom = tick.odom
         self._write("/odom", odom.header.stamp, ros.odometry(odom))
-        self._write(
-            "/tf",
-            s,
-            ros.tf_message(
-                [
-                    ros.planar_transform(s, "map", "odom", tick.map_to_odom),
-                    ros.planar_transform(s, "odom", odom.child_frame_id, odom.pose2d),
-                ]
-            ),
-        )
+        transforms = [ros.planar_transform(s, "odom", odom.child_frame_id, odom.pose2d)]
+        if self.map_tf:
+            transforms.insert(0, ros.planar_transform(s, "map", "odom", tick.map_to_odom))
+        self._write("/tf", s, ros.tf_message(transforms))
         self._write("/cmd_vel", s, ros.twist(tick.cmd))
         self._write("/ground_truth/pose", s, ros.pose_stamped(s, "map", tick.true_pose))
         self._write_strategy(s, tick)

@@ -120,7 +120,7 @@ def read_bag(path: str | Path) -> RecordedRun:
     pending_scans: list[LaserScan] = []
     pending_bumps: list[int] = []
     camera_chain: dict[tuple[str, str], Pose2D] = {}
-    map_to_odom = Pose2D()
+    map_to_odom: Pose2D | None = None  # from /tf; the metadata's start pose without it
     meta: dict[str, str] = {}
     current: ReplayFrame | None = None
     try:
@@ -151,6 +151,8 @@ def read_bag(path: str | Path) -> RecordedRun:
                             base = _planar(tf.transform)
                     if base is None:
                         continue
+                    if map_to_odom is None:
+                        map_to_odom = _start_pose(meta)
                     current = ReplayFrame(t, _compose(map_to_odom, base))
                     if pending_scans:
                         current.scan = pending_scans[-1]
@@ -201,6 +203,15 @@ _WANTED = (
     "/plan",
     "/goal_pose",
 )
+
+
+def _start_pose(meta: dict[str, str]) -> Pose2D:
+    """The run's start pose from the bag's metadata (the odom frame's pose in the map)."""
+    try:
+        x, y, yaw = (float(v) for v in meta.get("start", "0 0 0").split())
+    except ValueError:
+        return Pose2D()
+    return Pose2D(x, y, yaw)
 
 
 def _bump_point(pose: Pose2D, which: int) -> tuple[float, float]:
