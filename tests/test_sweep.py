@@ -186,7 +186,9 @@ print(json.dumps([[r["status"], r.get("error", ""), r.get("strategy_name", "")] 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray extra not installed")
 def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
     """On a cluster started with `ray start --head`, a file strategy deleted after the sweep
-    was loaded still runs (its source travels with the task) and its states are recorded."""
+    was loaded still runs (its source travels with the task) and its states are recorded;
+    without --address a sweep starts its own instance beside that cluster. The cluster is
+    stopped through its own process group (`ray stop` would stop every Ray on the machine)."""
     import os
     import signal
     import socket
@@ -240,6 +242,20 @@ def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
         assert [r["strategy_params.w"] for r in results] == ["0.2", "0.4"]
         traj = _read(out / "runs" / results[0]["run_id"] / "trajectory.csv")
         assert {r["state"] for r in traj} == {"spinning"}
+        # without --address the sweep starts a Ray instance of its own: it neither joins
+        # this cluster nor fails on it
+        local = _write(elsewhere, "worlds: [maze]\nstrategies: [random-walk]\ntime_limit: 2\n")
+        own = subprocess.run(
+            [sys.executable, "-m", "tb_explore", "sweep", str(local), "--backend", "ray"]
+            + ["--workers", "1", "--out", str(tmp_path / "own"), "--quiet"],
+            cwd=elsewhere,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert own.returncode == 0, own.stderr[-2000:]
+        assert [r["status"] for r in _read(tmp_path / "own" / "results.csv")] == ["ok"]
     finally:
         os.killpg(head.pid, signal.SIGTERM)
         try:
