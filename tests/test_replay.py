@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import shutil
 from pathlib import Path
 from types import SimpleNamespace
@@ -152,3 +153,22 @@ def exit_code(argv: list[str]) -> int:
         return replay.main(argv)
     except SystemExit as exc:
         return int(exc.code)
+
+
+def test_video_pipes_every_frame_to_ffmpeg(run_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    """--video hands ffmpeg raw RGB frames of one size, one per frame time (a stand-in
+    ffmpeg that stores its input checks the bytes)."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    fake = bin_dir / "ffmpeg"
+    fake.write_text('#!/bin/sh\nfor last in "$@"; do :; done\ncat > "$last"\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    out = tmp_path / "replay.mp4"
+    assert replay.main([str(run_dir / "run.mcap"), "--video", str(out), "--quiet"]) == 0
+    run = read_bag(run_dir / "run.mcap")
+    n = len(replay.frame_times(run, replay.DEFAULT_FILE_SPEED, 10.0))
+    from tb_explore.viz.live import LiveView
+
+    w, h = LiveView(window=False, size_in=5.0, dpi=90).figure.canvas.get_width_height()
+    assert out.stat().st_size == n * w * h * 3
