@@ -6,7 +6,7 @@ pybullet, matplotlib or the sim, viz and run layers (``tests/test_layering.py``)
 
 numba compiles the kernels on their first call and keeps them in its cache (``__pycache__``
 beside the sources, or ``NUMBA_CACHE_DIR``): the first run after an install or an upgrade
-spends 10-30 s compiling. :func:`announce_kernel_compile` says so, once, when the cache is
+spends 10-20 s compiling. :func:`announce_kernel_compile` says so, once, when the cache is
 cold.
 """
 
@@ -18,7 +18,7 @@ from types import ModuleType
 
 _announced = False  # the compile notice is logged at most once per process
 
-COMPILE_NOTICE = "compiling the numba kernels once, 10-30 s (the first run after install)"
+COMPILE_NOTICE = "compiling the numba kernels once, 10-20 s (the first run after install)"
 
 
 def core_kernel_modules() -> list[ModuleType]:
