@@ -263,3 +263,42 @@ def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
             head.wait(timeout=30)
+
+
+def test_strategy_params_are_a_swept_grid(tmp_path):
+    """strategy_params: {name: [values]} multiplies the runs like params, fills each job's
+    strategy_params and becomes results.csv columns strategy_params.NAME."""
+    from tb_explore.sweep.runner import result_row
+
+    path = _write(
+        tmp_path,
+        """
+        worlds: [maze]
+        strategies: [frontier]
+        params: {frontier.gain_weight: [0.5, 0.6]}
+        strategy_params: {speed: [0.1, 0.2, 0.3], mode: [a]}
+    """,
+    )
+    sweep = load_sweep(path, tmp_path / "out")
+    assert len(sweep.runs) == 2 * 3
+    assert len({r.run_id for r in sweep.runs}) == 6
+    assert sweep.columns == (
+        "frontier.gain_weight",
+        "strategy_params.mode",
+        "strategy_params.speed",
+    )
+    assert {r.job.strategy_params["speed"] for r in sweep.runs} == {0.1, 0.2, 0.3}
+    row = result_row(sweep.runs[0], sweep.columns, {"status": "ok", "summary": {}})
+    assert row["strategy_params.mode"] == "a" and row["frontier.gain_weight"] == 0.5
+
+
+def test_sweep_file_strategy_relative_to_the_sweep_file(tmp_path, monkeypatch):
+    """A strategy file is found from the sweep file's folder whatever the working folder,
+    and its source is kept with the run."""
+    (tmp_path / "spin.py").write_text(SPINNER)
+    path = _write(tmp_path, "worlds: [maze]\nstrategies: [spin.py:Spinner]\n")
+    monkeypatch.chdir("/")
+    (run,) = load_sweep(path, tmp_path / "out").runs
+    assert run.job.strategy == f"{tmp_path / 'spin.py'}:Spinner"
+    assert run.strategy_source is not None and "class Spinner" in run.strategy_source.text
+    assert run.task()["strategy_source"]["class_name"] == "Spinner"

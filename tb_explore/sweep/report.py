@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+import uuid
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -51,7 +53,8 @@ def coverage_curve(run_dir: Path, grid: np.ndarray) -> np.ndarray | None:
 
 
 def write_report(out_dir: Path, rows: list[dict[str, Any]], param_keys: tuple[str, ...]) -> Path:
-    """Write report.md (and coverage.png through viz) for the finished rows."""
+    """Write report.md (and coverage.png through viz) for the finished rows, grouped by
+    strategy and the swept columns ``param_keys`` (``Sweep.columns``)."""
     ok = [r for r in rows if r.get("status") == "ok"]
     groups: dict[tuple[str, ...], list[dict[str, Any]]] = defaultdict(list)
     for row in ok:
@@ -105,5 +108,7 @@ def write_report(out_dir: Path, rows: list[dict[str, Any]], param_keys: tuple[st
         save_coverage_bands(grid, curves, out_dir / "coverage.png")
         lines += ["", "![coverage over time](coverage.png)"]
     path = out_dir / "report.md"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    tmp = path.with_name(f".report.md.{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    os.replace(tmp, path)  # a reader never sees half a report
     return path
