@@ -16,7 +16,7 @@ import logging
 from collections.abc import Iterable
 from types import ModuleType
 
-_announced = False  # the compile notice is logged at most once per process
+_checked = False  # the first call of announce_kernel_compile in a process decides
 
 COMPILE_NOTICE = "compiling the numba kernels once, 10-20 s (the first run after install)"
 
@@ -54,18 +54,19 @@ def announce_kernel_compile(
     modules: Iterable[ModuleType] | None = None, logger: logging.Logger | None = None
 ) -> bool:
     """Log :data:`COMPILE_NOTICE` at WARNING when none of the kernels of ``modules`` (default:
-    the core's) is in numba's cache, at most once per process; True when it logged.
+    the core's) is in numba's cache; True when it logged. Only the first call in a process
+    looks (later calls return False at once), so callers may call it freely.
 
     "None cached" is the first run after an install (or after every kernel's source
     changed); a kernel that a run never calls stays uncached without making later runs
     announce anything.
     """
-    global _announced
-    if _announced:
+    global _checked
+    if _checked:
         return False
+    _checked = True
     counts = cached_kernel_counts(core_kernel_modules() if modules is None else modules)
     if counts is None or counts[1] == 0 or counts[0] > 0:
         return False
-    _announced = True
     (logger or logging.getLogger("tb_explore")).warning(COMPILE_NOTICE)
     return True
