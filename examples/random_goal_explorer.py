@@ -36,6 +36,7 @@ class RandomGoals:
         self.min_distance = float(ctx.params.get("min_distance", 0.8))  # [m] goal from robot
         self.failed: list[tuple[float, float]] = []  # [m] goals that could not be reached
         self.goal: tuple[float, float] | None = None  # [m] the goal being driven to
+        self.reached = 0  # goals arrived at
         self.state = "choose"
         self.done = False
 
@@ -59,6 +60,7 @@ class RandomGoals:
             return Twist()
         if self.nav.status == "failed" and self.goal is not None:
             self.failed.append(self.goal)
+        self.reached += self.nav.status == "arrived"
         if self.nav.status in ("idle", "arrived", "failed"):
             pose = obs.odom.pose2d
             self.goal = self._choose(obs.grid, pose.x, pose.y)

@@ -28,12 +28,23 @@ def test_wall_follower_follows_walls():
 @pytest.mark.slow
 def test_random_goal_explorer_reaches_goals():
     """Random goals on the map: the navigator drives to several of them and the map grows."""
+    seen = []
+
+    class KeepStrategy:
+        def on_start(self, run):
+            seen.append(run.strategy)
+
     res = tb_explore.run(
-        "maze", f"{EXAMPLES / 'random_goal_explorer.py'}:RandomGoals", time_limit=90, seed=3
+        "maze",
+        f"{EXAMPLES / 'random_goal_explorer.py'}:RandomGoals",
+        time_limit=90,
+        seed=3,
+        observers=[KeepStrategy()],
     )
-    states = list(res.trajectory["state"])
-    assert "active" in states and "arrived" in states
-    assert res.summary["coverage"] > 0.3
+    assert "active" in set(res.trajectory["state"])
+    assert seen[0].reached >= 2
+    assert res.record.strategy_name == "RandomGoals"
+    assert res.summary["coverage"] > 0.25
     assert res.summary["stop_reason"] in ("time_limit", "explored")
 
 

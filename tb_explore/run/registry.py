@@ -184,19 +184,7 @@ def resolve_strategy(spec: str | type, base_dir: Path | None = None) -> type:
             f"unknown strategy '{text}' (choose from {', '.join(sorted(names))}, "
             "or give path/to/file.py:Class or package.module:Class)"
         )
-    if text == "frontier" and importlib.util.find_spec(BUILTIN["frontier"].split(":")[0]) is None:
-        return _legacy_frontier()  # TEMPORARY until the split explorer lands
     return _load_module_class(names[text], text)
-
-
-def _legacy_frontier() -> type:  # TEMPORARY until the split explorer lands
-    from tb_explore.control.frontier_explorer import FrontierExplorer
-
-    class _Frontier(FrontierExplorer):
-        def __init__(self, ctx: StrategyContext) -> None:
-            super().__init__(ctx.config.frontier, ctx.limits, ctx.rng)
-
-    return _Frontier
 
 
 def build_strategy(cls: type, ctx: StrategyContext) -> Any:
