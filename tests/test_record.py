@@ -287,9 +287,14 @@ def test_plan_goal_and_state_are_written_on_change(tmp_path: Path) -> None:
     strategy.plan = np.array([[0.0, 0.0], [0.0, 2.0]])
     strategy.goal = (0.0, 2.0)
     rec.on_tick(fake_tick(0.4, strategy=strategy, state="face"))
+    strategy.plan = np.zeros((0, 2))  # the plan dropped: an empty Path
+    rec.on_tick(fake_tick(0.5, strategy=strategy, state="face"))
+    strategy.plan = np.array([[3.0, 3.0]])  # a one-point plan
+    rec.on_tick(fake_tick(0.6, strategy=strategy, state="face"))
     rec.on_end(None)
     plans = decoded(path, ["/plan"])
-    assert [t for _, t, _ in plans] == [100_000_000, 400_000_000]
+    assert [t for _, t, _ in plans] == [100_000_000, 400_000_000, 500_000_000, 600_000_000]
+    assert [len(m.poses) for _, _, m in plans] == [3, 2, 0, 1]
     first = plans[0][2]
     assert first.header.frame_id == "map"
     assert [(p.pose.position.x, p.pose.position.y) for p in first.poses] == [
@@ -324,6 +329,28 @@ def test_a_bag_for_slam_leaves_map_to_odom_out(tmp_path: Path) -> None:
     ]
     (frame,) = read_bag(path).frames
     assert (frame.pose.x, frame.pose.y) == pytest.approx((1.0, 3.0))
+
+
+def test_a_failing_tick_stops_the_recording_not_the_run(tmp_path: Path, caplog) -> None:
+    """An error while writing is logged once; the bag keeps what came before and is closed
+    as a readable MCAP file."""
+    path = tmp_path / "broken.mcap"
+    rec = BagRecorder(path)
+    rec.on_start(fake_start())
+    rec.on_tick(fake_tick(0.1))
+    rec.on_tick(fake_tick(0.2, odom="not an Odometry"))
+    rec.on_tick(fake_tick(0.3))
+    rec.on_end(None)
+    assert rec.error is not None and "AttributeError" in rec.error
+    assert "recording stopped at t=0.2 s" in caplog.text
+    assert [t for _, t, _ in decoded(path, ["/cmd_vel"])] == [100_000_000]
+
+
+def test_a_run_that_never_starts_leaves_no_bag(tmp_path: Path) -> None:
+    """The path is checked when the recorder is made, but the file appears only at the start."""
+    path = tmp_path / "sub" / "never.mcap"
+    BagRecorder(path)
+    assert path.parent.is_dir() and not path.exists()
 
 
 def test_recorder_refuses_an_unwritable_path(tmp_path: Path) -> None:

@@ -126,6 +126,7 @@ class BagRecorder:
         self.map_tf = map_tf
         self.counts: dict[str, int] = {}  # messages written per topic
         self.write_time = 0.0  # [s] wall time spent converting and writing (benchmarks)
+        self.error: str | None = None  # why the recording stopped early, if it did
         self._fh: BinaryIO | None = None
         self._writer: Any = None
         self._channels: dict[str, int] = {}
@@ -137,18 +138,25 @@ class BagRecorder:
         self._state: str | None = None
         self._plan = np.zeros((0, 2))
         self._goal: tuple[float, float] | None = None
+        existed = self.path.exists()
         try:  # refuse an unusable output path before the run, not after it
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+            with open(self.path, "ab"):
+                pass
         except OSError as exc:
             raise TbExploreError(f"cannot write the bag '{self.path}': {exc.strerror}") from None
+        if not existed:  # created by the check: the run creates it again (a run that never
+            self.path.unlink()  # starts leaves no empty bag behind)
 
     # ------------------------------------------------------------------ observer
     def on_start(self, run: Any) -> None:
         """Open the MCAP writer, register the topics and write /tf_static."""
         from mcap.writer import CompressionType, Writer
 
-        assert self._fh is not None
+        try:
+            self._fh = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise TbExploreError(f"cannot write the bag '{self.path}': {exc.strerror}") from None
         if self.depth_source is None:
             self.depth_source = getattr(run, "render_depth", None)
         self._writer = Writer(self._fh, compression=CompressionType.ZSTD)
@@ -179,10 +187,19 @@ class BagRecorder:
         self._write("/tf_static", 0.0, ros.tf_message(self._static_transforms(run.camera_offset)))
 
     def on_tick(self, tick: Any) -> None:
-        """Write this tick's messages."""
-        if self._writer is None:
+        """Write this tick's messages. A failure (a full disk) stops the recording with one
+        logged error, not the run; ``error`` says what happened."""
+        if self._writer is None or self.error is not None:
             return
         t0 = time.perf_counter()
+        try:
+            self._tick(tick)
+        except Exception as exc:
+            self.error = f"{type(exc).__name__}: {exc}"
+            log.error("recording stopped at t=%.1f s: %s", tick.stamp, self.error)
+        self.write_time += time.perf_counter() - t0
+
+    def _tick(self, tick: Any) -> None:
         s = tick.stamp
         self._last_stamp = s
         for event in tick.bumper_events:
@@ -204,13 +221,13 @@ class BagRecorder:
         if s >= self._next_map - 1e-9:
             self._write("/map", s, ros.occupancy_grid(tick.grid, s))
             self._next_map = math.floor(s + 1e-9) + 1.0
-        self.write_time += time.perf_counter() - t0
 
     def on_end(self, record: Any) -> None:
-        """Write the final map (the one saved as map.pgm) and the run's metadata; close."""
+        """Write the final map (the one saved as map.pgm) and the run's metadata; close.
+        A bag that stopped early (``error``) is closed with what it has."""
         t0 = time.perf_counter()
         try:
-            if self._writer is not None:
+            if self._writer is not None and self.error is None:
                 stamp = float(getattr(record, "sim_time", self._last_stamp))
                 mapper = getattr(record, "mapper", None)
                 grid = mapper.to_msg(stamp) if mapper is not None else self._last_grid
@@ -222,9 +239,15 @@ class BagRecorder:
                 self._meta["stop_reason"] = str(getattr(record, "stop_reason", ""))
                 self._meta["sim_time"] = repr(stamp)
                 self._writer.add_metadata("tb_explore", self._meta)
-        finally:
             self.close()
-            self.write_time += time.perf_counter() - t0
+        except Exception as exc:  # a failed bag must not fail the run's other outputs
+            self.error = self.error or f"{type(exc).__name__}: {exc}"
+            log.error("the bag '%s' could not be finished: %s", self.path, self.error)
+            if self._fh is not None:
+                self._fh.close()
+                self._fh = None
+            self._writer = None
+        self.write_time += time.perf_counter() - t0
 
     # ------------------------------------------------------------------ writing
     def close(self) -> None:

@@ -265,9 +265,11 @@ STRING = "std_msgs/msg/String"
 def path(stamp: float, frame_id: str, points: np.ndarray) -> Any:
     """nav_msgs/Path of world points (N, 2) [m]; each pose heads to the next point."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    d = np.diff(pts, axis=0)
-    yaws = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
-    yaws = np.append(yaws, yaws[-1] if len(yaws) else 0.0)
+    yaws = np.zeros(len(pts))
+    if len(pts) > 1:
+        d = np.diff(pts, axis=0)
+        yaws[:-1] = np.arctan2(d[:, 1], d[:, 0])
+        yaws[-1] = yaws[-2]
     poses = [
         pose_stamped(stamp, frame_id, Pose2D(float(x), float(y), float(a)))
         for (x, y), a in zip(pts, yaws, strict=True)

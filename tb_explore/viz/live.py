@@ -257,7 +257,7 @@ class LiveView:
             now = time.perf_counter()
             if now >= self._next_draw:
                 st.plan, st.goal = strategy_plan(tick.strategy)
-                self.draw()
+                self._safe_draw()
 
     def on_end(self, record: Any) -> None:
         """Draw the final state (the run's last map) once more."""
@@ -265,7 +265,15 @@ class LiveView:
         if mapper is not None:
             self.view_state.grid = mapper.to_msg(float(getattr(record, "sim_time", 0.0)))
         if self.has_window or self.offscreen:
+            self._safe_draw()
+
+    def _safe_draw(self) -> None:
+        """Draw; a drawing failure (a window backend's) stops the view, never the run."""
+        try:
             self.draw()
+        except Exception as exc:
+            log.error("live view stopped: %s: %s", type(exc).__name__, exc)
+            self.closed = True
 
     # ------------------------------------------------------------------ drawing
     def update(self, **fields: Any) -> None:
