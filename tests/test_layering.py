@@ -28,6 +28,10 @@ importing core, msgs and control really puts in ``sys.modules``.
    do not count; nor does the implicit loading of a module's parent packages (Python runs
    ``a/__init__`` before ``a.b`` by design), only imports written in the source.
 
+6. A private module or name (leading underscore) is imported only inside the subpackage that
+   owns it (``tb_explore.x`` and below); the imports of that kind that exist are listed in
+   ``KNOWN_PRIVATE_IMPORTS`` to be mended, and no new one may appear.
+
 Each rule is shown failing on a planted violation in a synthetic package (``tmp_path``).
 """
 
@@ -77,6 +81,7 @@ class Import:
     target: str  # the imported module (dotted, absolute)
     line: int
     kind: str  # "module" | "function" | "type"
+    names: tuple[str, ...] = ()  # names taken from ``target`` that are not its submodules
 
 
 def _within(name: str, prefix: str) -> bool:
@@ -107,8 +112,8 @@ class _Collector(ast.NodeVisitor):
         self.kind = "module"
         self.found: list[Import] = []
 
-    def _add(self, target: str, line: int) -> None:
-        self.found.append(Import(self.module, target, line, self.kind))
+    def _add(self, target: str, line: int, names: tuple[str, ...] = ()) -> None:
+        self.found.append(Import(self.module, target, line, self.kind, names))
 
     def _nested(self, node: ast.AST, kind: str) -> None:
         """Visit ``node``'s children as ``kind`` (type-only stays type-only)."""
@@ -149,12 +154,13 @@ class _Collector(ast.NodeVisitor):
             origin = ".".join(base + ([node.module] if node.module else []))
         else:
             origin = node.module or ""
-        names = [f"{origin}.{a.name}" for a in node.names if a.name != "*"]
-        submodules = [n for n in names if n in self.modules]
+        names = [a.name for a in node.names]
+        submodules = [f"{origin}.{n}" for n in names if f"{origin}.{n}" in self.modules]
         for name in submodules:
             self._add(name, node.lineno)
-        if len(submodules) < len(node.names):  # some names come from the module itself
-            self._add(origin, node.lineno)
+        others = tuple(n for n in names if f"{origin}.{n}" not in self.modules)
+        if others:  # names defined in the module itself
+            self._add(origin, node.lineno, tuple(n for n in others if n != "*"))
 
     def visit_Call(self, node: ast.Call) -> None:  # noqa: N802
         func = node.func
@@ -273,6 +279,44 @@ def import_cycles(graph: dict[str, list[Import]]) -> list[list[str]]:
     return sorted(found)
 
 
+def _private_part(dotted: str, package: str) -> str | None:
+    """The dotted name up to its first private (leading underscore) part, or None."""
+    parts = dotted.split(".")
+    for i, part in enumerate(parts[1:], start=1):
+        if part.startswith("_") and not part.startswith("__"):
+            return ".".join(parts[: i + 1]) if _within(dotted, package) else None
+    return None
+
+
+def private_imports(graph: dict[str, list[Import]], package: str = PACKAGE) -> list[str]:
+    """Rule 6: one line per import of a private module or name (a leading underscore) from
+    outside the subpackage that owns it (``tb_explore.x`` and everything below it)."""
+    out: set[str] = set()
+
+    def unit(name: str) -> str:
+        return ".".join(name.split(".")[:2])
+
+    for module, imports in graph.items():
+        for imp in imports:
+            for dotted in (imp.target, *(f"{imp.target}.{n}" for n in imp.names)):
+                private = _private_part(dotted, package)
+                if private and unit(private.rpartition(".")[0] or private) != unit(module):
+                    out.add(f"{module}:{imp.line} imports private {private}")
+    return sorted(out)
+
+
+# Imports of another subpackage's private names that exist now: each should become public or
+# move. The test fails on any import not listed here (a list entry that is gone is fine).
+KNOWN_PRIVATE_IMPORTS = {
+    "tb_explore.sim.bodies imports private tb_explore.world._sdf_text",
+    "tb_explore.sweep.cli imports private tb_explore.cli._OneLineParser",
+    "tb_explore.sweep.spec imports private tb_explore.config._read_yaml_file",
+    "tb_explore.sweep.spec imports private tb_explore.config._short",
+    "tb_explore.worldgen.cli imports private tb_explore.cli._finite",
+    "tb_explore.worldgen.cli imports private tb_explore.cli._OneLineParser",
+}
+
+
 # --------------------------------------------------------------------------- the package
 @pytest.fixture(scope="module")
 def graph() -> dict[str, list[Import]]:
@@ -316,6 +360,16 @@ def test_importing_core_msgs_control_loads_no_sim_viz_or_their_libraries(graph):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"
+
+
+def test_no_new_imports_of_private_names_across_subpackages(graph):
+    """Rule 6: nothing imports another subpackage's private (underscore) modules or names,
+    beyond the known ones listed to be mended."""
+    found = {
+        line.split(":", 1)[0] + " imports" + line.split(" imports", 1)[1]
+        for line in private_imports(graph)
+    }
+    assert sorted(found - KNOWN_PRIVATE_IMPORTS) == []
 
 
 # --------------------------------------------------------------------------- planted
@@ -501,3 +555,22 @@ def test_relative_and_from_imports_resolve_to_modules(tmp_path):
         ("tb_explore.core.grid", "module"),
         ("tb_explore.msgs", "module"),
     }
+
+
+def test_planted_private_import_is_reported(tmp_path):
+    """Rule 6 on a synthetic package: a private name or module imported from another
+    subpackage is reported; within its own subpackage it is not."""
+    root = _write(
+        tmp_path,
+        {
+            "core/grid.py": "_CELL = 1\n",
+            "core/_kernel.py": "",
+            "core/frontier.py": "from tb_explore.core.grid import _CELL\nfrom . import _kernel\n",
+            "run/loop.py": "from tb_explore.core.grid import _CELL\n",
+            "sim/simulation.py": "import tb_explore.core._kernel\n",
+        },
+    )
+    assert private_imports(scan_package(root)) == [
+        "tb_explore.run.loop:1 imports private tb_explore.core.grid._CELL",
+        "tb_explore.sim.simulation:1 imports private tb_explore.core._kernel",
+    ]
