@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tb_explore.run.metrics import Scorer
+from tb_explore.run.metrics import Scorer, _distance_within
 from tb_explore.world.truth import GroundTruth, ObstacleTruth
 
 
@@ -224,3 +224,14 @@ def test_max_speed_near_counts_only_ticks_near_a_tall_obstacle() -> None:
     assert max_speed_near(truth, xy, speeds, 0.178, 0.25) == pytest.approx(0.09)
     assert max_speed_near(truth, xy, speeds, 0.178, 0.3) == pytest.approx(0.2)
     assert max_speed_near(truth, xy, speeds, 0.178, 0.1) == 0.0
+
+
+def test_near_obstacle_distance_is_exact_within_reach_and_inf_beyond():
+    """The distance the key-obstacle credit uses: centre to centre [cells], inf past reach."""
+    mask = np.zeros((9, 9), bool)
+    mask[4, 4] = True
+    dist = _distance_within(mask, 2)
+    rows, cols = np.indices(mask.shape)
+    d = np.sqrt((rows - 4.0) ** 2 + (cols - 4.0) ** 2)
+    assert np.array_equal(dist, np.where(d <= 2.0, d, np.inf))
+    assert np.isinf(_distance_within(np.zeros((3, 3), bool), 2)).all()
