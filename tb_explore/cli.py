@@ -121,6 +121,19 @@ def build_run_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, default=None, help="YAML file overriding constants")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window, real time")
     p.add_argument("--animate", action="store_true", help="also write map.gif")
+    p.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="FILE.mcap",
+        help="write a ROS 2 bag of the run (needs the record extra)",
+    )
+    p.add_argument(
+        "--record-depth", action="store_true", help="with --record: the full depth images too"
+    )
+    p.add_argument(
+        "--view", action="store_true", help="watch the map, scan and plan grow in a 2-D window"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
     p.add_argument("--verbose", action="store_true", help="debug logs and PyBullet's own output")
     return p
@@ -174,7 +187,18 @@ def run_main(args: argparse.Namespace) -> int:
     world_label = Path(args.world).stem
     label = strategy_label(args.strategy)
     out_dir = args.out or default_out_dir(world_label, label, args.seed)
-    options = JobOptions(gui=args.gui, animate=args.animate, verbose=args.verbose)
+    if args.record_depth and not args.record:
+        raise TbExploreError("--record-depth needs --record FILE.mcap")
+    if args.record is not None and not args.record.parent.is_dir():
+        raise TbExploreError(f"cannot write the bag '{args.record}': no such folder")
+    options = JobOptions(
+        gui=args.gui,
+        animate=args.animate,
+        verbose=args.verbose,
+        record=str(args.record) if args.record else None,
+        record_depth=args.record_depth,
+        view=args.view,
+    )
     s = run_job(
         spec,
         out_dir,

@@ -7,14 +7,23 @@ never changes the run (same seed, same run, with or without them).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from tb_explore.config import Config
-from tb_explore.msgs import BumperEvent, LaserScan, OccupancyGrid, Odometry, Pose2D, Twist
+from tb_explore.msgs import (
+    BumperEvent,
+    DepthImage,
+    LaserScan,
+    OccupancyGrid,
+    Odometry,
+    Pose2D,
+    Twist,
+)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RunStart:
     """What is known before the first tick."""
 
@@ -26,6 +35,8 @@ class RunStart:
     map_resolution: float  # [m/cell]
     map_shape: tuple[int, int]  # (rows, cols)
     strategy: Any  # the strategy instance
+    # renders the full depth image at the robot's pose now (costly: for recorders only)
+    render_depth: Callable[[], DepthImage] | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -41,6 +41,23 @@ class JobOptions:
     gui: bool = False
     animate: bool = False
     verbose: bool = False
+    record: str | None = None  # write a ROS 2 bag (MCAP) of the run to this file
+    record_depth: bool = False  # ... with the full depth image at every scan
+    view: bool = False  # show the live 2-D view while the run goes
+
+
+def observers_for(options: JobOptions, label: str = "") -> list[Any]:
+    """The run observers ``options`` ask for: a bag recorder, a live view."""
+    observers: list[Any] = []
+    if options.record:
+        from tb_explore.record import BagRecorder
+
+        observers.append(BagRecorder(options.record, record_depth=options.record_depth))
+    if options.view:
+        from tb_explore.viz.live import LiveView
+
+        observers.append(LiveView(title=label))
+    return observers
 
 
 def check_seed(seed: Any) -> int:
@@ -153,6 +170,7 @@ def run_job(
     check_seed(spec.seed)
     job_config(spec)  # a bad config fails before the folder is made
     prepare_out_dir(out_dir)
-    record, cfg = simulate_job(spec, options, progress_factory, observers)
+    watchers = [*observers_for(options, spec.world), *observers]
+    record, cfg = simulate_job(spec, options, progress_factory, watchers)
     write_outputs(record, cfg, out_dir, animate=options.animate)
     return summary_dict(record)

@@ -26,6 +26,7 @@ from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.core.scanmatch import ScanMatcher
 from tb_explore.errors import StartPoseError, StrategyError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
+from tb_explore.run.checks import map_size_warning, world_warnings
 from tb_explore.run.hooks import RunStart, TickInfo, notify
 from tb_explore.run.metrics import Scorer, Scores, max_speed_near
 from tb_explore.run.registry import build_strategy, resolve_strategy, strategy_label
@@ -88,6 +89,7 @@ class RunRecord:
     error_traceback: str | None = None  # ... and the user's traceback
     # frontiers the strategy found but could not reach: (x [m], y [m], length [m]) each
     unreachable: list[tuple[float, float, float]] | None = None
+    world_warnings: list[str] = field(default_factory=list)  # loader, simulator, map size
     scores: Scores | None = None
     mapper: OccupancyMapper | None = None
     timings: dict[str, float] = field(default_factory=dict)  # [s] wall time per section
@@ -173,6 +175,11 @@ class ContestSession:
         self.record = RunRecord(
             world, self.truth, strategy_label, seed, start, time_limit, mapper=mapper
         )
+        built = getattr(getattr(sim, "built", None), "warnings", ())
+        self.record.world_warnings = world_warnings(world, cfg, start, built)
+        map_warning = map_size_warning(world, cfg, start)
+        if map_warning is not None:
+            log.warning("%s", map_warning)
         self.camera = sim.camera_offset()
         self.dt = 1.0 / cfg.sim.control_hz
         self.n_ticks = int(round(time_limit * cfg.sim.control_hz))
@@ -214,7 +221,11 @@ class ContestSession:
             map_resolution=float(m.resolution),
             map_shape=(int(m.shape[0]), int(m.shape[1])),
             strategy=strategy,
+            render_depth=self._render_full_depth,
         )
+
+    def _render_full_depth(self) -> Any:
+        return self.sim.render_depth(full=True)
 
     def sense(self) -> Observation:
         """Read the sensors, update the map and the metrics; the strategy's observation."""
