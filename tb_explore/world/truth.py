@@ -1,20 +1,17 @@
 """Ground-truth occupancy of the floor band, for the metrics and the plots.
 
-Every collision and visual shape (what the bumpers feel and the camera sees) whose vertical
-extent overlaps the band (default 0 .. 0.41 m: the robot's height) is cut to the band,
-projected on the floor and rasterised: a cell is occupied when its centre lies in a
-footprint. Shapes thinner than two cells also mark the cells their centre line crosses, so
-2 cm walls stay closed lines. Such a line cell whose centre lies outside the shape may hold only
-a sliver of it: the neighbour across the shape may hold as much or more (a 2 cm wall centred on a
-cell boundary puts 1 cm in each, and which of the two the line falls in is decided by 1e-5 m of
-rounding). ``ObstacleTruth.partners`` lists, for every such cell, the neighbours across the shape
-that the shape also overlaps or touches (a face on the boundary between them, to 1 mm): a map
-drawing the wall in either one has the wall where it is. (A 2 cm wall inside one cell row with
-its back face on the row's edge holds 40 % of that row; a thick wall with the same front face
-leaves the row free and is drawn in the row behind, and so may the thin one be.)
-Box and tilted-cylinder footprints are exact convex hulls of the band slice (tilted
-cylinders via a circumscribed 32-gon prism); upright cylinders and spheres are discs.
-Planes and meshes are ignored. The grid is ``[row, col] = [iy, ix]``, row 0 at the lowest y.
+Every box, cylinder and sphere of an obstacle, collision and visual shapes alike (what the
+bumpers feel and what the camera sees), whose vertical extent overlaps the band (default
+0 .. 0.41 m: the robot's height) is cut to the band, projected on the floor and rasterised: a
+cell is occupied when its centre lies in a footprint. Footprints are exact: convex hulls of the
+band slice for boxes and tilted cylinders (a circumscribed 32-gon prism), discs for upright
+cylinders and spheres. Planes and meshes are ignored.
+
+Shapes thinner than two cells also mark the cells their centre line crosses, so 2 cm walls
+stay closed lines. Such a line cell may hold only a sliver of the shape while its neighbour
+across the shape holds as much or more (a 2 cm wall on a cell boundary puts 1 cm in each);
+``ObstacleTruth.partners`` lists those neighbours, so a score can accept the wall drawn in
+either cell. The grid is ``[row, col] = [iy, ix]``, row 0 at the lowest y.
 """
 
 from __future__ import annotations
