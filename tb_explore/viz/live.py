@@ -6,9 +6,11 @@ times a second, so the simulation keeps running as fast as it can. The wall cloc
 the drawing only: nothing the view does reaches the run (same seed, same run, with or
 without the view).
 
-Drawing cost is bounded: after each redraw the next one waits at least
-``draw_time / budget`` (``budget`` 0.08: at most about 8% of the wall time goes to drawing,
-whatever the machine or the window size), and at most ``refresh_hz`` redraws a second.
+Drawing cost is bounded: at most ``refresh_hz`` redraws a second, and the drawing after the
+first frame (fonts, the window: set-up, counted apart in ``setup_time``) never takes more
+than ``budget`` (0.08) of the wall time since that frame: on a slow or busy machine the view
+refreshes less often instead of slowing the run. Redraws blit: the axes, ticks and legend are
+drawn once into a cached background and only the moving parts over it.
 
 Window or not: with an interactive matplotlib backend and a display, the view opens a
 window (pyplot only creates and pumps that window; all drawing uses the Figure API).
@@ -43,6 +45,7 @@ log = logging.getLogger(__name__)
 _NON_WINDOW_BACKENDS = ("agg", "pdf", "svg", "ps", "cairo", "pgf", "template")
 _UNKNOWN_GREY = 205.0 / 255.0  # map_server's unknown shade
 MIN_HALF_VIEW = 3.0  # [m] the view starts this far around the start pose
+PUMP_HZ = 10.0  # [1/s] a window's events are processed this often between redraws
 
 
 def window_available() -> bool:
@@ -129,6 +132,7 @@ class LiveView:
         self.true_path = _Track()
         self._next_draw = 0.0  # [s] wall clock
         self._first_draw: float | None = None  # [s] wall clock
+        self._next_pump = 0.0  # [s] wall clock
         self._grid_drawn: OccupancyGrid | None = None
         self._bounds: list[float] | None = None  # [xmin, xmax, ymin, ymax] shown
         self._window_open = False
@@ -200,9 +204,10 @@ class LiveView:
             artist.set_animated(True)
         self._background: Any = None
         self._limits: tuple[float, float, float, float] | None = None
-        fig.canvas.mpl_connect("resize_event", self._on_resize)
+        # any full redraw (a resize, the toolbar's zoom) makes the cached background stale
+        fig.canvas.mpl_connect("draw_event", self._on_full_draw)
 
-    def _on_resize(self, _event: Any) -> None:
+    def _on_full_draw(self, _event: Any) -> None:
         self._background = None
 
     def _on_close(self, _event: Any) -> None:
@@ -258,6 +263,9 @@ class LiveView:
             if now >= self._next_draw:
                 st.plan, st.goal = strategy_plan(tick.strategy)
                 self._safe_draw()
+            elif self._window_open and now >= self._next_pump:
+                self._next_pump = now + 1.0 / PUMP_HZ  # the window answers between redraws
+                self.pump()
 
     def on_end(self, record: Any) -> None:
         """Draw the final state (the run's last map) once more."""
