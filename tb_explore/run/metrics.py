@@ -1,22 +1,17 @@
 """Scores of a map against the world's ground truth (the contest's marks, made measurable).
 
-- coverage: known-free map cells that are truly free, over the truly free cells of the region
-  connected to the start. A thin shape's partner cell (truly free, its centre outside the
-  shape, but holding or touching part of a wall whose centre line lies in the neighbour)
-  is scored neither way: the false-free rule below accepts the wall drawn in it, so
-  coverage does not ask for it free;
+- coverage: the share of the truly free cells connected to the start that the map marks free;
 - key obstacles: obstacles (each model of the world) with a mapped occupied cell within
-  ``found_distance`` of their footprint, credited to the nearest obstacle only; obstacles
-  that do not border the free region connected to the start (outside the arena) are not
-  scored;
+  ``found_distance`` of their footprint, each map cell credited to the nearest obstacle only;
+  obstacles that do not border the start's free region (outside the arena) are not scored;
 - false-free: mapped-free cells inside the footprint of an obstacle tall enough for the scan,
-  as a share of all mapped-free cells. A cell that only a thin shape's centre line marks (its
-  centre lies outside the shape, see ``ObstacleTruth.partners``) does not count when the
-  neighbour across the shape, which holds the rest of it or which it touches, is mapped
-  occupied: the map has that wall within the cell it straddles or right behind its face
-  (as a thick wall with that face would be drawn). A wall missing from the map still
-  counts in full;
-- low obstacles found: obstacles under the scan plane found the same way (only bumpers can).
+  as a share of all mapped-free cells;
+- low obstacles found: obstacles under the scan plane, found the same way (only bumpers can).
+
+Thin walls (``ObstacleTruth.partners``): a cell that only a thin shape's centre line marks is
+not false-free when its partner across the shape is mapped occupied (the map has the wall
+where it is), and partner cells are left out of coverage. A wall missing from the map still
+counts in full.
 """
 
 from __future__ import annotations
