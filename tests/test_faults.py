@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import importlib.util
 import json
 import os
 import signal
@@ -586,3 +587,47 @@ def test_meshes_pybullet_cannot_use_are_warnings_not_crashes(tmp_path):
     for bad in ("ascii.stl", "truncated.stl", "empty.obj", "noschema.dae"):
         assert any(bad in w for w in warnings), (bad, warnings)
     assert not any("good." in w for w in warnings), warnings
+
+
+def _process_titles() -> str:
+    """Every process's command line (Ray names a worker running a task ray::FUNCTION)."""
+    done = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True)
+    return done.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray extra not installed")
+def test_ctrl_c_stops_a_ray_sweep_and_its_queued_tasks(tmp_path):
+    """Ctrl-C of a Ray sweep: exit 130 soon, the running task and the queued ones cancelled,
+    nothing kept, the private Ray instance gone."""
+    path = _write(tmp_path / "s.yaml", "worlds: [maze]\nseeds: [0, 1, 2]\ntime_limit: 60\n")
+    out = tmp_path / "o"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env["RAY_AUTH_MODE"] = "disabled"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tb_explore", "sweep", str(path), "--out", str(out)]
+        + ["--backend", "ray", "--workers", "1", "--quiet"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        started = _wait_for(lambda: "ray::execute_remote" in _process_titles(), 180)
+        assert started, "no Ray task started"
+        time.sleep(4.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=90)
+        assert time.monotonic() - t0 < 45.0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    time.sleep(3.0)
+    assert list((out / "runs").iterdir()) == []
+    assert _rows(out / "results.csv") == []
+    assert "ray::execute_remote" not in _process_titles()

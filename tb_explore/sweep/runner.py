@@ -504,12 +504,11 @@ def _ray_init(ray: Any, address: str | None, workers: int) -> None:
     """Join the cluster at ``address``, or start a private local instance (never joining a
     cluster that happens to run on this machine)."""
     try:
+        quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
         if address:
-            ray.init(address=address, log_to_driver=False)
+            ray.init(address=address, **quiet)
         else:
-            ray.init(
-                address="local", num_cpus=workers, log_to_driver=False, include_dashboard=False
-            )
+            ray.init(address="local", num_cpus=workers, include_dashboard=False, **quiet)
     except (ConnectionError, RuntimeError, ValueError) as exc:
         where = f"the Ray cluster at '{address}'" if address else "a local Ray instance"
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
