@@ -631,3 +631,44 @@ def test_ctrl_c_stops_a_ray_sweep_and_its_queued_tasks(tmp_path):
     assert list((out / "runs").iterdir()) == []
     assert _rows(out / "results.csv") == []
     assert "ray::execute_remote" not in _process_titles()
+
+
+def _wall(name: str, x: float, y: float, sx: float, sy: float) -> str:
+    return (
+        f"<model name='{name}'><static>1</static><pose>{x} {y} 0.5 0 0 0</pose>"
+        f"<link name='l'><collision name='c'><geometry><box><size>{sx} {sy} 1</size></box>"
+        f"</geometry></collision><visual name='v'><geometry><box><size>{sx} {sy} 1</size>"
+        "</box></geometry></visual></link></model>"
+    )
+
+
+def test_summary_carries_the_world_warnings(tmp_path):
+    """A 60 m world without a floor: the run drives on the added plane and summary.json lists
+    both warnings (the floor added, the 16 m map too small)."""
+    import tb_explore
+    from tb_explore.sim.bodies import NO_GROUND_WARNING
+
+    walls = "".join(
+        _wall(n, x, y, sx, sy)
+        for n, x, y, sx, sy in [
+            ("n", 0, 30, 60, 0.2),
+            ("s", 0, -30, 60, 0.2),
+            ("e", 30, 0, 0.2, 60),
+            ("w", -30, 0, 0.2, 60),
+        ]
+    )
+    world = tmp_path / "big.sdf"
+    world.write_text(f"<sdf version='1.6'><world name='big'>{walls}</world></sdf>")
+    result = tb_explore.run(str(world), "random-walk", time_limit=2.0, out_dir=tmp_path / "o")
+    warnings = json.loads((tmp_path / "o" / "summary.json").read_text())["world_warnings"]
+    assert NO_GROUND_WARNING in warnings
+    assert any("does not cover the world" in w for w in warnings)
+    assert result.summary["distance_m"] > 0.0
+
+
+def test_cli_negative_seed_is_one_line(capsys):
+    """--seed -1 is a usage error in one line, exit 2 (no numpy traceback)."""
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["--world", "maze", "--seed", "-1"])
+    assert exc.value.code == 2
+    assert "seed" in _one_line(capsys.readouterr().err)
