@@ -33,6 +33,7 @@ from tb_explore.control.nav.recovery import (
     Watchdog,
     free_behind,
 )
+from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
 
 __all__ = [
     "FULL_TURN",
@@ -50,11 +51,14 @@ __all__ = [
     "arc_blocked",
     "away_from_contact",
     "cells_length",
+    "costmap_from_config",
     "dense_path",
+    "follower_params",
     "free_behind",
     "goal_cell",
     "inflation_cost",
     "plan_cells",
     "plan_to",
+    "recovery_params",
     "turn_rate",
 ]

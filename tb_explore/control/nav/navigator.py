@@ -75,6 +75,7 @@ class Navigator:
         self._status = "idle"
         self._reason: str | None = None
         self._pose = Pose2D()
+        self._observed = False  # an observation arrived
         self._now = 0.0  # [s] the latest observation's stamp
         self._held: dict[int, float] = {}  # bumpers pressed now -> [s] when pressed
         self._last_cmd = (0.0, 0.0)
@@ -211,7 +212,8 @@ class Navigator:
         self._spin_angle = None if angle is None else abs(float(angle))
         self._spin_rate = math.copysign(self.limits.max_angular, 1.0 if angle is None else angle)
         self._spun = 0.0
-        self._spin_last_yaw = None  # the next command's heading starts the count
+        # the count starts from this tick's heading (or, before any observation, the next's)
+        self._spin_last_yaw = self._pose.theta if self._observed else None
 
     def face(
         self, x: float, y: float, tolerance: float | None = None, timeout: float | None = None
@@ -266,6 +268,7 @@ class Navigator:
         self._now = obs.stamp
         pose = obs.odom.pose2d
         self._pose = pose
+        self._observed = True
         if obs.grid is not None:
             self.costmap.update(obs.grid)
         pressed = [e for e in obs.bumper_events if e.state == BumperState.PRESSED]
