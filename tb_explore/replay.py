@@ -53,7 +53,11 @@ def _positive(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     """The replay command's parser."""
-    p = _Parser(prog=PROG, description=__doc__.splitlines()[0].split(": ", 1)[1])
+    p = _Parser(
+        prog=PROG,
+        description="Play a recorded run (a ROS 2 bag or a run folder) back in the live view "
+        "(space pauses), or render it to a GIF or a video.",
+    )
     p.add_argument("source", type=Path, help="a bag (.mcap or a folder with one) or a run folder")
     p.add_argument(
         "--speed",
