@@ -672,3 +672,37 @@ def test_cli_negative_seed_is_one_line(capsys):
         cli_main(["--world", "maze", "--seed", "-1"])
     assert exc.value.code == 2
     assert "seed" in _one_line(capsys.readouterr().err)
+
+
+KILLER = """
+import os
+import signal
+
+
+class Killer:
+    def __init__(self, ctx):
+        pass
+
+    def step(self, obs):
+        os.kill(os.getpid(), signal.SIGKILL)  # as a crash in native code would
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_run_that_kills_its_worker_fails_alone(tmp_path, workers):
+    """A strategy that kills its process fails its own run (error row); the sweep process
+    survives and every other run finishes as usual."""
+    (tmp_path / "killer.py").write_text(KILLER)
+    path = _write(
+        tmp_path / "s.yaml",
+        "worlds: [maze]\nstrategies: [killer.py:Killer, frontier]\ntime_limit: 2\n",
+    )
+    out = tmp_path / "o"
+    rows = run_sweep(load_sweep(path, out), out, workers=workers, progress=False)
+    assert [(r["strategy"].rpartition(":")[2], r["status"]) for r in rows] == [
+        ("Killer", "error"),
+        ("frontier", "ok"),
+    ]
+    assert "worker process died" in rows[0]["error"]
+    assert float(rows[1]["sim_time_s"]) == pytest.approx(2.0)

@@ -411,16 +411,6 @@ def write_results(path: Path, rows: list[dict[str, Any]]) -> None:
 OnDone = Callable[[SweepRun, dict[str, Any], Path], None]
 
 
-def _run_serial(todo: list[SweepRun], runs_dir: Path, on_done: OnDone) -> None:
-    for run in todo:
-        staging = _new_staging(runs_dir, run.run_id)
-        outcome = execute_run(run.task(), str(staging))
-        if outcome["status"] == "interrupted":  # Ctrl-C reached the run in this process
-            shutil.rmtree(staging, ignore_errors=True)
-            raise KeyboardInterrupt
-        on_done(run, outcome, staging)
-
-
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Stop a pool at once: queued tasks dropped, running workers terminated."""
     processes = list(getattr(pool, "_processes", {}).values())
@@ -436,10 +426,16 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
 
 
 def _run_pool(todo: list[SweepRun], runs_dir: Path, workers: int, on_done: OnDone) -> None:
-    """At most ``workers`` runs in flight (nothing queued in the pool, so Ctrl-C leaves no
-    run to start later); a worker that dies is replaced and its runs retried."""
+    """Each run in a worker process, at most ``workers`` in flight (nothing queued in the
+    pool, so Ctrl-C leaves no run to start later).
+
+    A worker that dies (a crash in native code, the OOM killer) breaks the pool: the runs
+    that were in flight are run again one at a time, so the run that kills its worker is
+    found; it is recorded as failed once it has done so ``MAX_CRASHES`` times.
+    """
     queue = list(todo)
     crashes: dict[str, int] = {}
+    suspects: set[str] = set()  # in flight at a crash: run alone until each has an outcome
     context = get_context("spawn")
 
     def new_pool() -> ProcessPoolExecutor:
@@ -449,37 +445,45 @@ def _run_pool(todo: list[SweepRun], runs_dir: Path, workers: int, on_done: OnDon
     pending: dict[Future, tuple[SweepRun, Path]] = {}
     try:
         while queue or pending:
-            while queue and len(pending) < workers:
+            limit = 1 if suspects else workers
+            while queue and len(pending) < limit:
                 run = queue.pop(0)
                 staging = _new_staging(runs_dir, run.run_id)
                 pending[pool.submit(execute_run, run.task(), str(staging))] = (run, staging)
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            broken = False
+            broken: list[SweepRun] = []
             for fut in done:
                 run, staging = pending.pop(fut)
                 try:
                     outcome = fut.result()
                 except BrokenProcessPool:
-                    broken = True
                     shutil.rmtree(staging, ignore_errors=True)
-                    crashes[run.run_id] = crashes.get(run.run_id, 0) + 1
-                    if crashes[run.run_id] < MAX_CRASHES:
-                        queue.insert(0, run)
-                        continue
-                    staging = _new_staging(runs_dir, run.run_id)
-                    outcome = {"status": "error", "error": "the run's worker process died"}
+                    broken.append(run)
+                    continue
+                suspects.discard(run.run_id)
                 if outcome["status"] == "interrupted":
                     shutil.rmtree(staging, ignore_errors=True)
                     continue
                 on_done(run, outcome, staging)
-            if broken:
-                for fut, (run, staging) in pending.items():
-                    fut.cancel()
-                    shutil.rmtree(staging, ignore_errors=True)
-                    queue.insert(0, run)
-                pending.clear()
-                _stop_pool(pool)
-                pool = new_pool()
+            if not broken:
+                continue
+            for fut, (run, staging) in pending.items():
+                fut.cancel()
+                shutil.rmtree(staging, ignore_errors=True)
+                broken.append(run)
+            pending.clear()
+            _stop_pool(pool)
+            pool = new_pool()
+            if len(broken) == 1 and broken[0].run_id in suspects or len(broken) == 1 == workers:
+                run = broken[0]  # it ran alone: it is the one that kills its worker
+                crashes[run.run_id] = crashes.get(run.run_id, 0) + 1
+                if crashes[run.run_id] >= MAX_CRASHES:
+                    suspects.discard(run.run_id)
+                    error = {"status": "error", "error": "the run's worker process died"}
+                    on_done(run, error, _new_staging(runs_dir, run.run_id))
+                    continue
+            suspects.update(r.run_id for r in broken)
+            queue[:0] = broken
     except BaseException:
         _stop_pool(pool)
         for _, staging in pending.values():
@@ -622,10 +626,8 @@ def _run_locked(
     try:
         if backend == "ray":
             _run_ray(todo, runs_dir, address, workers, on_done)
-        elif workers <= 1 or len(todo) <= 1:
-            _run_serial(todo, runs_dir, on_done)
-        else:
-            _run_pool(todo, runs_dir, workers, on_done)
+        elif todo:
+            _run_pool(todo, runs_dir, max(1, min(workers, len(todo))), on_done)
     finally:
         bar.close()
         with contextlib.suppress(OutputError):
