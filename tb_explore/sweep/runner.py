@@ -26,6 +26,7 @@ import os
 import shutil
 import signal
 import socket
+import sys
 import tempfile
 import traceback
 import uuid
@@ -181,8 +182,15 @@ def execute_remote(task: dict[str, Any]) -> dict[str, Any]:
 
 
 def _worker_init() -> None:
-    """Pool workers leave Ctrl-C to the sweep process, which stops them itself."""
+    """Pool workers leave Ctrl-C to the sweep process, which stops them itself, and (on
+    Linux) die with it if it is killed, rather than finish a run nobody will keep."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+
+            pr_set_pdeathsig = 1
+            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
 
 
 # --------------------------------------------------------------------------- the folder
