@@ -118,6 +118,14 @@ class LiveView:
         self.refresh_hz = float(refresh_hz)
         self.budget = float(budget)
         self.want_window = window_available() if window is None else bool(window)
+        if window is None and not self.want_window and not offscreen:
+            import matplotlib
+
+            log.warning(
+                "live view: no window with matplotlib's '%s' backend (no display?); nothing "
+                "is shown: record a bag (--record) and replay it with --gif",
+                matplotlib.get_backend(),
+            )
         self.offscreen = offscreen
         self.title = title
         self.closed = False  # the window was closed: no more drawing
