@@ -247,12 +247,17 @@ class SweepLock:
                 ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
+            except BlockingIOError:
                 text = os.pread(fd, 4096, 0).decode("utf-8", "replace")
                 os.close(fd)
                 raise TbExploreError(
                     f"the sweep folder '{self.out_dir}' is in use by another sweep "
                     f"({_describe(text)}); wait for it to end or choose another --out"
+                ) from None
+            except OSError as exc:  # a file system without locks
+                os.close(fd)
+                raise TbExploreError(
+                    f"cannot lock the sweep folder '{self.out_dir}': {exc.strerror}"
                 ) from None
             try:
                 same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
