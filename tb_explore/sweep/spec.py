@@ -322,16 +322,24 @@ def _world_identity(world: str) -> tuple[str, str | None]:
 
     try:
         path = locate_world(world)
-        data = path.read_bytes()
+        digest = hashlib.sha256()
+        kept: list[bytes] = []
+        size = 0
+        with open(path, "rb") as fh:
+            while chunk := fh.read(1 << 20):
+                digest.update(chunk)
+                size += len(chunk)
+                if size <= MAX_WORLD_TEXT:
+                    kept.append(chunk)
     except (TbExploreError, OSError):
         return "missing:" + world, None
     text = None
-    if len(data) <= MAX_WORLD_TEXT:
+    if size <= MAX_WORLD_TEXT:
         try:
-            text = data.decode("utf-8")
+            text = b"".join(kept).decode("utf-8")
         except UnicodeDecodeError:
             text = None
-    return _digest(data), text
+    return digest.hexdigest(), text
 
 
 def spec_hash(job: JobSpec, world_digest: str, strategy_digest: str, config: dict[str, Any]) -> str:
