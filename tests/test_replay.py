@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -172,3 +174,44 @@ def test_video_pipes_every_frame_to_ffmpeg(run_dir: Path, tmp_path: Path, monkey
 
     w, h = LiveView(window=False, size_in=5.0, dpi=90).figure.canvas.get_width_height()
     assert out.stat().st_size == n * w * h * 3
+
+
+PLAY_SCRIPT = """
+import sys, time
+import matplotlib
+matplotlib.use("TkAgg")
+from pathlib import Path
+from tb_explore import replay
+from tb_explore.viz import live
+
+held = {}
+
+
+def hold(view):  # instead of waiting for the user to close the window
+    held.update(stamp=view.view_state.stamp, window=view.has_window, draws=view.draws)
+
+
+live.LiveView.wait_closed = hold
+run = replay.load_source(Path(sys.argv[1]))
+t0 = time.perf_counter()
+replay.play_window(run, 10.0)
+wall = time.perf_counter() - t0
+assert held["window"] and held["draws"] >= 2, held
+assert held["stamp"] == run.frames[-1].t, held
+assert wall >= (run.frames[-1].t - run.frames[0].t) / 10.0 * 0.9, wall  # paced, not instant
+print("ok")
+"""
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run")
+def test_window_playback_under_xvfb_is_paced_and_reaches_the_end(run_dir: Path) -> None:
+    """In a real Tk window the replay plays at the speed factor to the last frame."""
+    pytest.importorskip("tkinter")
+    result = subprocess.run(
+        ["xvfb-run", "-a", sys.executable, "-c", PLAY_SCRIPT, str(run_dir / "run.mcap")],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip().endswith("ok")
