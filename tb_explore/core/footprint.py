@@ -122,20 +122,28 @@ def point_clearance(obstacles: np.ndarray, points: np.ndarray, max_cells: float)
     cell centre, looking ``max_cells`` around it (farther obstacles: ``max_cells``)."""
     obs = np.asarray(obstacles, bool)
     pts = np.asarray(points, np.float64).reshape(-1, 2)
-    out = np.full(len(pts), float(max_cells))
+    cap = float(max_cells)
+    out = np.full(len(pts), cap)
     if len(pts) == 0:
         return out
     h, w = obs.shape
-    k = int(math.ceil(max_cells)) + 1
-    for i, (pr, pc) in enumerate(pts):
-        r, c = int(round(pr)), int(round(pc))
-        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-        if r0 >= r1 or c0 >= c1:
-            continue
-        rr, cc = np.nonzero(obs[r0:r1, c0:c1])
-        if rr.size:
-            d = float(np.hypot(rr + r0 - pr, cc + c0 - pc).min())
-            out[i] = min(d, float(max_cells))
+    k = int(math.ceil(cap)) + 1
+    r0 = max(int(math.floor(pts[:, 0].min())) - k, 0)
+    r1 = min(int(math.ceil(pts[:, 0].max())) + k + 1, h)
+    c0 = max(int(math.floor(pts[:, 1].min())) - k, 0)
+    c1 = min(int(math.ceil(pts[:, 1].max())) + k + 1, w)
+    if r0 >= r1 or c0 >= c1:
+        return out
+    rr, cc = np.nonzero(obs[r0:r1, c0:c1])
+    if rr.size == 0:
+        return out
+    orr = (rr + r0).astype(np.float64)
+    occ = (cc + c0).astype(np.float64)
+    chunk = max(1, 262_144 // rr.size)  # points per distance matrix (bounded memory)
+    for i in range(0, len(pts), chunk):
+        p = pts[i : i + chunk]
+        d2 = (p[:, :1] - orr[None, :]) ** 2 + (p[:, 1:] - occ[None, :]) ** 2
+        out[i : i + chunk] = np.minimum(np.sqrt(d2.min(axis=1)), cap)
     return out
 
 
@@ -249,10 +257,43 @@ def _fit_line(seg: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return mean + t[0] * u, mean + t[-1] * u, dev
 
 
-def find_passages(refined: RefinedPath, tolerance: float) -> list[Passage]:
+def _centre_line(
+    obstacles: np.ndarray, seg: np.ndarray, probe_cells: float, rounds: int = 3
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The passage axis through a run of points (M, 2): fit a line, move every point along
+    the line's normal (up to ``probe_cells`` either way) to where the clearance is largest
+    (the mid-point between the faces on either side), refit; ``rounds`` times. Returns
+    what :func:`_fit_line` returns for the moved points."""
+    pts = seg.copy()
+    steps = np.linspace(-probe_cells, probe_cells, int(round(40 * probe_cells)) + 1)
+    steps = steps[np.argsort(np.abs(steps), kind="stable")]  # ties: the smallest move
+    k = int(math.ceil(probe_cells)) + 8
+    a, b, dev = _fit_line(pts)
+    for _ in range(rounds):
+        ab = b - a
+        length = math.hypot(ab[0], ab[1])
+        if length < 1e-9:
+            break
+        normal = np.array([-ab[1], ab[0]]) / length
+        offsets = steps[:, None] * normal[None, :]
+        for i in range(len(pts)):
+            d = _clearances_around(obstacles, pts[i], offsets, k)
+            pts[i] = pts[i] + offsets[int(np.argmax(d))]
+        a, b, dev = _fit_line(pts)
+    return a, b, dev
+
+
+def find_passages(
+    refined: RefinedPath,
+    tolerance: float,
+    obstacles: np.ndarray | None = None,
+    probe_cells: float = 2.0,
+) -> list[Passage]:
     """The runs of consecutive narrow points; straight when every point lies within
     ``tolerance`` [cells] of the least-squares line through them (the passage's axis, from
-    ``start`` to ``end``: the first and last points' projections on it)."""
+    ``start`` to ``end``: the first and last points' projections on it). With
+    ``obstacles``, each run is first centred (:func:`_centre_line`): a path crossing a door
+    at a slant still gets the door's own centre line."""
     out: list[Passage] = []
     narrow = np.asarray(refined.narrow, bool)
     n = len(narrow)
@@ -265,7 +306,10 @@ def find_passages(refined: RefinedPath, tolerance: float) -> list[Passage]:
         while j + 1 < n and narrow[j + 1]:
             j += 1
         seg = refined.points[i : j + 1]
-        a, b, dev = _fit_line(seg)
+        if obstacles is not None and len(seg) > 1:
+            a, b, dev = _centre_line(np.asarray(obstacles, bool), seg, probe_cells)
+        else:
+            a, b, dev = _fit_line(seg)
         gap = float(refined.gap[i : j + 1].min())
         out.append(Passage(i, j, a, b, gap, dev <= tolerance))
         i = j + 1
@@ -292,6 +336,53 @@ def _clear_run(
     return float(ts[bad[0] - 1]) if bad[0] > 0 else 0.0
 
 
+def _segment_clear(
+    obstacles: np.ndarray, a: np.ndarray, b: np.ndarray, reach: float, step: float
+) -> bool:
+    """True when every point of the segment a-b (sampled every ``step`` cells) keeps
+    ``reach`` [cells] from every obstacle cell centre."""
+    n = max(int(math.ceil(math.hypot(*(b - a)) / step)), 1)
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    c = point_clearance(obstacles, a[None, :] + t * (b - a)[None, :], reach + 1.0)
+    return bool((c >= reach - 1e-9).all())
+
+
+def _link(
+    obstacles: np.ndarray,
+    pts: np.ndarray,
+    candidates: range,
+    anchor: np.ndarray,
+    direction: np.ndarray,
+    run: float,
+    reach: float,
+    step: float,
+) -> tuple[int, float]:
+    """Where a path joins a passage's axis extension: (index into ``pts`` of the path
+    point linked straight to the extension's end, extension length [cells]).
+
+    The extension runs from ``anchor`` along the unit ``direction`` for at most ``run``
+    cells; the path point linked to it is the last (first, for an exit) one of
+    ``candidates`` lying beyond the extension's end, else the one nearest to it. Longer
+    extensions are tried first; one counts only if the straight link keeps off the faces.
+    ``(-1, 0.0)`` when no candidate can be linked.
+    """
+    if len(candidates) == 0:
+        return -1, 0.0
+    idx = np.fromiter(candidates, np.int64)
+    lengths = np.arange(run, -1e-9, -step) if run > 0 else np.zeros(1)
+    for length in lengths:
+        end = anchor + length * direction
+        proj = (pts[idx] - anchor) @ direction
+        beyond = idx[proj >= length]
+        if beyond.size:
+            j = int(beyond[-1]) if candidates.step < 0 else int(beyond[0])
+        else:
+            j = int(idx[np.argmin(np.hypot(*(pts[idx] - end).T))])
+        if _segment_clear(obstacles, pts[j], end, reach, step):
+            return j, float(length)
+    return -1, 0.0
+
+
 def straighten_passages(
     obstacles: np.ndarray,
     refined: RefinedPath,
@@ -305,19 +396,21 @@ def straighten_passages(
     """Dense points (row, col) along the refined path with each straight passage's
     stretch replaced by its axis, extended by up to ``approach`` [m] on both sides where
     the base keeps off the faces, so a follower lines up before entering and drives out
-    straight. Returns (points, per-point passage id or -1, index spans [first, last] of
-    the passages' axis stretches in the returned points). ``step`` [cells] is the spacing
-    of the axis points."""
+    straight. The path before (after) a passage is cut at the point it can be linked to
+    the extension's end in a straight line that keeps off the faces. Returns (points,
+    per-point passage id or -1, index spans [first, last] of the passages' axis stretches
+    in the returned points). ``step`` [cells] is the spacing of the axis points."""
     res = float(resolution)
     reach = face_reach(robot_radius, res) / res
     pts = refined.points
+    n = len(pts)
     pieces: list[np.ndarray] = []
     labels: list[np.ndarray] = []
     spans: list[tuple[int, int]] = []
     cursor = 0
     count = 0
     for k, p in enumerate(passages):
-        if not p.straight:
+        if not p.straight or p.first < cursor:
             continue
         axis = p.end - p.start
         length = math.hypot(axis[0], axis[1])
@@ -325,35 +418,30 @@ def straighten_passages(
             continue
         u = axis / length
         ext = float(approach) / res
-
-        back = _clear_run(obstacles, p.start, -u, ext, step, reach)
-        ahead = _clear_run(obstacles, p.end, u, ext, step, reach)
-        # path points replaced: those whose projection on the axis falls in the extension
-        proj = (pts - p.start) @ u
-        lat = np.abs((pts - p.start) @ np.array([-u[1], u[0]]))
-        lo = p.first
-        while lo - 1 >= cursor and proj[lo - 1] >= -back and lat[lo - 1] <= ext:
-            lo -= 1
-        hi = p.last
-        while hi + 1 < len(pts) and proj[hi + 1] <= length + ahead and lat[hi + 1] <= ext:
-            hi += 1
-        t0 = max(-back, float(proj[lo])) if lo < p.first else 0.0
-        t1 = min(length + ahead, float(proj[hi])) if hi > p.last else length
-        if cursor < lo:
-            pieces.append(pts[cursor:lo])
-            labels.append(np.full(lo - cursor, -1))
-            count += lo - cursor
-        ts = np.arange(t0, t1, step)
-        ts = np.append(ts, t1)
+        back_run = _clear_run(obstacles, p.start, -u, ext, step, reach)
+        ahead_run = _clear_run(obstacles, p.end, u, ext, step, reach)
+        lo, back = _link(obstacles, pts, range(p.first - 1, cursor - 1, -1), p.start, -u,
+                         back_run, reach, step)  # fmt: skip
+        if lo < 0:
+            lo, back = p.first - 1, 0.0
+        hi, ahead = _link(obstacles, pts, range(p.last + 1, n), p.end, u, ahead_run, reach, step)
+        if hi < 0:
+            hi, ahead = p.last + 1, 0.0
+        keep = pts[cursor : lo + 1]
+        if len(keep):
+            pieces.append(keep)
+            labels.append(np.full(len(keep), -1))
+            count += len(keep)
+        ts = np.append(np.arange(-back, length + ahead, step), length + ahead)
         line = p.start[None, :] + ts[:, None] * u
         pieces.append(line)
         labels.append(np.full(len(line), k))
         spans.append((count, count + len(line) - 1))
         count += len(line)
-        cursor = hi + 1
-    if cursor < len(pts):
+        cursor = hi
+    if cursor < n:
         pieces.append(pts[cursor:])
-        labels.append(np.full(len(pts) - cursor, -1))
+        labels.append(np.full(n - cursor, -1))
     if not pieces:
-        return pts.copy(), np.full(len(pts), -1), []
+        return pts.copy(), np.full(n, -1), []
     return np.concatenate(pieces), np.concatenate(labels).astype(np.int64), spans
