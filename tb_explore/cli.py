@@ -197,13 +197,20 @@ def run_main(args: argparse.Namespace) -> int:
         verbose=args.verbose,
         record=str(args.record) if args.record else None,
         record_depth=args.record_depth,
-        view=args.view,
     )
+    observers = []
+    view = None
+    if args.view:
+        from tb_explore.viz.live import LiveView
+
+        view = LiveView(title=f"{world_label} | {label}")
+        observers.append(view)
     s = run_job(
         spec,
         out_dir,
         options,
         progress_factory=lambda label, total: RunProgress(total, label, not args.quiet),
+        observers=observers,
     )
     done = (
         f"explored at {s['explored_time_s']:.0f} s"
@@ -224,6 +231,9 @@ def run_main(args: argparse.Namespace) -> int:
         f"| {done} | {s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.1f} s "
         f"| outputs in {out_dir}"
     )
+    if view is not None and view.has_window:
+        sys.stderr.write(f"{PROG}: close the view window to exit\n")
+        view.wait_closed()
     return 130 if s["stop_reason"] == "interrupted" else 0
 
 

@@ -7,6 +7,7 @@ never changes the run (same seed, same run, with or without them).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -21,6 +22,8 @@ from tb_explore.msgs import (
     Pose2D,
     Twist,
 )
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,8 +74,20 @@ class RunObserver(Protocol):
 
 
 def notify(observers: list[Any], method: str, arg: Any) -> None:
-    """Call ``method(arg)`` on every observer that has it."""
-    for observer in observers:
+    """Call ``method(arg)`` on every observer that has it. An observer that raises is
+    logged once and dropped from ``observers``: watching must never end the run."""
+    for observer in list(observers):
         fn = getattr(observer, method, None)
-        if fn is not None:
+        if fn is None:
+            continue
+        try:
             fn(arg)
+        except Exception as exc:
+            log.error(
+                "observer %s failed in %s and was dropped: %s: %s",
+                type(observer).__name__,
+                method,
+                type(exc).__name__,
+                exc,
+            )
+            observers.remove(observer)

@@ -95,7 +95,7 @@ def simulate(
     from tb_explore.world.sdf import load_world
 
     check_seed(seed)
-    cls = resolve_strategy(strategy)  # a bad strategy name fails before anything loads
+    resolve_strategy(strategy)  # a bad strategy name fails before anything loads
     world = load_world(world_name)
     limit = time_limit if time_limit is not None else cfg.run.time_limit
     start_pose = Pose2D(*start) if start else (world.start or Pose2D())
@@ -111,7 +111,7 @@ def simulate(
                 sim,
                 world,
                 cfg,
-                cls,
+                strategy,
                 seed,
                 start_pose,
                 limit,
