@@ -6,6 +6,7 @@ import csv
 import importlib.util
 import json
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -174,9 +175,10 @@ from pathlib import Path
 from tb_explore.sweep.runner import run_sweep
 from tb_explore.sweep.spec import load_sweep
 
-sweep_file, out, strategy_file, address = sys.argv[1:5]
+sweep_file, out, strategy_file, world_file, address = sys.argv[1:6]
 sweep = load_sweep(Path(sweep_file), Path(out))
-os.remove(strategy_file)  # the workers can only have the code the task carries
+os.remove(strategy_file)  # the workers can only have the code and world the task carries
+os.remove(world_file)
 rows = run_sweep(sweep, Path(out), 1, backend="ray", address=address, progress=False)
 print(json.dumps([[r["status"], r.get("error", ""), r.get("strategy_name", "")] for r in rows]))
 """
@@ -186,7 +188,8 @@ print(json.dumps([[r["status"], r.get("error", ""), r.get("strategy_name", "")] 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray extra not installed")
 def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
     """On a cluster started with `ray start --head`, a file strategy deleted after the sweep
-    was loaded still runs (its source travels with the task) and its states are recorded;
+    was loaded still runs on a world file deleted too (both travel with the task) and its
+    states are recorded;
     without --address a sweep starts its own instance beside that cluster. The cluster is
     stopped through its own process group (`ray stop` would stop every Ray on the machine)."""
     import os
@@ -199,9 +202,11 @@ def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
     (src / "spinner.py").write_text(SPINNER)
+    world = src / "arena.sdf"
+    world.write_text((Path(__file__).resolve().parents[1] / "worlds" / "maze.sdf").read_text())
     sweep_file = src / "sweep.yaml"
     sweep_file.write_text(
-        "worlds: [maze]\nstrategies: [spinner.py:Spinner]\ntime_limit: 3\n"
+        "worlds: [arena.sdf]\nstrategies: [spinner.py:Spinner]\ntime_limit: 3\n"
         "strategy_params: {w: [0.2, 0.4]}\n"
     )
     elsewhere = tmp_path / "elsewhere"
@@ -228,7 +233,7 @@ def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
         out = tmp_path / "out"
         done = subprocess.run(
             [sys.executable, "-c", DRIVER, str(sweep_file), str(out), str(src / "spinner.py")]
-            + [f"127.0.0.1:{port}"],
+            + [str(world), f"127.0.0.1:{port}"],
             cwd=elsewhere,
             env=env,
             capture_output=True,
@@ -240,6 +245,7 @@ def test_ray_cluster_by_address_runs_a_strategy_file_it_cannot_see(tmp_path):
         assert rows == [["ok", "", "Spinner"], ["ok", "", "Spinner"]]
         results = _read(out / "results.csv")
         assert [r["strategy_params.w"] for r in results] == ["0.2", "0.4"]
+        assert {r["world_file"] for r in results} == {str(world)}
         traj = _read(out / "runs" / results[0]["run_id"] / "trajectory.csv")
         assert {r["state"] for r in traj} == {"spinning"}
         # without --address the sweep starts a Ray instance of its own: it neither joins

@@ -172,6 +172,11 @@ def execute_run(task: dict[str, Any], out_dir: str) -> dict[str, Any]:
 def execute_remote(task: dict[str, Any]) -> dict[str, Any]:
     """A Ray task: run into a folder of the worker's machine and return the outcome with
     every output file's bytes (``files``), so the driver's disk receives them."""
+    text = task.get("world_text")
+    if text is not None and not isinstance(text, str):  # a Ray object ref, put once per world
+        import ray
+
+        task = {**task, "world_text": ray.get(text)}
     with tempfile.TemporaryDirectory(prefix="tb_explore_run_") as tmp:
         outcome = execute_run(task, tmp)
         if outcome["status"] != "interrupted":
@@ -544,7 +549,18 @@ def _run_ray(
         _ray_init(ray, address, workers)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(execute_remote)
-        refs = {remote.remote(run.task()): run for run in todo}
+        texts: dict[int, Any] = {}  # each world's text goes to the object store once
+
+        def task_of(run: SweepRun) -> dict[str, Any]:
+            task = run.task()
+            if run.world_text is not None:
+                key = id(run.world_text)
+                if key not in texts:
+                    texts[key] = ray.put(run.world_text)
+                task["world_text"] = texts[key]
+            return task
+
+        refs = {remote.remote(task_of(run)): run for run in todo}
         try:
             while refs:
                 ready, _ = ray.wait(list(refs), num_returns=1)
