@@ -24,8 +24,8 @@ import numpy as np
 
 from tb_explore.errors import WorldError
 from tb_explore.sim.quiet import pybullet
-from tb_explore.world._sdf_text import read_xml
 from tb_explore.world.model import Geometry, Link, Model, Transform, World
+from tb_explore.world.sdf import read_xml
 
 log = logging.getLogger(__name__)
 

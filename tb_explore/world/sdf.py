@@ -47,7 +47,8 @@ logger = logging.getLogger(__name__)
 RUNAWAY_DISTANCE = 1.0e3  # [m] a model or link whose world |x|, |y| or |z| exceeds this flew away
 DEFAULT_RGBA = (0.7, 0.7, 0.7, 1.0)
 
-__all__ = ["RUNAWAY_DISTANCE", "load_world", "locate_world"]
+# read_xml: the hardened XML reader (size limit, no entities), also for COLLADA mesh files
+__all__ = ["RUNAWAY_DISTANCE", "load_world", "locate_world", "read_xml"]
 
 
 @dataclass
