@@ -56,7 +56,8 @@ def test_gap_in_the_wall_is_the_goal_with_a_dense_path() -> None:
     assert goal is not None and 3.0 < goal.target[0] < 3.5 and 1.7 < goal.target[1] < 2.3
     assert goal.centroid[0] > 3.45
     assert np.hypot(*(goal.path[0] - (1.5, 2.0))) < 0.05  # from the robot's cell
-    assert np.hypot(*(goal.path[-1] - goal.target)) < 1e-9
+    # the target lies in the gap: the path's end is moved off the faces, by at most a cell
+    assert np.hypot(*(goal.path[-1] - goal.target)) <= 0.05 + 1e-9
 
 
 def test_closed_room_has_no_goal() -> None:

@@ -72,15 +72,33 @@ def test_cell_world_round_trip_uses_the_grid_resolution_and_origin() -> None:
     assert cm.world(7, 3) == pytest.approx((-2.0 + 0.35, 1.0 + 0.75))
 
 
-def test_inflation_is_lethal_within_the_padded_radius() -> None:
-    """Lethal closer than radius + padding to an obstacle, finite beyond, cheapest far away."""
+def test_inflation_is_lethal_only_where_the_base_touches() -> None:
+    """Lethal where no point of a cell keeps the base off the face (half a cell in front of
+    the obstacle's centre: 0.2 + 0.025 m), expensive just beyond, cheapest far away."""
     obstacles = np.zeros((41, 41), bool)
     obstacles[20, 20] = True
     params = InflationParams(robot_radius=0.2, lethal_padding=0.05, inflation_margin=0.1)
     cost = inflation_cost(obstacles, np.zeros_like(obstacles), 0.05, params)
-    assert math.isinf(cost[20, 24])  # 0.20 m
-    assert math.isfinite(cost[20, 25])  # 0.25 m: the lethal zone ends
+    assert math.isinf(cost[20, 23])  # 0.15 m: even the cell's far corner is 0.177 m away
+    assert cost[20, 24] == 20.0  # 0.20 m: its far edge keeps 0.225 m
     assert cost[20, 26] > cost[20, 40] == 1.0
+
+
+def test_tight_crop_keeps_half_a_cell_less() -> None:
+    """A tight view assumes the faces on the obstacle cells' centres: its radius is half a
+    cell less and cells the normal view blocks pass."""
+    cm = Costmap()
+    data = room()
+    data[10, 30] = 100  # a pillar: beside it some cells pass only with the faces on centres
+    cm.update(grid_of(data))
+    normal = cm.crop(Pose2D(1.0, 1.0, 0.0))
+    tight = cm.crop(Pose2D(1.0, 1.0, 0.0), tight=True)
+    assert normal is not None and tight is not None
+    assert tight.tight and not normal.tight
+    assert tight.robot_radius == pytest.approx(normal.robot_radius - 0.025)
+    assert (
+        tight.passable >= normal.passable
+    ).all() and tight.passable.sum() > normal.passable.sum()
 
 
 def test_cost_rule_is_replaceable() -> None:

@@ -2,7 +2,8 @@
 
 :class:`FrontierGoals` chooses and commits to frontier goals on a navigation costmap view;
 :mod:`.scoring` holds the goal cost and the obstacle-interior test; :class:`Blacklist` the
-points not to go to until the map around them changes.
+points not to go to until the map around them changes; :func:`unreachable_frontiers` what is
+left that the robot cannot get to.
 """
 
 from tb_explore.control.explore.blacklist import Blacklist, BlacklistEntry
@@ -15,6 +16,7 @@ from tb_explore.control.explore.goals import (
     FrontierGoal,
     FrontierGoals,
 )
+from tb_explore.control.explore.leftover import Leftover, unreachable_frontiers
 from tb_explore.control.explore.scoring import (
     can_prune,
     frontier_cost,
@@ -33,9 +35,11 @@ __all__ = [
     "Candidate",
     "FrontierGoal",
     "FrontierGoals",
+    "Leftover",
     "can_prune",
     "frontier_cost",
     "initial_turn",
     "interior_flags",
     "lower_bound",
+    "unreachable_frontiers",
 ]

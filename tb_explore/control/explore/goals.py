@@ -7,7 +7,11 @@ unless a new one is cheaper than ``commit_ratio`` of its recomputed cost and by
 ``switch_margin`` (no flip-flop). Goals that cannot be planned, make no progress or were
 reached repeatedly go on the :class:`~.blacklist.Blacklist`; when only blacklisted frontiers
 remain the oldest entry is retried (frontiers A* proved unreachable, or reached and looked at
-repeatedly, wait for the map to change instead). Points are world x, y [m].
+repeatedly, wait for the map to change instead). When no frontier can be reached, the
+choice is made again on a *tight* view of the costmap (the faces taken on the obstacle cells'
+centres, half a cell closer), so a door the map shows a cell too narrow is still tried; a
+goal chosen that way keeps its tight view while the robot stands where only it lets the base
+be. Points are world x, y [m].
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ class FrontierGoal:
     best_remaining: float  # [m] shortest remaining path length seen
     known_at_progress: int  # known map cells when progress was last made
     bumps: int = 0  # bumper hits on the way
+    tight: bool = False  # chosen on a tight view (see the module docstring)
 
 
 @dataclass(eq=False)
@@ -127,7 +132,19 @@ class FrontierGoals:
     def choose(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:
         """Search the frontiers of ``view`` from the robot at ``pose`` and (re)choose the
         goal at ``stamp`` [s]; ``force`` ignores the current goal (no commitment). Returns
-        ``"ok"`` (``goal`` set), ``"none"``, ``"blocked"`` or ``"unplannable"``."""
+        ``"ok"`` (``goal`` set), ``"none"``, ``"blocked"`` or ``"unplannable"``. Without a
+        reachable frontier the choice is made again on the tight view (module docstring)."""
+        if self.goal is not None and self.goal.tight and view.escaped and not view.tight:
+            view = self.costmap.crop(pose, tight=True) or view
+        status = self._choose(view, pose, stamp, force)
+        if status in (NONE, UNPLANNABLE) and not view.tight:
+            tight = self.costmap.crop(pose, tight=True)
+            if tight is not None and self._choose(tight, pose, stamp, force) == OK:
+                return OK
+        return status
+
+    def _choose(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:
+        """:meth:`choose` on one view."""
         cfg = self.cfg
         self.blacklist.refresh(self.costmap.signature)
         res = view.resolution
@@ -292,4 +309,5 @@ class FrontierGoals:
             best_remaining=best_remaining,
             known_at_progress=known_at,
             bumps=bumps,
+            tight=view.tight,
         )

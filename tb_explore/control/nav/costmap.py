@@ -10,23 +10,29 @@ Layers, all on the map's cells (``[row, col]``, row = y index, world frame = the
   is close, so an obstacle that left the view must not vanish);
 - the **bump marks**: short virtual walls where the bumpers hit (low obstacles exist only
   there); they live in the costmap, never in the map, and are forgotten under the base;
-- the **inflation** (:func:`inflation_cost`): per-cell traversal cost from the distance to
-  the nearest obstacle. It is one replaceable function (``Costmap.cost_rule``).
+- the **inflation** (:func:`inflation_cost`): per-cell traversal cost with the robot's true
+  footprint (:mod:`tb_explore.core.footprint`): lethal only where the base would touch a
+  face, which the mapper puts up to half a cell in front of its occupied cells' centres; a
+  graded cost beyond. It is one replaceable function (``Costmap.cost_rule``).
 
 :meth:`Costmap.crop` cuts the known part of the layers around the robot into a
-:class:`CostmapView`, what the planner and the frontier search work on.
+:class:`CostmapView`, what the planner and the frontier search work on. A *tight* crop
+assumes the faces lie on the occupied cells' centres (half a cell less clearance): doors the
+map shows a cell too narrow (a jamb's corner is often marked one cell into the opening) are
+then passable, to be tried when nothing else is left.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
-from tb_explore.core.planning import AStarGrid, costmap
+from tb_explore.core.planning import AStarGrid
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
 Cell = tuple[int, int]
@@ -41,8 +47,8 @@ class InflationParams:
     """Distances [m] and costs of the inflation rule (see :func:`inflation_cost`)."""
 
     robot_radius: float = 0.178  # [m] the base's radius
-    lethal_padding: float = 0.03  # [m] added to the radius for lethal cells
-    inflation_margin: float = 0.07  # [m] beyond the lethal zone: expensive
+    lethal_padding: float = 0.03  # [m] added to the radius: the escape window's size
+    inflation_margin: float = 0.07  # [m] beyond the lethal zone: expensive (a narrow place)
     wall_falloff: float = 0.3  # [m] beyond the margin: a penalty falling to 0
     unknown_cost: float | None = 4.0  # extra cost of an unknown cell (None: blocked)
 
@@ -52,18 +58,20 @@ def inflation_cost(
 ) -> np.ndarray:
     """Per-cell traversal cost (>= 1, inf = lethal) of a cropped window.
 
-    Lethal closer than ``robot_radius + lethal_padding`` to an obstacle cell, cost 20 in the
-    ``inflation_margin`` beyond, then a penalty falling linearly to 0 over ``wall_falloff``;
-    unknown cells add ``unknown_cost`` (see :func:`tb_explore.core.planning.costmap`).
+    Lethal where no point of a cell keeps the base (``robot_radius``) off the faces, taken
+    half a cell in front of the obstacle cells' centres; cost 20 within ``inflation_margin``
+    beyond, then a penalty falling linearly to 0 over ``wall_falloff``; unknown cells add
+    ``unknown_cost`` (see :func:`tb_explore.core.footprint.footprint_costmap`).
     ``resolution`` [m/cell]. This is the one cost rule of the costmap: replace
     ``Costmap.cost_rule`` to change it.
     """
-    return costmap(
+    return footprint_costmap(
         obstacles,
         unknown,
-        robot_radius_cells=(params.robot_radius + params.lethal_padding) / resolution,
-        margin_cells=params.inflation_margin / resolution,
-        falloff_cells=params.wall_falloff / resolution,
+        resolution=resolution,
+        robot_radius=params.robot_radius,
+        margin=params.inflation_margin,
+        falloff=params.wall_falloff,
         unknown_cost=params.unknown_cost,
     )
 
@@ -78,7 +86,10 @@ class CostmapView:
     Bool masks ``free`` (known free, minus obstacles), ``unknown``, ``obstacles`` (map,
     memory and bump marks), ``passable`` (free and not lethal); ``cost`` from the cost
     rule (lethal cells around the robot lowered to ``ESCAPE_COST`` so it can plan out);
-    ``robot`` is the robot's local cell.
+    ``robot`` is the robot's local cell; ``robot_radius`` [m] the radius the cost kept
+    from the faces (half a cell less in a ``tight`` view), ``margin`` [m] the inflation
+    margin (a narrow place keeps less to a face); ``escaped``: the robot stood on a lethal
+    cell and the escape cost was applied.
     """
 
     r0: int
@@ -91,6 +102,10 @@ class CostmapView:
     cost: np.ndarray
     passable: np.ndarray
     robot: Cell
+    robot_radius: float = 0.178  # [m]
+    margin: float = 0.07  # [m]
+    tight: bool = False
+    escaped: bool = False
     _astar: AStarGrid | None = field(default=None, repr=False)
 
     @property
@@ -284,20 +299,13 @@ class Costmap:
     def obstacle_centres(self, pose: Pose2D, k: int) -> tuple[np.ndarray, np.ndarray]:
         """World centres x, y [m] of the obstacle cells (memory, occupied map cells, bump
         marks) within ``k`` cells of the robot's cell; empty arrays if there are none."""
-        if self.grid is None or self.memory is None:
-            return np.zeros(0), np.zeros(0)
         r, c = self.cell(pose.x, pose.y)
-        h, w = self.memory.shape
-        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-        if r0 >= r1 or c0 >= c1:
+        win = self.obstacle_window(r - k, r + k + 1, c - k, c + k + 1)
+        if win.size == 0:
             return np.zeros(0), np.zeros(0)
-        win = self.memory[r0:r1, c0:c1] | (
-            np.asarray(self.grid.data)[r0:r1, c0:c1] >= self.occupied_value
-        )
-        if self.bump_marks is not None:
-            win |= self.bump_marks[r0:r1, c0:c1]
         rr, cc = np.nonzero(win)
         res = self.resolution
+        r0, c0 = max(r - k, 0), max(c - k, 0)
         return self.origin[0] + (cc + c0 + 0.5) * res, self.origin[1] + (rr + r0 + 0.5) * res
 
     def path_blocked(self, points: np.ndarray, robot_radius: float) -> bool:
@@ -321,11 +329,12 @@ class Costmap:
 
     # ----------------------------------------------------------------- crop
     def crop(
-        self, pose: Pose2D, include: tuple[tuple[float, float], ...] = ()
+        self, pose: Pose2D, include: tuple[tuple[float, float], ...] = (), tight: bool = False
     ) -> CostmapView | None:
         """The known area (and the robot, and any world points ``include`` [m]) with a
         margin of ``CROP_PAD`` cells, as a :class:`CostmapView`; None without a map, with
-        nothing known yet, or with the robot outside the map."""
+        nothing known yet, or with the robot outside the map. ``tight``: the faces are
+        taken on the obstacle cells' centres (the radius kept is half a cell less)."""
         grid = self.grid
         if grid is None or self.memory is None:
             return None
@@ -362,9 +371,13 @@ class Costmap:
             obstacles |= self.bump_marks[r0:r1, c0:c1]
         free &= ~obstacles
         res = self.resolution
-        cost = self.cost_rule(obstacles, unknown, res, self.inflation)
+        params = self.inflation
+        if tight:
+            params = replace(params, robot_radius=params.robot_radius - 0.5 * res)
+        cost = self.cost_rule(obstacles, unknown, res, params)
         robot = (rr - r0, cc - c0)
-        if not math.isfinite(cost[robot]):
+        escaped = not math.isfinite(cost[robot])
+        if escaped:
             # Escape: the robot stands too close to an obstacle; let it plan out.
             p = self.inflation
             n = int(math.ceil((p.robot_radius + p.lethal_padding) / res)) + 1
@@ -374,5 +387,34 @@ class Costmap:
             sub[np.isinf(sub) & ~obstacles[a0:a1, b0:b1]] = ESCAPE_COST
         passable = np.isfinite(cost) & free
         return CostmapView(
-            r0, c0, res, self.origin, free, unknown, obstacles, cost, passable, robot
+            r0,
+            c0,
+            res,
+            self.origin,
+            free,
+            unknown,
+            obstacles,
+            cost,
+            passable,
+            robot,
+            robot_radius=params.robot_radius,
+            margin=params.inflation_margin,
+            tight=tight,
+            escaped=escaped,
         )
+
+    def obstacle_window(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """Bool obstacle cells (memory, occupied map cells, bump marks) of map rows
+        r0..r1 and columns c0..c1 (clipped to the map; empty without a map)."""
+        if self.grid is None or self.memory is None:
+            return np.zeros((0, 0), bool)
+        h, w = self.memory.shape
+        r0, r1, c0, c1 = max(r0, 0), min(r1, h), max(c0, 0), min(c1, w)
+        if r0 >= r1 or c0 >= c1:
+            return np.zeros((0, 0), bool)
+        win = self.memory[r0:r1, c0:c1] | (
+            np.asarray(self.grid.data)[r0:r1, c0:c1] >= self.occupied_value
+        )
+        if self.bump_marks is not None:
+            win |= self.bump_marks[r0:r1, c0:c1]
+        return win

@@ -1,4 +1,5 @@
-"""The path follower: pure pursuit, turning in place, an arc check and contact-aware turns.
+"""The path follower: pure pursuit, turning in place, an arc check and contact-aware turns;
+straight and slow through narrow passages.
 
 Poses and path points are in the map frame (x, y [m], yaw [rad] counter-clockwise,
 REP-103); commands are (v [m/s] forward, w [rad/s] counter-clockwise).
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tb_explore.control.nav.costmap import Costmap
+from tb_explore.core.footprint import face_reach, point_clearance
 from tb_explore.core.geometry import angle_diff
 from tb_explore.msgs import Bumper, Pose2D
 
@@ -34,6 +36,7 @@ class FollowerParams:
     contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
     arc_check_time: float = 0.6  # [s] the followed arc is checked this far ahead (0: off)
     arc_clearance: float = 0.02  # [m] gap to an obstacle the arc must keep
+    passage_speed: float = 0.1  # [m/s] through a narrow passage (the contest's slow zone)
 
 
 def turn_rate(err: float, max_angular: float) -> float:
@@ -77,6 +80,57 @@ def away_from_contact(held: dict[int, float], alpha: float, max_angular: float) 
     return max_angular if alpha >= 0.0 else -max_angular
 
 
+def straight_passages(
+    path: np.ndarray, costmap: Costmap, robot_radius: float
+) -> list[tuple[int, int, int]]:
+    """The straight narrow passages of a dense world path (N, 2) [m] on the costmap:
+    (entry, narrowest, exit) point indices. A point is narrow where the base would keep
+    less than the costmap's inflation margin to a face (taken half a cell in front of the
+    obstacle cells' centres); a run of narrow points is a passage when they lie within a
+    quarter cell of one line, and it stretches over the path points before and after it
+    that stay on that line (the planner draws the line on so the robot can line up)."""
+    res = costmap.resolution
+    if len(path) < 2 or not costmap.ready or res <= 0.0:
+        return []
+    margin = costmap.inflation.inflation_margin  # [m]
+    reach = face_reach(robot_radius, res) / res  # [cells]
+    look = reach + margin / res + 2.0
+    k = int(math.ceil(look)) + 1
+    col = (path[:, 0] - costmap.origin[0]) / res - 0.5  # continuous cell coordinates
+    row = (path[:, 1] - costmap.origin[1]) / res - 0.5
+    r0, c0 = int(math.floor(row.min())) - k, int(math.floor(col.min())) - k
+    r1, c1 = int(math.ceil(row.max())) + k + 1, int(math.ceil(col.max())) + k + 1
+    obs = costmap.obstacle_window(r0, r1, c0, c1)
+    if obs.size == 0:
+        return []
+    pts = np.stack([row - max(r0, 0), col - max(c0, 0)], axis=1)
+    gap = (point_clearance(obs, pts, look) - reach) * res  # [m]
+    narrow = gap < margin
+    tol = 0.25 * res  # [m]
+    out = []
+    i, n = 0, len(path)
+    while i < n:
+        if not narrow[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and narrow[j + 1]:
+            j += 1
+        a, b = path[i], path[j]
+        if j > i and math.hypot(*(b - a)) > 1e-6:
+            u = (b - a) / math.hypot(*(b - a))
+            off = np.abs((path - a) @ np.array([-u[1], u[0]]))  # [m] from the line
+            if (off[i : j + 1] <= tol).all():
+                lo, hi = i, j
+                while lo > 0 and off[lo - 1] <= tol:
+                    lo -= 1
+                while hi + 1 < n and off[hi + 1] <= tol:
+                    hi += 1
+                out.append((lo, i + int(np.argmin(gap[i : j + 1])), hi))
+        i = j + 1
+    return out
+
+
 class PathFollower:
     """Pure pursuit along a dense world path (N, 2) [m] towards a target point [m].
 
@@ -85,6 +139,11 @@ class PathFollower:
     place; speed falls near the target; while a bumper stays pressed (up to
     ``contact_turn_timeout``) it turns away from the contact instead of driving on; an arc
     that would swing the base into an obstacle turns in place towards the path first.
+
+    Through a straight narrow passage (:func:`straight_passages`, found when a path is
+    first followed) it drives in three legs, to the passage's entry, its narrowest point and
+    its exit: turning in place until the heading misses the leg's end by at most a quarter
+    cell, then straight ahead (zero yaw rate) at ``passage_speed``.
     """
 
     def __init__(self, params: FollowerParams) -> None:
@@ -92,17 +151,72 @@ class PathFollower:
         self.path = np.zeros((0, 2))  # [m] world points
         self.target: tuple[float, float] = (0.0, 0.0)  # [m]
         self.index = 0  # progress along the path
+        self.passages: list[tuple[int, int, int]] | None = None  # None: not looked for yet
+        self._active = -1  # the passage being driven, -1 none
+        self._leg = 0  # 0 to its entry, 1 to its narrowest point, 2 to its exit
+        self._passed: set[int] = set()
 
     def set_path(self, path: np.ndarray, target: tuple[float, float]) -> None:
         """Follow ``path`` (N, 2) [m] from its start towards ``target`` [m]."""
         self.path = np.asarray(path, np.float64).reshape(-1, 2)
         self.target = (float(target[0]), float(target[1]))
         self.index = 0
+        self._forget_passages()
 
     def clear(self) -> None:
         """Forget the path."""
         self.path = np.zeros((0, 2))
         self.index = 0
+        self._forget_passages()
+
+    def _forget_passages(self) -> None:
+        self.passages = None
+        self._active, self._leg = -1, 0
+        self._passed = set()
+
+    @property
+    def in_passage(self) -> bool:
+        """True while driving a narrow passage."""
+        return self._active >= 0
+
+    def _passage_command(self, pose: Pose2D, res: float) -> tuple[float, float] | None:
+        """This tick's command in the active passage, or None once it is passed."""
+        assert self.passages is not None
+        a, m, b = self.passages[self._active]
+        pts = self.path
+        entry, mid, exit_ = pts[a], pts[m], pts[b]
+        axis = exit_ - entry
+        length = math.hypot(axis[0], axis[1])
+        if length < 1e-9:
+            self._passed.add(self._active)
+            self._active = -1
+            return None
+        u = axis / length
+        rel = np.array([pose.x, pose.y]) - entry
+        t, lat = float(rel @ u), abs(float(rel @ np.array([-u[1], u[0]])))  # [m]
+        if self._leg == 0 and (math.hypot(*rel) <= res or (t >= 0.0 and lat <= res)):
+            self._leg = 1
+        if self._leg == 1 and t >= float((mid - entry) @ u) - 0.5 * res:
+            self._leg = 2
+        if self._leg == 2 and t >= length - res:
+            self._passed.add(self._active)
+            self._active, self._leg = -1, 0
+            return None
+        tx, ty = (entry, mid, exit_)[self._leg]
+        alpha = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
+        dist = math.hypot(tx - pose.x, ty - pose.y)
+        p = self.params
+        if self._leg == 0:  # lining up: face the entry, then steer gently onto it
+            if abs(alpha) > p.face_tolerance:
+                return 0.0, turn_rate(alpha, p.max_angular)
+            v = min(p.passage_speed, max(dist, 0.5 * p.passage_speed))
+            return v, float(
+                np.clip(2.0 * alpha * v / max(dist, res), -p.max_angular, p.max_angular)
+            )
+        # in the passage: the heading may miss the leg's end by a quarter cell at most
+        if abs(alpha) > math.atan2(0.25 * res, dist) and dist > res:
+            return 0.0, turn_rate(alpha, p.max_angular)
+        return p.passage_speed, 0.0
 
     def ahead(self, n: int) -> np.ndarray:
         """Every second one of the next ``n`` path points from the progress index."""
@@ -124,6 +238,17 @@ class PathFollower:
         ahead = np.hypot(pts[self.index :, 0] - pose.x, pts[self.index :, 1] - pose.y)
         beyond = np.flatnonzero(ahead >= p.lookahead)
         j = self.index + int(beyond[0]) if beyond.size else len(pts) - 1
+        if self.passages is None:
+            self.passages = straight_passages(pts, costmap, p.robot_radius)
+        if self._active < 0:
+            for k, (a, _, b) in enumerate(self.passages):
+                if k not in self._passed and a <= j and b >= self.index:
+                    self._active, self._leg = k, 0
+                    break
+        if self._active >= 0:
+            cmd = self._passage_command(pose, costmap.resolution)
+            if cmd is not None:
+                return cmd
         tx, ty = pts[j]
         alpha = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
         if abs(alpha) > p.turn_in_place:

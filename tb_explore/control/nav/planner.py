@@ -1,4 +1,5 @@
-"""The global planner: A* on a costmap view, shortcut smoothing, a dense world path.
+"""The global planner: A* on a costmap view, shortcut smoothing, a dense world path moved
+onto the mid-points between the faces where it runs narrow, straight through passages.
 
 Cells are the view's local ``(row, col)``; world points are ``(x, y)`` [m] in the map frame
 (REP-103: x forward at start, y left).
@@ -11,10 +12,12 @@ import math
 import numpy as np
 
 from tb_explore.control.nav.costmap import Cell, CostmapView
+from tb_explore.core.footprint import find_passages, refine_path, straighten_passages
 from tb_explore.core.frontier import nearest_passable
 from tb_explore.core.planning import path_length, smooth_path
 
 SMOOTH_HORIZON = 80  # [cells] of a plan smoothed by line of sight (the rest is kept)
+STRAIGHT_TOLERANCE = 0.25  # [cells] a narrow run within this of a line is a straight passage
 
 
 def plan_cells(view: CostmapView, start: Cell, goal: Cell) -> list[Cell] | None:
@@ -26,18 +29,35 @@ def plan_cells(view: CostmapView, start: Cell, goal: Cell) -> list[Cell] | None:
 
 def dense_path(view: CostmapView, cells: list[tuple[int, int]]) -> np.ndarray:
     """A cell path as world points (N, 2) [m]: smoothed by line of sight over its first
-    ``SMOOTH_HORIZON`` cells, then sampled about every half cell."""
+    ``SMOOTH_HORIZON`` cells, sampled every half cell, its narrow points (the base keeps
+    less than the view's margin to a face) moved onto the mid-points between the faces
+    on either side, and each straight narrow passage replaced by its centre line, drawn
+    on for a robot's diameter before and after it (where the base keeps off the faces)
+    so the robot lines up before entering and leaves straight."""
+    if len(cells) == 0:
+        return np.zeros((0, 2))
+    sm = np.asarray(smooth_path(view.cost, cells, horizon=SMOOTH_HORIZON), np.float64)
+    dense = [sm[:1]]
+    for a, b in zip(sm[:-1], sm[1:], strict=True):
+        n = max(int(math.ceil(math.hypot(*(b - a)) / 0.5)), 1)
+        dense.append(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
+    pts = np.concatenate(dense)
+    kw = {"resolution": view.resolution, "robot_radius": view.robot_radius}
+    refined = refine_path(view.obstacles, pts, margin=view.margin, **kw)
+    if not refined.feasible:  # a shortcut too far from the centre line: the A* cells
+        refined = refine_path(view.obstacles, np.asarray(cells, float), margin=view.margin, **kw)
+    passages = find_passages(refined, STRAIGHT_TOLERANCE, view.obstacles)
+    line, _, _ = straighten_passages(
+        view.obstacles, refined, passages, approach=2.0 * view.robot_radius, **kw
+    )
     res = view.resolution
-    sm = smooth_path(view.cost, cells, horizon=SMOOTH_HORIZON)
-    way = np.array([view.to_world(r, c) for r, c in sm], np.float64)
-    if len(way) < 2:
-        return way
-    out = [way[:1]]
-    for a, b in zip(way[:-1], way[1:], strict=True):
-        n = max(int(math.ceil(math.hypot(*(b - a)) / (0.5 * res))), 1)
-        t = np.arange(1, n + 1)[:, None] / n
-        out.append(a + t * (b - a))
-    return np.concatenate(out)
+    return np.stack(
+        [
+            view.origin[0] + (line[:, 1] + view.c0 + 0.5) * res,
+            view.origin[1] + (line[:, 0] + view.r0 + 0.5) * res,
+        ],
+        axis=1,
+    )
 
 
 def cells_length(view: CostmapView, cells: list[tuple[int, int]]) -> float:

@@ -11,7 +11,9 @@ recovery):
 - on arrival turn to ``face`` the frontier, then ``spin`` a full turn where much around the
   robot is still unknown;
 - with no frontier left, a confirmation ``spin``: replan every period, leave for a frontier
-  seen in two replans in a row, be ``done`` when a whole turn found none;
+  seen in two replans in a row, be ``done`` when a whole turn found none. ``stop_reason`` is
+  then ``explored``, or ``explored_unreachable_left`` when frontiers remain that the robot
+  cannot get to (``unreachable``: their centroids and lengths);
 - bumps, being stuck and the watchdog are the navigator's (``backoff``, ``recover`` and the
   ``turn`` after them); after each the goal is chosen afresh.
 
@@ -25,7 +27,15 @@ import math
 from typing import TYPE_CHECKING
 
 from tb_explore.control.base import Observation
-from tb_explore.control.explore import BLOCKED, NONE, OK, UNPLANNABLE, FrontierGoals
+from tb_explore.control.explore import (
+    BLOCKED,
+    NONE,
+    OK,
+    UNPLANNABLE,
+    FrontierGoals,
+    Leftover,
+    unreachable_frontiers,
+)
 from tb_explore.control.nav import FULL_TURN, Navigator
 from tb_explore.core.frontier import Frontier
 from tb_explore.msgs import Pose2D, Twist
@@ -36,6 +46,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 NOMAP = "nomap"  # a choice without a map yet
+EXPLORED = "explored"  # done, nothing left
+UNREACHABLE_LEFT = "explored_unreachable_left"  # done, frontiers left the robot cannot reach
 FACE_MIN_DISTANCE = 0.15  # [m] a frontier centroid nearer than this is not faced
 SPIN_MIN_DISTANCE = 1.0  # [m] from the last spin's place for another opportunistic spin
 
@@ -58,6 +70,8 @@ class FrontierExplorer:
         self._spin_kind = ""  # "initial", "confirm" or "look"
         self._confirm_seen: tuple[float, float] | None = None  # [m] frontier centroid
         self._last_spin: tuple[float, float, float] | None = None  # stamp [s], x, y [m]
+        self.stop_reason = EXPLORED  # why it is done (see the module docstring)
+        self.unreachable: list[Leftover] = []  # (x, y [m], length [m]) frontiers left
 
     # ----------------------------------------------------------------- protocol
     @property
@@ -174,7 +188,16 @@ class FrontierExplorer:
             self._state = "done"
             self.done_time = float(obs.stamp)
             self.goals.goal = None
-            log.info("exploration done at t=%.1f s", obs.stamp)
+            view = self.nav.costmap.crop(pose, tight=True)  # the most the base may get to
+            self.unreachable = unreachable_frontiers(view, self.cfg) if view is not None else []
+            self.stop_reason = UNREACHABLE_LEFT if self.unreachable else EXPLORED
+            log.info(
+                "exploration done at t=%.1f s: %s (%d frontiers, %.2f m left)",
+                obs.stamp,
+                self.stop_reason,
+                len(self.unreachable),
+                sum(u[2] for u in self.unreachable),
+            )
             return 0.0, 0.0
         if complete and status not in (OK, NOMAP):  # blocked, unplannable: recover
             return self._handle(status, obs.stamp)
