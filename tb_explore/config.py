@@ -440,7 +440,7 @@ def config_from_dict(data: dict[str, Any] | None) -> Config:
 
 _MAX_YAML_BYTES = 1_000_000  # config and sweep files larger than this are refused
 _MAX_YAML_ITEMS = 100_000  # values a YAML file may expand to (aliases counted each time)
-_MAX_MESSAGE = 300  # [characters] of a value quoted in an error message
+_MAX_MESSAGE = 1000  # [characters] of an error message (a key list fits; a huge value not)
 
 
 def _short(text: str, limit: int = _MAX_MESSAGE) -> str:

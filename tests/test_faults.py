@@ -136,7 +136,7 @@ def test_long_bad_value_is_not_printed_whole(tmp_path):
     cfg = _write(tmp_path / "c.yaml", "limits:\n  max_linear: [" + ", ".join(["1"] * 5000) + "]\n")
     with pytest.raises(ConfigError) as exc:
         load_config(cfg)
-    assert "limits.max_linear" in str(exc.value) and len(str(exc.value)) <= 300
+    assert "limits.max_linear" in str(exc.value) and len(str(exc.value)) <= 1000
 
 
 @pytest.mark.parametrize(
