@@ -28,6 +28,7 @@ from tb_explore.control.nav.planner import (
 )
 from tb_explore.control.nav.recovery import (
     BackOff,
+    ProgressMeter,
     RecoveryParams,
     StuckDetector,
     Watchdog,
@@ -45,6 +46,7 @@ __all__ = [
     "InflationParams",
     "Navigator",
     "PathFollower",
+    "ProgressMeter",
     "RecoveryParams",
     "StuckDetector",
     "Watchdog",

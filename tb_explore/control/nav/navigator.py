@@ -28,7 +28,7 @@ from tb_explore.config import Config
 from tb_explore.control.base import Observation
 from tb_explore.control.nav.follower import PathFollower, turn_rate
 from tb_explore.control.nav.planner import plan_to
-from tb_explore.control.nav.recovery import BackOff, StuckDetector, Watchdog
+from tb_explore.control.nav.recovery import BackOff, ProgressMeter, StuckDetector, Watchdog
 from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
 from tb_explore.core.geometry import angle_diff
 from tb_explore.core.planning import load_compiled_kernels
@@ -42,8 +42,6 @@ log = logging.getLogger(__name__)
 STATUSES = ("idle", "active", "arrived", "failed")
 FULL_TURN = 2.0 * math.pi - 0.05  # [rad] a spin this far counts as a full turn
 MOVING_MODES = ("navigate", "face", "turn", "spin")  # modes the stuck detector watches
-PROGRESS_DISTANCE = 0.1  # [m] a plan this much shorter than the best so far is progress
-PROGRESS_CELLS = 20  # newly known map cells that count as progress
 
 
 class Navigator:
@@ -96,9 +94,7 @@ class Navigator:
         # go_to's plan bookkeeping
         self._replan_due = False
         self._next_plan: float | None = None  # [s]
-        self._since: float | None = None  # [s] when progress was last made
-        self._best_remaining = math.inf  # [m]
-        self._known_at_progress = 0
+        self.progress = ProgressMeter(self.no_progress_timeout)
 
     @classmethod
     def from_context(cls, ctx: StrategyContext) -> Navigator:
@@ -176,8 +172,7 @@ class Navigator:
         self._goal = (float(x), float(y))
         self._arrive_at = self._goal
         self._yaw = None if yaw is None else float(yaw)
-        self._since = None
-        self._best_remaining = math.inf
+        self.progress.reset()
         self._next_plan = None
         if path is not None and len(path):
             self.follower.set_path(np.asarray(path, np.float64), self._goal)
@@ -377,14 +372,12 @@ class Navigator:
 
     def _goto_command(self, pose: Pose2D) -> tuple[float, float]:
         now = self._now
-        if self._since is None:
-            self._since = now
-            self._known_at_progress = self.costmap.known_cells()
+        self.progress.start(now, self.costmap.known_cells())
         if self._next_plan is None:
             self._next_plan = now + self.replan_period
         blocked = self.path_blocked()
         if blocked:  # the map changed under the plan: measure progress on the new one
-            self._best_remaining = math.inf
+            self.progress.best_remaining = math.inf
         replan = self._replan_due or now >= self._next_plan or blocked
         if replan and not self._plan(pose):
             return 0.0, 0.0
@@ -400,7 +393,7 @@ class Navigator:
         return self.follower.command(pose, self.costmap, self._held, now)
 
     def _no_progress(self) -> bool:
-        return self._since is not None and self._now - self._since > self.no_progress_timeout
+        return self.progress.stalled(self._now)
 
     def _plan(self, pose: Pose2D) -> bool:
         """Replan the go_to; False if it failed (status set) or there is no map yet."""
@@ -409,7 +402,7 @@ class Navigator:
         self._next_plan = now + self.replan_period
         view = self.costmap.crop(pose, include=(self._goal,))
         if view is None:  # no map yet: wait (the progress timer runs)
-            if self._since is not None and now - self._since > self.no_progress_timeout:
+            if self.progress.stalled(now):
                 self._end("failed", "no map")
             return False
         path, why = plan_to(view, self._goal[0], self._goal[1], self.goal_tolerance)
@@ -422,12 +415,5 @@ class Navigator:
         self._arrive_at = end if moved else self._goal
         self.follower.set_path(path, self._arrive_at)
         remaining = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
-        known = self.costmap.known_cells()
-        if (
-            remaining < self._best_remaining - PROGRESS_DISTANCE
-            or known > self._known_at_progress + PROGRESS_CELLS
-        ):
-            self._since = now
-            self._known_at_progress = known
-        self._best_remaining = min(self._best_remaining, remaining)
+        self.progress.update(now, remaining, self.costmap.known_cells())
         return True

@@ -4,6 +4,7 @@
   behind: the bumpers cannot feel there); with no room it turns away from the hit instead.
 - A recovery (stuck, watchdog, or asked for) backs off a little farther, then turns
   ``recovery_turn`` to a random side.
+- The progress meter tells when a goal stopped being approached.
 - The stuck detector fires when the robot was commanded to move but neither moved nor
   turned for ``stuck_timeout``; the watchdog when neither the pose nor the map changed for
   ``watchdog_timeout``, whatever the robot was doing.
@@ -28,6 +29,8 @@ RECOVERY_EXTRA = 0.05  # [m] a recovery backs off this much more than a bump's b
 COMMANDING_LINEAR = 0.02  # [m/s] commands above these count as asking for motion
 COMMANDING_ANGULAR = 0.05  # [rad/s]
 WATCHDOG_NEW_CELLS = 20  # map cells that must become known to count as progress
+PROGRESS_DISTANCE = 0.1  # [m] a plan this much shorter than the best so far is progress
+PROGRESS_CELLS = 20  # newly known map cells that count as progress towards a goal
 
 
 @dataclass(frozen=True)
@@ -217,3 +220,37 @@ class Watchdog:
             self._watch = (stamp, pose.x, pose.y, known)
             return True
         return False
+
+
+class ProgressMeter:
+    """Whether a goal is still being approached: progress is a plan ``PROGRESS_DISTANCE``
+    shorter than the shortest so far, or ``PROGRESS_CELLS`` newly known map cells; it
+    stalls after ``timeout`` [s] without any."""
+
+    def __init__(self, timeout: float) -> None:
+        self.timeout = float(timeout)  # [s]
+        self.since: float | None = None  # [s] when progress was last made (None: not started)
+        self.best_remaining = math.inf  # [m] shortest plan seen
+        self.known = 0  # known map cells at the last progress
+
+    def reset(self) -> None:
+        """Forget everything: the next ``start`` begins a new measure."""
+        self.since, self.best_remaining, self.known = None, math.inf, 0
+
+    def start(self, stamp: float, known: int) -> None:
+        """Begin measuring at ``stamp`` [s] (no-op once started)."""
+        if self.since is None:
+            self.since, self.known = stamp, known
+
+    def update(self, stamp: float, remaining: float, known: int) -> None:
+        """A new plan of ``remaining`` [m] at ``stamp`` [s], with ``known`` map cells."""
+        if (
+            remaining < self.best_remaining - PROGRESS_DISTANCE
+            or known > self.known + PROGRESS_CELLS
+        ):
+            self.since, self.known = stamp, known
+        self.best_remaining = min(self.best_remaining, remaining)
+
+    def stalled(self, stamp: float) -> bool:
+        """True once ``timeout`` passed since the last progress."""
+        return self.since is not None and stamp - self.since > self.timeout
