@@ -1,8 +1,10 @@
-"""What exploration leaves behind: frontiers no reachable cell comes near.
+"""What exploration leaves behind: the frontiers still on the map when it is done.
 
-When the frontier strategy is done, the frontiers of the map that the robot's footprint can
-not get to (behind a door narrower than the base, or seen only through a gap) are reported
-with their centroid and length, so a run says honestly that it stopped with space unseen.
+The frontier strategy is done when no frontier is left that it can get to and has not
+given up on (reached and looked at repeatedly, or without a plan). What is still on the map
+then lies behind a door narrower than the base or was seen only through a gap; it is
+reported with its centroid and length, so a run says honestly that it stopped with space
+unseen.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 from tb_explore.config import FrontierConfig
 from tb_explore.control.explore.scoring import interior_flags
 from tb_explore.control.nav.costmap import CostmapView
-from tb_explore.core.frontier import Frontier, frontier_search, label_components
+from tb_explore.core.frontier import Frontier, label_components
 
 Leftover = tuple[float, float, float]  # world x, y [m] of the centroid, length [m]
 
@@ -30,26 +32,16 @@ def _grow4(m: np.ndarray) -> np.ndarray:
 
 def unreachable_frontiers(view: CostmapView, cfg: FrontierConfig) -> list[Leftover]:
     """The frontiers of ``view`` (unknown cells 4-next to known free ones, grouped
-    8-connected, at least ``min_frontier_size`` long) that no cell the robot can reach lies
-    within ``goal_radius`` of, leaving out those that lead only inside obstacles (nothing
-    to map there): (x, y [m] centroid, length [m] = cells x resolution) each."""
+    8-connected, at least ``min_frontier_size`` long), leaving out those that lead only
+    inside obstacles (nothing to map there): (x, y [m] centroid, length [m] = cells x
+    resolution) each. Called when exploration is done, these are the ones it could not
+    get to or see into."""
     res = view.resolution
     min_cells = max(int(math.ceil(cfg.min_frontier_size / res - 1e-9)), 1)
-    fs = frontier_search(
-        view.free,
-        view.unknown,
-        view.robot,
-        min_cells,
-        passable=view.passable,
-        goal_radius=max(int(round(cfg.goal_radius / res)), 1),
-    )
     mask = _grow4(view.free) & view.unknown & ~view.free
     labels, n = label_components(mask, 8)
-    reached = {int(labels[f.cells[0, 0], f.cells[0, 1]]) for f in fs.frontiers}
     groups = []
     for k in range(n):
-        if k in reached:
-            continue
         rr, cc = np.nonzero(labels == k)
         if rr.size < min_cells:
             continue
