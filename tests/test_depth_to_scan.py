@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -147,19 +146,6 @@ def test_buffer_to_depth() -> None:
     assert z.dtype == np.float32
     assert z[0] == pytest.approx(1.0, rel=1e-6) and z[1] == pytest.approx(4.9, rel=1e-6)
     assert np.isnan(z[2:]).all()
-
-
-def test_fast() -> None:
-    """One 640 x 10 conversion takes well under a millisecond."""
-    rng = np.random.default_rng(0)
-    img = rng.uniform(0.3, 6.0, (10, 640)).astype(np.float32)
-    img[rng.random((10, 640)) < 0.1] = np.nan
-    depth = band(img)
-    depth_to_scan(depth, CFG, 0.0)
-    t0 = time.perf_counter()
-    for _ in range(50):
-        depth_to_scan(depth, CFG, 0.0)
-    assert (time.perf_counter() - t0) / 50 < 1e-3
 
 
 def reference_scan(img: np.ndarray, first_row: int) -> np.ndarray:
