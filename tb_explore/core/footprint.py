@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tb_explore.core._grid_kernels import squared_distances
 from tb_explore.core.planning import costmap, distance_transform
 
 __all__ = [
@@ -70,14 +71,19 @@ def passable_cells(
     corner) keeps the base ``clearance`` [m] off every obstacle face (see the module
     docstring). Obstacle cells are never passable."""
     obs = np.asarray(obstacles, bool)
-    need = (face_reach(robot_radius, resolution) + float(clearance)) / float(resolution)
-    fine = half_cell_clearance(obs, need + 1.0)
     h, w = obs.shape
-    best = np.zeros((h, w))
+    need = (face_reach(robot_radius, resolution) + float(clearance)) / float(resolution)
+    fine = np.zeros((2 * h + 1, 2 * w + 1), bool)
+    fine[1::2, 1::2] = obs
+    if not obs.any():
+        return np.ones((h, w), bool)
+    reach = min(int(math.ceil(2.0 * need)) + 1, fine.shape[1] - 1)  # [half cells]
+    clear = squared_distances(np.ascontiguousarray(fine), reach) >= (2.0 * need) ** 2 - 1e-9
+    out = np.zeros((h, w), bool)
     for di in range(3):
         for dj in range(3):
-            np.maximum(best, fine[di : di + 2 * h : 2, dj : dj + 2 * w : 2], out=best)
-    return (best >= need - 1e-9) & ~obs
+            out |= clear[di : di + 2 * h : 2, dj : dj + 2 * w : 2]
+    return out & ~obs
 
 
 def footprint_costmap(
