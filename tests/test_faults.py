@@ -706,3 +706,10 @@ def test_a_run_that_kills_its_worker_fails_alone(tmp_path, workers):
     ]
     assert "worker process died" in rows[0]["error"]
     assert float(rows[1]["sim_time_s"]) == pytest.approx(2.0)
+
+
+def test_sweep_address_without_ray_backend_is_one_line(tmp_path, capsys):
+    """--address with the local backend is a usage error, not silently ignored."""
+    path = _write(tmp_path / "s.yaml", MISSING)
+    assert sweep_main([str(path), "--address", "10.0.0.1:6379", "--out", str(tmp_path / "o")]) == 2
+    assert "--backend ray" in _one_line(capsys.readouterr().err)

@@ -49,6 +49,9 @@ def main(argv: Sequence[str]) -> int:
     if args.workers < 1:
         sys.stderr.write(f"{PROG} sweep: error: --workers must be at least 1\n")
         return 2
+    if args.address and args.backend != "ray":
+        sys.stderr.write(f"{PROG} sweep: error: --address needs --backend ray\n")
+        return 2
     out_dir = args.out or Path("sweeps") / args.config.stem
     try:
         plan = parse_sweep(args.config)  # everything checked before anything is written
