@@ -231,8 +231,6 @@ class SweepLock:
         self._key = ""
 
     def __enter__(self) -> SweepLock:
-        import fcntl
-
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             self._key = str(self.path.resolve())
@@ -243,6 +241,10 @@ class SweepLock:
         if self._key in _HELD:
             _HELD[self._key] += 1
             return self
+        try:
+            import fcntl
+        except ImportError:  # no flock (Windows): a file created exclusively
+            return self._enter_exclusive()
         while True:
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -280,6 +282,26 @@ class SweepLock:
             )
         os.ftruncate(fd, 0)
         os.pwrite(fd, (json.dumps(_owner()) + "\n").encode(), 0)
+        self._fd = fd
+        _HELD[self._key] = 1
+        return self
+
+    def _enter_exclusive(self) -> SweepLock:
+        """The lock where flock is missing: the file's existence is the lock, so a lock left
+        by a process that died must be removed by hand (the message says so)."""
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            text = self.path.read_text(encoding="utf-8", errors="replace")
+            raise TbExploreError(
+                f"the sweep folder '{self.out_dir}' is locked by {_describe(text)}; if that "
+                f"sweep no longer runs, delete '{self.path}'"
+            ) from None
+        except OSError as exc:
+            raise TbExploreError(
+                f"cannot lock the sweep folder '{self.out_dir}': {exc.strerror}"
+            ) from None
+        os.write(fd, (json.dumps(_owner()) + "\n").encode())
         self._fd = fd
         _HELD[self._key] = 1
         return self
