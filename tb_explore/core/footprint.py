@@ -30,6 +30,8 @@ import numpy as np
 from tb_explore.core._grid_kernels import squared_distances
 from tb_explore.core.planning import costmap, distance_transform
 
+CLEARANCE_RUN = 32  # points measured against one window of obstacle cells
+
 __all__ = [
     "Passage",
     "RefinedPath",
@@ -125,31 +127,29 @@ def footprint_costmap(
 
 def point_clearance(obstacles: np.ndarray, points: np.ndarray, max_cells: float) -> np.ndarray:
     """Exact distance [cells] from each point (N, 2) (row, col) to the nearest obstacle
-    cell centre, looking ``max_cells`` around it (farther obstacles: ``max_cells``)."""
+    cell centre, looking ``max_cells`` around it (farther obstacles: ``max_cells``).
+
+    Points are taken in runs of consecutive ones (a path's points lie close together),
+    each run against the obstacle cells around its own bounding box."""
     obs = np.asarray(obstacles, bool)
     pts = np.asarray(points, np.float64).reshape(-1, 2)
     cap = float(max_cells)
     out = np.full(len(pts), cap)
-    if len(pts) == 0:
-        return out
     h, w = obs.shape
     k = int(math.ceil(cap)) + 1
-    r0 = max(int(math.floor(pts[:, 0].min())) - k, 0)
-    r1 = min(int(math.ceil(pts[:, 0].max())) + k + 1, h)
-    c0 = max(int(math.floor(pts[:, 1].min())) - k, 0)
-    c1 = min(int(math.ceil(pts[:, 1].max())) + k + 1, w)
-    if r0 >= r1 or c0 >= c1:
-        return out
-    rr, cc = np.nonzero(obs[r0:r1, c0:c1])
-    if rr.size == 0:
-        return out
-    orr = (rr + r0).astype(np.float64)
-    occ = (cc + c0).astype(np.float64)
-    chunk = max(1, 262_144 // rr.size)  # points per distance matrix (bounded memory)
-    for i in range(0, len(pts), chunk):
-        p = pts[i : i + chunk]
-        d2 = (p[:, :1] - orr[None, :]) ** 2 + (p[:, 1:] - occ[None, :]) ** 2
-        out[i : i + chunk] = np.minimum(np.sqrt(d2.min(axis=1)), cap)
+    for i in range(0, len(pts), CLEARANCE_RUN):
+        p = pts[i : i + CLEARANCE_RUN]
+        r0 = max(int(math.floor(p[:, 0].min())) - k, 0)
+        r1 = min(int(math.ceil(p[:, 0].max())) + k + 1, h)
+        c0 = max(int(math.floor(p[:, 1].min())) - k, 0)
+        c1 = min(int(math.ceil(p[:, 1].max())) + k + 1, w)
+        if r0 >= r1 or c0 >= c1:
+            continue
+        rr, cc = np.nonzero(obs[r0:r1, c0:c1])
+        if rr.size == 0:
+            continue
+        d2 = (p[:, :1] - (rr + r0)[None, :]) ** 2 + (p[:, 1:] - (cc + c0)[None, :]) ** 2
+        out[i : i + CLEARANCE_RUN] = np.minimum(np.sqrt(d2.min(axis=1)), cap)
     return out
 
 
