@@ -108,3 +108,26 @@ def test_frontiers_behind_a_too_narrow_door_are_left_over():
     closed = _costmap(_room((1.7, 2.3))).crop(pose, tight=True)
     assert closed is not None
     assert unreachable_frontiers(closed, cfg) == []
+
+
+def test_a_door_the_map_shows_a_cell_too_narrow_is_tried_tight():
+    """A 0.40 m door whose occupied cells lie 0.40 m apart (a jamb marked into the opening)
+    blocks the normal view: its goal is the frontier seen through the door, from this side.
+    Once that is given up on, the choice plans on the tight view and takes a goal behind the
+    door, marked tight."""
+    from tb_explore.control.explore import OK, FrontierGoals
+
+    cm = _costmap(_room((1.776, 2.174), beyond_unknown=True))
+    pose = Pose2D(2.0, 1.0, math.pi / 2)
+    view = cm.crop(pose)
+    assert view is not None
+    door = view.to_cell(2.0, 2.0)
+    assert not view.passable[door[0], door[1] - 2 : door[1] + 3].any()
+    goals = FrontierGoals(FrontierConfig(), cm)
+    assert goals.choose(view, pose, 0.0, True) == OK
+    goal = goals.goal
+    assert goal is not None and not goal.tight and goal.target[1] < 1.95
+    goals.blacklist_goal(0.0, "reached repeatedly, frontier stays", exhausted=True)
+    assert goals.choose(view, pose, 1.0, True) == OK
+    goal = goals.goal
+    assert goal is not None and goal.tight and goal.target[1] > 1.95  # in the door or beyond

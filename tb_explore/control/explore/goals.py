@@ -11,7 +11,9 @@ repeatedly, wait for the map to change instead). When no frontier can be reached
 choice is made again on a *tight* view of the costmap (the faces taken on the obstacle cells'
 centres, half a cell closer), so a door the map shows a cell too narrow is still tried; a
 goal chosen that way keeps its tight view while the robot stands where only it lets the base
-be. Points are world x, y [m].
+be. A tight choice considers only goals the normal view cannot reach, with a blacklist of
+its own (a frontier given up on from this side of a door is still tried through it). Points
+are world x, y [m].
 """
 
 from __future__ import annotations
@@ -88,6 +90,9 @@ class FrontierGoals:
         self.cfg = cfg
         self.costmap = costmap
         self.blacklist = Blacklist(cfg.blacklist_radius, cfg.blacklist_change_cells)
+        self.tight_blacklist = Blacklist(cfg.blacklist_radius, cfg.blacklist_change_cells)
+        self._tight = False  # the choice under way is on a tight view
+        self._normal_reach: tuple[int, int, np.ndarray] | None = None  # r0, c0, reached
         self.goal: FrontierGoal | None = None
         self.arrivals: list[tuple[float, float]] = []  # [m] frontier centroids reached
         self.last_frontiers: list[Frontier] = []  # the latest search's (for inspection)
@@ -96,8 +101,11 @@ class FrontierGoals:
     def blacklist_point(
         self, stamp: float, x: float, y: float, why: str, exhausted: bool = False
     ) -> None:
-        """Blacklist world point x, y [m] at ``stamp`` [s]; ``why`` is logged."""
-        self.blacklist.add(x, y, stamp, self.costmap.signature(x, y), exhausted)
+        """Blacklist world point x, y [m] at ``stamp`` [s]; ``why`` is logged. During a
+        tight choice, or for a tight goal, on the tight choices' own list."""
+        tight = self._tight or (self.goal is not None and self.goal.tight)
+        blacklist = self.tight_blacklist if tight else self.blacklist
+        blacklist.add(x, y, stamp, self.costmap.signature(x, y), exhausted)
         log.debug("blacklisted (%.2f, %.2f): %s", x, y, why)
 
     def blacklist_goal(self, stamp: float, why: str, exhausted: bool = False) -> None:
@@ -145,8 +153,19 @@ class FrontierGoals:
 
     def _choose(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:
         """:meth:`choose` on one view."""
+        self._tight = view.tight
+        try:
+            return self._choose_on(view, pose, stamp, force)
+        finally:
+            self._tight = False
+
+    @property
+    def _blacklist(self) -> Blacklist:
+        return self.tight_blacklist if self._tight else self.blacklist
+
+    def _choose_on(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:
         cfg = self.cfg
-        self.blacklist.refresh(self.costmap.signature)
+        self._blacklist.refresh(self.costmap.signature)
         res = view.resolution
         fs = frontier_search(
             view.free,
@@ -159,13 +178,15 @@ class FrontierGoals:
         if fs.start is None:
             return BLOCKED
         start = fs.start
+        if not view.tight:
+            self._normal_reach = (view.r0, view.c0, np.isfinite(fs.distance))
         self.last_frontiers = fs.frontiers
         interior = interior_flags(view, fs.frontiers, cfg)
         cands, skipped = self._candidates(view, pose, fs.frontiers, interior)
         while not cands:
             # Only blacklisted frontiers remain: never give up on them, retry the oldest
             # (frontiers already reached and looked at repeatedly are not retried).
-            oldest = self.blacklist.retry_oldest() if skipped else None
+            oldest = self._blacklist.retry_oldest() if skipped else None
             if oldest is None:
                 self.goal = None
                 return NONE
@@ -218,14 +239,23 @@ class FrontierGoals:
         self, view: CostmapView, pose: Pose2D, frontiers: list[Frontier], interior: list[bool]
     ) -> tuple[list[Candidate], int]:
         """The frontiers not blacklisted, with their straight-line costs; and how many were
-        skipped."""
+        skipped. On a tight view only goals the last normal view did not reach count."""
         cands: list[Candidate] = []
         skipped = 0
+        normal = self._normal_reach if self._tight else None
+        if normal is not None and (normal[0], normal[1], normal[2].shape) != (
+            view.r0,
+            view.c0,
+            view.shape,
+        ):
+            normal = None
         for f, inside in zip(frontiers, interior, strict=True):
             tr, tc = f.middle_cell
+            if normal is not None and normal[2][tr, tc]:
+                continue  # the normal choice had it
             tx, ty = view.to_world(tr, tc)
             cx, cy = view.to_world(f.centroid[0], f.centroid[1])
-            if self.blacklist.contains(tx, ty) or self.blacklist.contains(cx, cy):
+            if self._blacklist.contains(tx, ty) or self._blacklist.contains(cx, cy):
                 skipped += 1
                 continue
             turn = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
