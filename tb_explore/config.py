@@ -276,13 +276,14 @@ _NON_POSITIVE_OK = {
     "push_max_incidence",
     "grazing_from",
     "search_cells",
+    "linear_deadband",
+    "angular_deadband",
 }
 _PROBABILITIES = {
     "scan_chance",
     "occupied_threshold",
     "free_threshold",
     "commit_ratio",
-    "angular_margin",
     "interior_share",
     "grazing_weight",
     "gain",
@@ -396,6 +397,9 @@ def _check_memory(cfg: Config) -> None:
 
 
 def _check_consistency(cfg: Config) -> None:
+    for name in ("linear_deadband", "angular_deadband"):
+        if getattr(cfg.limits, name) < 0:
+            raise ConfigError(f"config key 'limits.{name}': must be 0 or more")
     _check_memory(cfg)
     if cfg.limits.slow_linear > cfg.limits.max_linear:
         raise ConfigError("config key 'limits.slow_linear': must not exceed limits.max_linear")
