@@ -144,11 +144,15 @@ class FrontierGoals:
         reachable frontier the choice is made again on the tight view (module docstring)."""
         if self.goal is not None and self.goal.tight and view.escaped and not view.tight:
             view = self.costmap.crop(pose, tight=True) or view
+        old = self.goal
         status = self._choose(view, pose, stamp, force)
         if status in (NONE, UNPLANNABLE) and not view.tight:
             tight = self.costmap.crop(pose, tight=True)
+            if old is not None and old.tight:
+                self.goal = old  # commitment and progress carry on over tight choices
             if tight is not None and self._choose(tight, pose, stamp, force) == OK:
                 return OK
+            self.goal = None
         return status
 
     def _choose(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:

@@ -334,7 +334,8 @@ class Costmap:
         """The known area (and the robot, and any world points ``include`` [m]) with a
         margin of ``CROP_PAD`` cells, as a :class:`CostmapView`; None without a map, with
         nothing known yet, or with the robot outside the map. ``tight``: the faces are
-        taken on the obstacle cells' centres (the radius kept is half a cell less)."""
+        taken on the obstacle cells' centres (the radius kept is half a cell less) and
+        unknown cells are blocked (a tight way is tried only where the map shows it)."""
         grid = self.grid
         if grid is None or self.memory is None:
             return None
@@ -372,8 +373,10 @@ class Costmap:
         free &= ~obstacles
         res = self.resolution
         params = self.inflation
-        if tight:
-            params = replace(params, robot_radius=params.robot_radius - 0.5 * res)
+        if tight:  # faces on the centres, and only through known free space
+            params = replace(
+                params, robot_radius=params.robot_radius - 0.5 * res, unknown_cost=None
+            )
         cost = self.cost_rule(obstacles, unknown, res, params)
         robot = (rr - r0, cc - c0)
         escaped = not math.isfinite(cost[robot])
