@@ -9,7 +9,9 @@ reached repeatedly go on the :class:`~.blacklist.Blacklist`; when only blacklist
 remain the oldest entry is retried (frontiers A* proved unreachable, or reached and looked at
 repeatedly, wait for the map to change instead). When no frontier can be reached, the
 choice is made again on a *tight* view of the costmap (the faces taken on the obstacle cells'
-centres, half a cell closer), so a door the map shows a cell too narrow is still tried; a
+centres, half a cell closer), so a door the map shows a cell too narrow is still tried (also
+when the only goal left leads inside obstacles or was given up on once, and the tight one
+does not); a
 goal chosen that way keeps its tight view while the robot stands where only it lets the base
 be. A tight choice considers only goals the normal view cannot reach, with a blacklist of
 its own (a frontier given up on from this side of a door is still tried through it). Points
@@ -67,6 +69,7 @@ class FrontierGoal:
     known_at_progress: int  # known map cells when progress was last made
     bumps: int = 0  # bumper hits on the way
     tight: bool = False  # chosen on a tight view (see the module docstring)
+    interior: bool = False  # its frontier leads only inside obstacles
 
 
 @dataclass(eq=False)
@@ -93,6 +96,7 @@ class FrontierGoals:
         self.tight_blacklist = Blacklist(cfg.blacklist_radius, cfg.blacklist_change_cells)
         self._tight = False  # the choice under way is on a tight view
         self._normal_reach: tuple[int, int, np.ndarray] | None = None  # r0, c0, reached
+        self._retried = False  # the last choice retried a blacklisted frontier
         self.goal: FrontierGoal | None = None
         self.arrivals: list[tuple[float, float]] = []  # [m] frontier centroids reached
         self.last_frontiers: list[Frontier] = []  # the latest search's (for inspection)
@@ -145,14 +149,20 @@ class FrontierGoals:
         if self.goal is not None and self.goal.tight and view.escaped and not view.tight:
             view = self.costmap.crop(pose, tight=True) or view
         old = self.goal
+        self._retried = False
         status = self._choose(view, pose, stamp, force)
-        if status in (NONE, UNPLANNABLE) and not view.tight:
+        normal = self.goal
+        # a goal only inside obstacles, or one given up on before, is worth less than a
+        # frontier behind a tight door
+        weak = normal is not None and (normal.interior or self._retried)
+        if (status in (NONE, UNPLANNABLE) or (status == OK and weak)) and not view.tight:
             tight = self.costmap.crop(pose, tight=True)
-            if old is not None and old.tight:
-                self.goal = old  # commitment and progress carry on over tight choices
+            self.goal = old if old is not None and old.tight else None  # its commitment
             if tight is not None and self._choose(tight, pose, stamp, force) == OK:
-                return OK
-            self.goal = None
+                goal = self.goal
+                if status != OK or (goal is not None and not goal.interior):
+                    return OK
+            self.goal = normal if status == OK else None
         return status
 
     def _choose(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:
@@ -195,6 +205,7 @@ class FrontierGoals:
                 self.goal = None
                 return NONE
             log.debug("only blacklisted frontiers left: retrying (%.2f, %.2f)", oldest.x, oldest.y)
+            self._retried = True
             cands, skipped = self._candidates(view, pose, fs.frontiers, interior)
         cands.sort(key=lambda k: (k.cost, k.target))
         current = self._current(view, cands) if not force else None
@@ -344,4 +355,5 @@ class FrontierGoals:
             known_at_progress=known_at,
             bumps=bumps,
             tight=view.tight,
+            interior=cand.interior,
         )
