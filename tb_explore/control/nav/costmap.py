@@ -9,7 +9,8 @@ Layers, all on the map's cells (``[row, col]``, row = y index, world frame = the
   drops below the level of log-odds ``-obstacle_memory`` (the camera's dead zone hides what
   is close, so an obstacle that left the view must not vanish);
 - the **bump marks**: short virtual walls where the bumpers hit (low obstacles exist only
-  there); they live in the costmap, never in the map, and are forgotten under the base;
+  there); they live in the costmap, never in the map, and are forgotten under the base; a
+  mark is a guess, not a face, so the base keeps ``robot_radius + lethal_padding`` from it;
 - the **inflation** (:func:`inflation_cost`): per-cell traversal cost with the robot's true
   footprint (:mod:`tb_explore.core.footprint`): lethal only where the base would touch a
   face, which the mapper puts up to half a cell in front of its occupied cells' centres; a
@@ -32,7 +33,7 @@ import numpy as np
 
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
-from tb_explore.core.planning import AStarGrid
+from tb_explore.core.planning import AStarGrid, distance_transform
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
 Cell = tuple[int, int]
@@ -47,7 +48,7 @@ class InflationParams:
     """Distances [m] and costs of the inflation rule (see :func:`inflation_cost`)."""
 
     robot_radius: float = 0.178  # [m] the base's radius
-    lethal_padding: float = 0.03  # [m] added to the radius: the escape window's size
+    lethal_padding: float = 0.03  # [m] added to the radius around bump marks (and escapes)
     inflation_margin: float = 0.07  # [m] beyond the lethal zone: expensive (a narrow place)
     wall_falloff: float = 0.3  # [m] beyond the margin: a penalty falling to 0
     unknown_cost: float | None = 4.0  # extra cost of an unknown cell (None: blocked)
@@ -378,6 +379,13 @@ class Costmap:
                 params, robot_radius=params.robot_radius - 0.5 * res, unknown_cost=None
             )
         cost = self.cost_rule(obstacles, unknown, res, params)
+        if self.bump_marks is not None:
+            # a bump mark is a guess a bumper's width wide, not a face the camera placed:
+            # the base keeps robot_radius + lethal_padding from its cells' centres
+            marks = self.bump_marks[r0:r1, c0:c1]
+            if marks.any():
+                keep = (self.inflation.robot_radius + self.inflation.lethal_padding) / res
+                cost[distance_transform(marks, max_dist=keep + 1.0) < keep] = np.inf
         robot = (rr - r0, cc - c0)
         escaped = not math.isfinite(cost[robot])
         if escaped:
