@@ -222,7 +222,8 @@ class FrontierConfig:
     recovery_turn_deg: float = 90.0  # [deg] turn after a stuck back-off
     path_check_distance: float = 0.6  # [m] path ahead re-checked for obstacles every tick
     candidates_planned: int = 3  # best frontiers given an A* plan per replan
-    lethal_padding: float = 0.03  # [m] added to the robot radius for lethal costmap cells
+    lethal_padding: float = 0.03  # [m] added to the robot radius around bump marks, and to
+    # the window around the robot where an escape from lethal cells is planned
     bump_mark_halfwidth: float = 0.2  # [m] virtual wall either side of a bumper hit
     bump_mark_depth: float = 0.1  # [m] and this deep beyond the robot's edge
     bump_turn_deg: float = 45.0  # [deg] turn away from a hit when there is no room behind

@@ -47,6 +47,7 @@ def follower_params(cfg: Config) -> FollowerParams:
         contact_turn_timeout=fc.contact_turn_timeout,
         arc_check_time=fc.arc_check_time,
         arc_clearance=fc.arc_clearance,
+        passage_speed=lim.slow_linear,
     )
 
 
