@@ -7,7 +7,6 @@ at 10 Hz; run it with ``tb_explore.run(world, "my_file.py:MyStrategy")`` or
 ``python -m tb_explore --world W --strategy my_file.py:MyStrategy``.
 """
 
-import tb_explore.run as _run_package  # noqa: F401  (loaded first: `run` below is the function)
 from tb_explore.api import RunResult, run
 from tb_explore.control.base import Observation
 from tb_explore.msgs import (

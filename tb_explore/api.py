@@ -90,8 +90,8 @@ def run(
     An exception inside the strategy ends the run early with ``stop_reason:
     strategy_error`` (``result.error`` names it); bad input raises ``TbExploreError``.
     """
-    from tb_explore.run.job import JobOptions, prepare_out_dir, simulate
-    from tb_explore.run.outputs import summary_dict, write_outputs
+    from tb_explore.trial.job import JobOptions, prepare_out_dir, simulate
+    from tb_explore.trial.outputs import summary_dict, write_outputs
 
     cfg = _config_of(config)
     out = Path(out_dir) if out_dir is not None else None

@@ -153,10 +153,10 @@ def run_bench(
     """Run the benchmark and return its figures (see the module docstring)."""
     from tb_explore.config import Config
     from tb_explore.msgs import Pose2D
-    from tb_explore.run.loop import run_contest
-    from tb_explore.run.outputs import write_outputs
     from tb_explore.sim.culling import Shortcuts
     from tb_explore.sim.simulation import Simulation
+    from tb_explore.trial.loop import run_contest
+    from tb_explore.trial.outputs import write_outputs
     from tb_explore.world.sdf import load_world
 
     shortcuts = Shortcuts() if shortcuts is None else shortcuts

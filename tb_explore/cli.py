@@ -68,7 +68,7 @@ def parse_param(text: str) -> tuple[str, Any]:
 
 def parse_seed(text: str) -> int:
     """A run seed: an integer from 0 to 2**63 - 1."""
-    from tb_explore.run.job import MAX_SEED
+    from tb_explore.trial.job import MAX_SEED
 
     try:
         value = int(text)
@@ -171,8 +171,8 @@ def default_out_dir(world: str, strategy: str, seed: int) -> Path:
 def run_main(args: argparse.Namespace) -> int:
     """The main job: one contest trial and its outputs."""
     from tb_explore.progress import RunProgress
-    from tb_explore.run.job import JobOptions, JobSpec, run_job
-    from tb_explore.run.registry import resolve_strategy, strategy_label
+    from tb_explore.trial.job import JobOptions, JobSpec, run_job
+    from tb_explore.trial.registry import resolve_strategy, strategy_label
 
     resolve_strategy(args.strategy)  # a bad strategy is one line before anything else
     spec = JobSpec(
@@ -248,7 +248,7 @@ SUBCOMMANDS = {
 
 def list_strategies(argv: Sequence[str]) -> int:
     """``python -m tb_explore strategies``: the strategies reachable by name."""
-    from tb_explore.run.registry import registered_strategies
+    from tb_explore.trial.registry import registered_strategies
 
     if argv:
         sys.stderr.write(f"{PROG} strategies: error: takes no arguments\n")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tb_explore.run.job import JobSpec, run_job
+from tb_explore.trial.job import JobSpec, run_job
 
 
 @pytest.mark.slow

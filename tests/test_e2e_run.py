@@ -17,8 +17,8 @@ from tb_explore.cli import main
 from tb_explore.config import Config
 from tb_explore.core.mapserver import read_map
 from tb_explore.msgs import Pose2D
-from tb_explore.run.loop import run_contest
 from tb_explore.sim.simulation import Simulation
+from tb_explore.trial.loop import run_contest
 from tb_explore.world.sdf import load_world
 from tb_explore.world.truth import ground_truth
 

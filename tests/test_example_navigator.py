@@ -22,8 +22,8 @@ from tb_explore.msgs import (
     Pose2D,
     Quaternion,
 )
-from tb_explore.run.registry import resolve_strategy
 from tb_explore.strategy import StrategyContext
+from tb_explore.trial.registry import resolve_strategy
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "navigator_explorer.py"
 SPEC = f"{EXAMPLE}:NavigatorExplorer"

@@ -498,8 +498,8 @@ def test_world_without_ground_gets_one_and_a_warning(make_sim):
     """A world without a floor gets a ground plane at z = 0 and says so: the robot drives
     instead of falling with its wheels spinning."""
     from tb_explore.msgs import Pose2D, Twist
-    from tb_explore.run.checks import world_warnings
     from tb_explore.sim.bodies import NO_GROUND_WARNING
+    from tb_explore.trial.checks import world_warnings
 
     world = _walls_only()
     sim = make_sim(world, start=Pose2D(0.0, 0.0, 0.0))
@@ -518,7 +518,7 @@ def test_map_smaller_than_the_world_warns():
     """A 60 m world and the 16 m map: a warning naming the size that would hold it; the
     bundled worlds and a map that fits give none."""
     from tb_explore.msgs import Pose2D
-    from tb_explore.run.checks import world_warnings
+    from tb_explore.trial.checks import world_warnings
     from tb_explore.world.sdf import load_world
 
     big = arena_world(30.0)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import tb_explore
-from tb_explore.run.hooks import RunStart, TickInfo
+from tb_explore.trial.hooks import RunStart, TickInfo
 
 
 class Recorder:

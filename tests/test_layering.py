@@ -11,9 +11,9 @@ and methods), and so does ``importlib.import_module("literal")``. Each import is
 Rules (all three kinds count: a type-only import still ties one layer to another's API):
 
 1. ``tb_explore.core`` and ``tb_explore.msgs`` import neither ``tb_explore.sim``,
-   ``tb_explore.viz``, ``tb_explore.run`` nor pybullet / matplotlib;
+   ``tb_explore.viz``, ``tb_explore.trial`` nor pybullet / matplotlib;
 2. ``tb_explore.control`` imports neither ``tb_explore.sim``, ``tb_explore.viz``,
-   ``tb_explore.world.truth`` nor ``tb_explore.run``;
+   ``tb_explore.world.truth`` nor ``tb_explore.trial``;
 3. only ``tb_explore.sim`` imports pybullet (``pybullet``, ``pybullet_data``,
    ``pybullet_utils``);
 4. only ``tb_explore.viz`` imports matplotlib (``matplotlib``, ``mpl_toolkits``).
@@ -52,15 +52,15 @@ PACKAGE = "tb_explore"
 PACKAGE_DIR = Path(tb_explore.__file__).resolve().parent
 
 FORBIDDEN: dict[str, tuple[str, ...]] = {
-    "tb_explore.core": ("tb_explore.sim", "tb_explore.viz", "tb_explore.run")
+    "tb_explore.core": ("tb_explore.sim", "tb_explore.viz", "tb_explore.trial")
     + ("pybullet", "pybullet_data", "pybullet_utils", "matplotlib", "mpl_toolkits"),
-    "tb_explore.msgs": ("tb_explore.sim", "tb_explore.viz", "tb_explore.run")
+    "tb_explore.msgs": ("tb_explore.sim", "tb_explore.viz", "tb_explore.trial")
     + ("pybullet", "pybullet_data", "pybullet_utils", "matplotlib", "mpl_toolkits"),
     "tb_explore.control": (
         "tb_explore.sim",
         "tb_explore.viz",
         "tb_explore.world.truth",
-        "tb_explore.run",
+        "tb_explore.trial",
     ),
 }
 ONLY_IN: dict[str, str] = {  # third-party package -> the one layer that may import it
@@ -325,7 +325,7 @@ def graph() -> dict[str, list[Import]]:
 
 def test_scan_sees_the_whole_package(graph):
     """The scan covers every layer and finds function-level and type-only imports."""
-    for layer in ("core", "msgs", "control", "sim", "viz", "run", "world", "cli"):
+    for layer in ("core", "msgs", "control", "sim", "viz", "trial", "world", "cli"):
         assert any(_within(m, f"{PACKAGE}.{layer}") for m in graph), layer
     kinds = {i.kind for imports in graph.values() for i in imports}
     assert kinds == {"module", "function", "type"}
@@ -389,8 +389,8 @@ def _write(root: Path, files: dict[str, str]) -> Path:
         "sim/simulation.py": "import pybullet\nfrom tb_explore.world import truth\n",
         "viz/__init__.py": "",
         "viz/plots.py": "from matplotlib.figure import Figure\n",
-        "run/__init__.py": "",
-        "run/loop.py": "from tb_explore.sim import simulation\nfrom tb_explore.viz import plots\n",
+        "trial/__init__.py": "",
+        "trial/loop.py": "from tb_explore.sim import simulation\nfrom tb_explore.viz import plots\n",
     }
     for rel, text in {**base, **files}.items():
         path = pkg / rel
@@ -432,8 +432,8 @@ PLANTED = [
     ),
     (
         "core imports run",
-        {"core/grid.py": "from tb_explore import run\n"},
-        "tb_explore.core.grid:1 imports tb_explore.run (module): tb_explore.core",
+        {"core/grid.py": "from tb_explore import trial\n"},
+        "tb_explore.core.grid:1 imports tb_explore.trial (module): tb_explore.core",
     ),
     (
         "control reads ground truth",
@@ -454,10 +454,10 @@ PLANTED = [
         "control imports run",
         {
             "control/motion.py": (
-                "try:\n    from tb_explore.run.loop import x\nexcept ImportError:\n    pass\n"
+                "try:\n    from tb_explore.trial.loop import x\nexcept ImportError:\n    pass\n"
             )
         },
-        "tb_explore.control.motion:2 imports tb_explore.run.loop (module): tb_explore.control",
+        "tb_explore.control.motion:2 imports tb_explore.trial.loop (module): tb_explore.control",
     ),
     (
         "pybullet outside sim",
@@ -466,8 +466,8 @@ PLANTED = [
     ),
     (
         "matplotlib outside viz",
-        {"run/loop.py": "import matplotlib.pyplot as plt\n"},
-        "tb_explore.run.loop:1 imports matplotlib.pyplot (module): only tb_explore.viz",
+        {"trial/loop.py": "import matplotlib.pyplot as plt\n"},
+        "tb_explore.trial.loop:1 imports matplotlib.pyplot (module): only tb_explore.viz",
     ),
 ]
 
@@ -566,11 +566,11 @@ def test_planted_private_import_is_reported(tmp_path):
             "core/grid.py": "_CELL = 1\n",
             "core/_kernel.py": "",
             "core/frontier.py": "from tb_explore.core.grid import _CELL\nfrom . import _kernel\n",
-            "run/loop.py": "from tb_explore.core.grid import _CELL\n",
+            "trial/loop.py": "from tb_explore.core.grid import _CELL\n",
             "sim/simulation.py": "import tb_explore.core._kernel\n",
         },
     )
     assert private_imports(scan_package(root)) == [
-        "tb_explore.run.loop:1 imports private tb_explore.core.grid._CELL",
         "tb_explore.sim.simulation:1 imports private tb_explore.core._kernel",
+        "tb_explore.trial.loop:1 imports private tb_explore.core.grid._CELL",
     ]

@@ -25,7 +25,7 @@ from tb_explore.msgs import (
     Pose2D,
     Twist,
 )
-from tb_explore.run.hooks import RunStart, TickInfo
+from tb_explore.trial.hooks import RunStart, TickInfo
 from tb_explore.viz.live import LiveView, scan_points, strategy_plan
 
 CAMERA = Pose2D(-0.118, 0.0, 0.0)
@@ -207,7 +207,7 @@ def test_strategy_plan_conventions(strategy, has_plan, goal) -> None:
 
 def test_a_real_run_with_the_view_is_the_same_run(tmp_path: Path) -> None:
     """A short simulated run with the view draws frames and follows the same trajectory."""
-    from tb_explore.run.job import simulate
+    from tb_explore.trial.job import simulate
 
     plain = simulate("maze.sdf", Config(), "frontier", time_limit=2.0)
     view = LiveView(offscreen=True)
@@ -222,7 +222,7 @@ import matplotlib
 matplotlib.use("TkAgg")
 import matplotlib.pyplot as plt
 from tb_explore.config import Config
-from tb_explore.run.job import simulate
+from tb_explore.trial.job import simulate
 from tb_explore.viz.live import LiveView
 
 view = LiveView(refresh_hz=50.0, budget=1.0)

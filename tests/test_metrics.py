@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tb_explore.run.metrics import Scorer, _distance_within
+from tb_explore.trial.metrics import Scorer, _distance_within
 from tb_explore.world.truth import GroundTruth, ObstacleTruth
 
 
@@ -216,7 +216,7 @@ def test_wall_straddling_a_boundary_costs_no_coverage_in_either_cell() -> None:
 def test_max_speed_near_counts_only_ticks_near_a_tall_obstacle() -> None:
     """Speeds count where the robot's edge is within ``near`` of a tall obstacle's cell
     centre: a fast tick far from the wall does not, a slow one beside it does."""
-    from tb_explore.run.metrics import max_speed_near
+    from tb_explore.trial.metrics import max_speed_near
 
     truth = _thin_wall_truth(0.5)  # a 2 m wall along x at y = 0.5 (cell centres 0.475/0.525)
     xy = np.array([[0.0, -0.5], [0.0, 0.05], [0.0, 0.12]])  # edge gaps 0.80, 0.25, 0.18 m

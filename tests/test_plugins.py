@@ -15,9 +15,9 @@ import pytest
 
 import tb_explore
 from tb_explore.errors import StrategyError
-from tb_explore.run import registry
-from tb_explore.run.registry import BUILTIN, resolve_strategy, strategy_label
 from tb_explore.strategy import StrategyContext
+from tb_explore.trial import registry
+from tb_explore.trial.registry import BUILTIN, resolve_strategy, strategy_label
 
 DATA = Path(__file__).parent / "data" / "strategies"
 REPO = Path(__file__).resolve().parents[1]

@@ -45,7 +45,7 @@ class Capture:
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory) -> tuple[Path, Capture]:
     """A 4 s frontier run on the maze with a recorder and a capture."""
-    from tb_explore.run.job import simulate
+    from tb_explore.trial.job import simulate
 
     path = tmp_path_factory.mktemp("bag") / "run.mcap"
     capture = Capture()
@@ -216,7 +216,7 @@ def fake_tick(
     """A TickInfo at rest at the origin, with ``events``."""
     from tb_explore.core.grid import OccupancyMapper
     from tb_explore.msgs import Odometry, Pose2D, Twist
-    from tb_explore.run.hooks import TickInfo
+    from tb_explore.trial.hooks import TickInfo
 
     grid = OccupancyMapper(Config().mapper, center=(0.0, 0.0)).to_msg(stamp)
     return TickInfo(
@@ -238,7 +238,7 @@ def fake_tick(
 def fake_start(start: object = None) -> object:
     """A RunStart for a robot at ``start`` (the origin by default)."""
     from tb_explore.msgs import Pose2D
-    from tb_explore.run.hooks import RunStart
+    from tb_explore.trial.hooks import RunStart
 
     return RunStart(
         world="fake",
@@ -369,10 +369,10 @@ def test_depth_images_hold_the_scans_rows(tmp_path: Path) -> None:
     converting the decoded image gives the run's scan bit for bit; the run is unchanged."""
     from tb_explore.core.depth import depth_to_scan
     from tb_explore.msgs import CameraInfo, DepthImage, Header, Pose2D
-    from tb_explore.run.job import simulate
-    from tb_explore.run.loop import run_contest
-    from tb_explore.run.registry import resolve_strategy
     from tb_explore.sim.simulation import Simulation
+    from tb_explore.trial.job import simulate
+    from tb_explore.trial.loop import run_contest
+    from tb_explore.trial.registry import resolve_strategy
     from tb_explore.world.sdf import load_world
 
     cfg = Config()

@@ -27,7 +27,7 @@ TIME_LIMIT = 3.0  # [s]
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     """A 3 s maze run's output folder with its bag in it."""
-    from tb_explore.run.job import JobSpec, run_job
+    from tb_explore.trial.job import JobSpec, run_job
 
     out = tmp_path_factory.mktemp("run")
     spec = JobSpec(world="maze.sdf", strategy="frontier", time_limit=TIME_LIMIT)

@@ -177,8 +177,8 @@ def test_speed_zones_hold_on_ground_truth_for_a_greedy_strategy(world):
     """However fast a strategy asks to go, the true speeds stay within the contest's caps
     (+2%): 0.25 m/s, 0.1 m/s with the edge within 0.25 m of a tall obstacle, pi/6 rad/s
     away from contacts."""
-    from tb_explore.run.loop import run_contest
     from tb_explore.sim.simulation import Simulation
+    from tb_explore.trial.loop import run_contest
     from tb_explore.world.sdf import load_world
 
     cfg = Config()

@@ -171,7 +171,7 @@ class ExploreEnv(gym.Env):
         self.observation_space = spaces.Dict(obs_spaces)
 
         self.sim: Any = None
-        self.session: Any = None  # the episode's tb_explore.run.loop.ContestSession
+        self.session: Any = None  # the episode's tb_explore.trial.loop.ContestSession
         self._done = True
         self._bumpers = np.zeros(3, np.int8)
         self._cells = 0  # reachable free cells the map marks free
@@ -287,8 +287,8 @@ class ExploreEnv(gym.Env):
 
     def _open(self, choice: Pose2D | str | None) -> None:
         from tb_explore.errors import StartPoseError
-        from tb_explore.run.loop import ContestSession
         from tb_explore.sim.simulation import Simulation
+        from tb_explore.trial.loop import ContestSession
 
         tries = START_TRIES if choice == "random" else 1
         for attempt in range(tries):
@@ -386,7 +386,7 @@ class ExploreEnv(gym.Env):
         }
 
     def _summary(self) -> dict[str, Any]:
-        from tb_explore.run.outputs import summary_dict
+        from tb_explore.trial.outputs import summary_dict
 
         return summary_dict(self.session.finish())
 

@@ -39,10 +39,10 @@ def main(argv: Sequence[str]) -> int:
     Bad input is one line and exit code 2; a disk that fails while the sweep writes is one
     line and exit code 1; Ctrl-C stops every run at once and exits with 130.
     """
-    from tb_explore.run.outputs import OutputError
     from tb_explore.sweep.report import write_report
     from tb_explore.sweep.runner import SweepLock, run_sweep
     from tb_explore.sweep.spec import expand_sweep, parse_sweep
+    from tb_explore.trial.outputs import OutputError
 
     args = build_parser().parse_args(list(argv))
     setup_logging(args.quiet, args.verbose)

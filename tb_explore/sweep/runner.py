@@ -39,9 +39,9 @@ from typing import Any
 
 from tb_explore.errors import ConfigError, TbExploreError
 from tb_explore.progress import SweepProgress
-from tb_explore.run.job import JobSpec, run_job
-from tb_explore.run.outputs import SUMMARY, OutputError
 from tb_explore.sweep.spec import Sweep, SweepRun
+from tb_explore.trial.job import JobSpec, run_job
+from tb_explore.trial.outputs import SUMMARY, OutputError
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +87,7 @@ def _materialise(task: dict[str, Any], scratch: Path) -> tuple[JobSpec, str | No
     """The JobSpec to run: the strategy class built from the source the task carries, the
     world file rewritten from its text into ``scratch`` when this machine lacks it (or has
     another version). Returns the spec and the original world path when rewritten."""
-    from tb_explore.run.registry import load_class_from_source
+    from tb_explore.trial.registry import load_class_from_source
 
     job = dict(task["job"])
     if job.get("start") is not None:

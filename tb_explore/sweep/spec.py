@@ -36,8 +36,8 @@ from typing import Any
 
 from tb_explore.config import _read_yaml_file, _short, config_to_dict, load_config, with_overrides
 from tb_explore.errors import ConfigError, StrategyError, TbExploreError
-from tb_explore.run.job import JobSpec, check_seed
-from tb_explore.run.registry import (
+from tb_explore.trial.job import JobSpec, check_seed
+from tb_explore.trial.registry import (
     is_file_spec,
     read_strategy_file,
     resolve_strategy,

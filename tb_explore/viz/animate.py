@@ -13,7 +13,7 @@ from PIL import Image
 from tb_explore.viz.plots import draw_map, draw_robot
 
 if TYPE_CHECKING:
-    from tb_explore.run.loop import RunRecord
+    from tb_explore.trial.loop import RunRecord
 
 
 def render_frames(record: RunRecord, size_px: int = 360) -> list[Image.Image]:

@@ -11,7 +11,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 if TYPE_CHECKING:
-    from tb_explore.run.loop import RunRecord
+    from tb_explore.trial.loop import RunRecord
     from tb_explore.world.truth import GroundTruth
 
 # map_server's shades: unknown 205, free 254, occupied 0 (and a grey ramp in between)

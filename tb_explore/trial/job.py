@@ -89,9 +89,9 @@ def simulate(
     observers: Sequence[Any] = (),
 ) -> Any:
     """Load the world, run one trial with ``strategy`` and return its ``RunRecord``."""
-    from tb_explore.run.loop import run_contest
-    from tb_explore.run.registry import resolve_strategy, strategy_label
     from tb_explore.sim.simulation import Simulation
+    from tb_explore.trial.loop import run_contest
+    from tb_explore.trial.registry import resolve_strategy, strategy_label
     from tb_explore.world.sdf import load_world
 
     check_seed(seed)
@@ -152,7 +152,7 @@ def simulate_job(
 def prepare_out_dir(out_dir: Path) -> None:
     """Create ``out_dir`` and prove it writable, or refuse it in one line (before
     simulating, not after)."""
-    from tb_explore.run.outputs import check_writable
+    from tb_explore.trial.outputs import check_writable
 
     check_writable(out_dir)
 
@@ -165,7 +165,7 @@ def run_job(
     observers: Sequence[Any] = (),
 ) -> dict[str, Any]:
     """Run one trial, write its outputs into ``out_dir`` and return its summary."""
-    from tb_explore.run.outputs import summary_dict, write_outputs
+    from tb_explore.trial.outputs import summary_dict, write_outputs
 
     check_seed(spec.seed)
     job_config(spec)  # a bad config fails before the folder is made

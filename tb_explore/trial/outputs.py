@@ -23,7 +23,7 @@ import yaml
 from tb_explore.config import Config, config_to_dict
 from tb_explore.core.mapserver import write_map
 from tb_explore.errors import TbExploreError
-from tb_explore.run.loop import RunRecord
+from tb_explore.trial.loop import RunRecord
 
 log = logging.getLogger(__name__)
 

@@ -26,11 +26,11 @@ from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.core.scanmatch import ScanMatcher
 from tb_explore.errors import StartPoseError, StrategyError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
-from tb_explore.run.checks import map_size_warning, world_warnings
-from tb_explore.run.hooks import RunStart, TickInfo, notify
-from tb_explore.run.metrics import Scorer, Scores, max_speed_near
-from tb_explore.run.registry import build_strategy, resolve_strategy, strategy_label
 from tb_explore.strategy import StrategyContext, strategy_done, strategy_name, strategy_state
+from tb_explore.trial.checks import map_size_warning, world_warnings
+from tb_explore.trial.hooks import RunStart, TickInfo, notify
+from tb_explore.trial.metrics import Scorer, Scores, max_speed_near
+from tb_explore.trial.registry import build_strategy, resolve_strategy, strategy_label
 from tb_explore.world.model import World
 from tb_explore.world.truth import GroundTruth, ground_truth
 

@@ -1,1 +1,0 @@
-"""The contest run: wiring sim -> core -> control at fixed rates, metrics and outputs."""

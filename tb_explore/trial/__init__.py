@@ -1,0 +1,1 @@
+"""A contest trial: the run loop wiring sim -> core -> control, strategies, metrics, outputs."""
