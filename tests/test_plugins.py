@@ -315,3 +315,28 @@ def test_strategies_command_lists_builtins(tmp_path):
     assert proc.returncode == 0
     for name in BUILTIN:
         assert name in proc.stdout
+
+
+def test_done_with_unreachable_frontiers_is_its_own_stop_reason():
+    """A strategy done with frontiers left it cannot reach ends explored_unreachable_left,
+    with their count and length in the summary; the map is final, so later marks hold."""
+
+    class GivesUp:
+        """Done at once, two frontiers left."""
+
+        stop_reason = "explored_unreachable_left"
+
+        def __init__(self, ctx: StrategyContext) -> None:
+            self.done = False
+            self.unreachable = [(1.0, 2.0, 0.4), (-1.0, 0.5, 0.25)]
+
+        def step(self, obs: tb_explore.Observation) -> tb_explore.Twist:
+            self.done = obs.stamp >= 1.0
+            return tb_explore.Twist()
+
+    s = tb_explore.run("practice", GivesUp, time_limit=5).summary
+    assert s["stop_reason"] == "explored_unreachable_left"
+    assert s["explored_time_s"] == pytest.approx(1.0)
+    assert s["unreachable_frontiers"] == 2
+    assert s["unreachable_frontier_length_m"] == pytest.approx(0.65)
+    assert s["coverage_900s"] == s["coverage"]

@@ -150,7 +150,8 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         "time_to_95_s": time_to(record.coverage, 0.95),
     }
     for mark in COVERAGE_MARKS:
-        cov = coverage_at(record.coverage, mark, explored=record.stop_reason == "explored")
+        ended = record.stop_reason in ("explored", "explored_unreachable_left")  # map final
+        cov = coverage_at(record.coverage, mark, explored=ended)
         out[f"coverage_{int(mark)}s"] = None if cov is None else round(cov, 4)
     if record.stop_reason == "strategy_error":
         out["strategy_error"] = record.error
