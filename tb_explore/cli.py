@@ -24,7 +24,7 @@ log = logging.getLogger("tb_explore")
 PROG = "tb-explore"
 
 
-class _OneLineParser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
     """argparse that reports a usage error in one line (and exit code 2)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
@@ -32,7 +32,8 @@ class _OneLineParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _finite(text: str) -> float:
+def finite_number(text: str) -> float:
+    """An argparse type: a finite number."""
     try:
         value = float(text)
     except ValueError:
@@ -42,10 +43,11 @@ def _finite(text: str) -> float:
     return value
 
 
-def _positive(text: str) -> float:
-    value = _finite(text)
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number above 0."""
+    value = finite_number(text)
     if value <= 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must be positive")
+        raise argparse.ArgumentTypeError(f"'{text}' must be a positive number")
     return value
 
 
@@ -81,7 +83,7 @@ def parse_seed(text: str) -> int:
 
 def build_run_parser() -> argparse.ArgumentParser:
     """The parser of the main job."""
-    p = _OneLineParser(
+    p = OneLineParser(
         prog=PROG,
         description="Explore and map an unknown world with a simulated TurtleBot 2 "
         "(MIE443 Contest 1 rules). Other commands: bench, worlds, sweep.",
@@ -104,7 +106,7 @@ def build_run_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--time-limit",
-        type=_positive,
+        type=positive_number,
         default=None,
         metavar="S",
         help="simulated seconds (default 900, the contest's 15 minutes)",
@@ -112,7 +114,7 @@ def build_run_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=parse_seed, default=0, help="0 .. 2**63-1 (default 0)")
     p.add_argument(
         "--start",
-        type=_finite,
+        type=finite_number,
         nargs=3,
         metavar=("X", "Y", "YAW"),
         help="start pose [m, m, rad] (default: the world's saved robot pose or 0 0 0)",

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tb_explore.cli import OneLineParser, positive_number
 from tb_explore.core.geometry import pose2d_compose
 from tb_explore.errors import TbExploreError
 from tb_explore.msgs import Header, MapMetaData, OccupancyGrid, Pose2D
@@ -33,27 +34,9 @@ DEFAULT_FILE_SPEED = 20.0  # [sim s / s] for --gif and --video
 WINDOW_FPS = 30.0  # [frames/s] redraws of the replay window at most
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse reporting a usage error in one line, exit code 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
-        raise SystemExit(2)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"'{text}' must be a positive number")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The replay command's parser."""
-    p = _Parser(
+    p = OneLineParser(
         prog=PROG,
         description="Play a recorded run (a ROS 2 bag or a run folder) back in the live view "
         "(space pauses), or render it to a GIF or a video.",
@@ -61,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("source", type=Path, help="a bag (.mcap or a folder with one) or a run folder")
     p.add_argument(
         "--speed",
-        type=_positive,
+        type=positive_number,
         default=None,
         metavar="X",
         help=f"simulated seconds per second (window: 1, files: {DEFAULT_FILE_SPEED:g})",
@@ -69,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     out = p.add_mutually_exclusive_group()
     out.add_argument("--gif", type=Path, metavar="OUT.gif", help="render to a GIF (Pillow)")
     out.add_argument("--video", type=Path, metavar="OUT.mp4", help="render to a video (ffmpeg)")
-    p.add_argument("--fps", type=_positive, default=10.0, help="frames per second of a file")
+    p.add_argument("--fps", type=positive_number, default=10.0, help="frames per second of a file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 

@@ -309,11 +309,8 @@ def private_imports(graph: dict[str, list[Import]], package: str = PACKAGE) -> l
 # move. The test fails on any import not listed here (a list entry that is gone is fine).
 KNOWN_PRIVATE_IMPORTS = {
     "tb_explore.sim.bodies imports private tb_explore.world._sdf_text",
-    "tb_explore.sweep.cli imports private tb_explore.cli._OneLineParser",
     "tb_explore.sweep.spec imports private tb_explore.config._read_yaml_file",
     "tb_explore.sweep.spec imports private tb_explore.config._short",
-    "tb_explore.worldgen.cli imports private tb_explore.cli._finite",
-    "tb_explore.worldgen.cli imports private tb_explore.cli._OneLineParser",
 }
 
 
@@ -390,7 +387,9 @@ def _write(root: Path, files: dict[str, str]) -> Path:
         "viz/__init__.py": "",
         "viz/plots.py": "from matplotlib.figure import Figure\n",
         "trial/__init__.py": "",
-        "trial/loop.py": "from tb_explore.sim import simulation\nfrom tb_explore.viz import plots\n",
+        "trial/loop.py": (
+            "from tb_explore.sim import simulation\nfrom tb_explore.viz import plots\n"
+        ),
     }
     for rel, text in {**base, **files}.items():
         path = pkg / rel

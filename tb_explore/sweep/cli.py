@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from tb_explore.cli import PROG, _OneLineParser, setup_logging
+from tb_explore.cli import PROG, OneLineParser, setup_logging
 from tb_explore.errors import TbExploreError
 
 log = logging.getLogger(__name__)
@@ -17,7 +17,7 @@ log = logging.getLogger(__name__)
 
 def build_parser() -> argparse.ArgumentParser:
     """Parser of the ``sweep`` command."""
-    p = _OneLineParser(prog=f"{PROG} sweep", description="Run a sweep of contest trials.")
+    p = OneLineParser(prog=f"{PROG} sweep", description="Run a sweep of contest trials.")
     p.add_argument("config", type=Path, help="sweep YAML (worlds, seeds, strategies, params)")
     p.add_argument(
         "--workers",

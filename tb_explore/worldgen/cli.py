@@ -7,21 +7,21 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from tb_explore.cli import PROG, _finite, _OneLineParser
+from tb_explore.cli import PROG, OneLineParser, finite_number
 from tb_explore.worldgen.generate import DOOR_KINDS, KINDS, MAX_COUNT, write_worlds
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Parser of the ``worlds`` command."""
-    p = _OneLineParser(prog=f"{PROG} worlds", description="Generate or list worlds.")
-    sub = p.add_subparsers(dest="action", required=True, parser_class=_OneLineParser)
+    p = OneLineParser(prog=f"{PROG} worlds", description="Generate or list worlds.")
+    sub = p.add_subparsers(dest="action", required=True, parser_class=OneLineParser)
     gen = sub.add_parser("generate", help="write random contest-like SDF worlds")
     gen.add_argument("--kind", choices=KINDS, required=True)
     gen.add_argument("--count", type=int, default=1, help=f"worlds to write (1..{MAX_COUNT})")
     gen.add_argument("--seed", type=int, default=0, help="any integer")
     gen.add_argument(
         "--door-width",
-        type=_finite,
+        type=finite_number,
         default=None,
         metavar="M",
         help=f"clear width [m] of every door ({', '.join(DOOR_KINDS)} only; "
