@@ -308,3 +308,20 @@ def test_sweep_file_strategy_relative_to_the_sweep_file(tmp_path, monkeypatch):
     assert run.job.strategy == f"{tmp_path / 'spin.py'}:Spinner"
     assert run.strategy_source is not None and "class Spinner" in run.strategy_source.text
     assert run.task()["strategy_source"]["class_name"] == "Spinner"
+
+
+def test_record_true_leaves_a_bag_per_run(tmp_path):
+    """With record: true every run of the sweep also writes run.mcap beside its outputs."""
+    pytest.importorskip("mcap_ros2")
+    from mcap.reader import make_reader
+
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("worlds: [practice]\nseeds: [0]\ntime_limit: 2\nrecord: true\n")
+    out = tmp_path / "out"
+    assert sweep_main([str(sweep), "--out", str(out), "--quiet"]) == 0
+    (run_dir,) = [p for p in (out / "runs").iterdir() if p.is_dir()]
+    assert (run_dir / "summary.json").is_file()
+    with open(run_dir / "run.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    topics = {c.topic for c in summary.channels.values()}
+    assert {"/scan", "/odom", "/tf", "/map"} <= topics

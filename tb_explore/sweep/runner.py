@@ -40,8 +40,10 @@ from typing import Any
 from tb_explore.errors import ConfigError, TbExploreError
 from tb_explore.progress import SweepProgress
 from tb_explore.sweep.spec import Sweep, SweepRun
-from tb_explore.trial.job import JobSpec, run_job
+from tb_explore.trial.job import JobOptions, JobSpec, run_job
 from tb_explore.trial.outputs import SUMMARY, OutputError
+
+BAG_FILE = "run.mcap"  # a run's ROS 2 bag, with the sweep file's record: true
 
 log = logging.getLogger(__name__)
 
@@ -134,7 +136,8 @@ def execute_run(task: dict[str, Any], out_dir: str) -> dict[str, Any]:
     try:
         try:
             spec, original_world = _materialise(task, scratch)
-            summary = run_job(spec, out)
+            options = JobOptions(record=str(out / BAG_FILE)) if task.get("record") else JobOptions()
+            summary = run_job(spec, out, options)
             if original_world is not None:
                 summary["world_file"] = original_world
                 _write_json(out / SUMMARY, summary)

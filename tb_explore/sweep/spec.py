@@ -12,6 +12,7 @@ params:                       # dotted config keys -> lists of values, swept as 
   random_walk.scan_chance: [0.1, 0.3]
 strategy_params:              # the strategy's own parameters (ctx.params), a grid too
   gain: [0.5, 1.0]
+record: true                  # every run also writes a ROS 2 bag, run.mcap (record extra)
 ```
 
 Reading (``parse_sweep``) checks everything and has no side effects; expanding
@@ -52,6 +53,7 @@ SWEEP_KEYS = (
     "params",
     "strategy_params",
     "config",
+    "record",
 )
 MAX_GENERATED_WORLDS = 1000  # worlds one sweep may generate (all generate: entries together)
 MAX_RUNS = 100_000  # runs one sweep may expand to
@@ -77,6 +79,7 @@ class SweepRun:
     spec_hash: str = ""  # what defines the run's result (see the module docstring)
     strategy_source: StrategySource | None = None
     world_text: str | None = None  # the world file's text (for workers without the file)
+    record: bool = False  # the run also writes a ROS 2 bag, run.mcap (not part of its result)
 
     def task(self) -> dict[str, Any]:
         """The run as a plain dict for a worker process or a Ray task (it pickles anywhere)."""
@@ -86,6 +89,7 @@ class SweepRun:
             "job": asdict(self.job),
             "strategy_source": asdict(self.strategy_source) if self.strategy_source else None,
             "world_text": self.world_text,
+            "record": self.record,
         }
 
 
@@ -104,6 +108,7 @@ class SweepPlan:
     param_keys: tuple[str, ...]
     strategy_param_keys: tuple[str, ...]
     sources: dict[str, StrategySource] = field(default_factory=dict)
+    record: bool = False  # every run also writes run.mcap
 
     @property
     def world_count(self) -> int:
@@ -264,7 +269,11 @@ def parse_sweep(path: Path) -> SweepPlan:
         limit = time_limit if time_limit is not None else cfg.run.time_limit
         if limit * cfg.sim.control_hz > 1e8:
             raise _err(path, f"a time limit of {limit:g} s is more than 10**8 control ticks")
+    record = data.get("record", False)
+    if not isinstance(record, bool):
+        raise _err(path, f"'record' must be true or false, got {record!r}")
     plan = SweepPlan(
+        record=record,
         source=path,
         world_entries=tuple(worlds),
         seeds=tuple(seeds),
@@ -408,7 +417,7 @@ def expand_sweep(plan: SweepPlan, out_dir: Path) -> Sweep:
         )
         wdigest, wtext = world_ids[world]
         digest = spec_hash(job, wdigest, sdigest, configs[key])
-        runs.append(SweepRun(run_id, job, label, digest, source, wtext))
+        runs.append(SweepRun(run_id, job, label, digest, source, wtext, plan.record))
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)
