@@ -174,9 +174,8 @@ def run_main(args: argparse.Namespace) -> int:
     """The main job: one contest trial and its outputs."""
     from tb_explore.progress import RunProgress
     from tb_explore.trial.job import JobOptions, JobSpec, run_job
-    from tb_explore.trial.registry import resolve_strategy, strategy_label
+    from tb_explore.trial.registry import strategy_label
 
-    resolve_strategy(args.strategy)  # a bad strategy is one line before anything else
     spec = JobSpec(
         world=args.world,
         strategy=args.strategy,

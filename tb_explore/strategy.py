@@ -18,14 +18,11 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 
 from tb_explore.config import Config, LimitsConfig
-from tb_explore.control.base import Observation
+from tb_explore.control.base import DEFAULT_CAMERA_OFFSET, Observation
 from tb_explore.msgs import Pose2D, Twist
 
 if TYPE_CHECKING:  # the navigation layer is imported only when a strategy asks for it
     from tb_explore.control.nav import Navigator
-
-# The static transform base_footprint -> camera of the TurtleBot 2 URDF (x [m], y [m], yaw).
-DEFAULT_CAMERA_OFFSET = Pose2D(-0.118, 0.0, 0.0)
 
 
 @dataclass(frozen=True, eq=False)

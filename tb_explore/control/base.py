@@ -11,6 +11,9 @@ from typing import Protocol
 
 from tb_explore.msgs import BumperEvent, LaserScan, OccupancyGrid, Odometry, Pose2D, Twist
 
+# The static transform base_footprint -> camera of the TurtleBot 2 URDF (x [m], y [m], yaw).
+DEFAULT_CAMERA_OFFSET = Pose2D(-0.118, 0.0, 0.0)
+
 
 @dataclass(frozen=True, eq=False)
 class Observation:
@@ -21,7 +24,7 @@ class Observation:
     bumper_events: tuple[BumperEvent, ...]  # events since the previous tick, oldest first
     odom: Odometry
     grid: OccupancyGrid | None  # the robot's own map, world frame = odom frame at start
-    camera_offset: Pose2D = Pose2D(-0.118, 0.0, 0.0)  # static tf base_footprint -> camera
+    camera_offset: Pose2D = DEFAULT_CAMERA_OFFSET  # static tf base_footprint -> camera
 
 
 class Strategy(Protocol):

@@ -1,7 +1,7 @@
 """One ordinary main-job run from its description: load, simulate, score, write outputs.
 
-The CLI's main job, every sweep run and ``tb_explore.run`` go through ``simulate_job`` so
-they behave the same; ``run_job`` also writes the outputs.
+The CLI's main job, every sweep run and ``tb_explore.run`` go through ``simulate`` so they
+behave the same; ``run_job`` also writes the outputs.
 """
 
 from __future__ import annotations
@@ -43,21 +43,15 @@ class JobOptions:
     verbose: bool = False
     record: str | None = None  # write a ROS 2 bag (MCAP) of the run to this file
     record_depth: bool = False  # ... with the full depth image at every scan
-    view: bool = False  # show the live 2-D view while the run goes
 
 
-def observers_for(options: JobOptions, label: str = "") -> list[Any]:
-    """The run observers ``options`` ask for: a bag recorder, a live view."""
-    observers: list[Any] = []
-    if options.record:
-        from tb_explore.record import BagRecorder
+def observers_for(options: JobOptions) -> list[Any]:
+    """The run observers ``options`` ask for (a bag recorder)."""
+    if not options.record:
+        return []
+    from tb_explore.record import BagRecorder
 
-        observers.append(BagRecorder(options.record, record_depth=options.record_depth))
-    if options.view:
-        from tb_explore.viz.live import LiveView
-
-        observers.append(LiveView(title=label))
-    return observers
+    return [BagRecorder(options.record, record_depth=options.record_depth)]
 
 
 def check_seed(seed: Any) -> int:
@@ -95,15 +89,12 @@ def simulate(
     from tb_explore.world.sdf import load_world
 
     check_seed(seed)
-    resolve_strategy(strategy)  # a bad strategy name fails before anything loads
+    cls = resolve_strategy(strategy)  # a bad strategy name fails before anything loads
+    label = strategy_label(strategy)
     world = load_world(world_name)
     limit = time_limit if time_limit is not None else cfg.run.time_limit
     start_pose = Pose2D(*start) if start else (world.start or Pose2D())
-    progress = (
-        progress_factory(f"{world.name}/{strategy_label(strategy)}", limit)
-        if progress_factory
-        else None
-    )
+    progress = progress_factory(f"{world.name}/{label}", limit) if progress_factory else None
     sim_options = {"gui": options.gui, "verbose": options.verbose}
     try:
         with Simulation(world, cfg, start=start_pose, **sim_options) as sim:
@@ -111,7 +102,7 @@ def simulate(
                 sim,
                 world,
                 cfg,
-                strategy,
+                cls,
                 seed,
                 start_pose,
                 limit,
@@ -120,33 +111,11 @@ def simulate(
                 realtime=options.gui,
                 observers=observers,
                 params=strategy_params,
+                label=label,
             )
     finally:
         if progress is not None and hasattr(progress, "close"):
             progress.close()
-
-
-def simulate_job(
-    spec: JobSpec,
-    options: JobOptions = JobOptions(),
-    progress_factory: ProgressFactory | None = None,
-    observers: Sequence[Any] = (),
-) -> tuple[Any, Config]:
-    """Run the trial ``spec`` describes; its ``RunRecord`` and the config it used."""
-    cfg = job_config(spec)
-    record = simulate(
-        spec.world,
-        cfg,
-        spec.strategy,
-        seed=spec.seed,
-        time_limit=spec.time_limit,
-        start=spec.start,
-        strategy_params=spec.strategy_params,
-        options=options,
-        progress_factory=progress_factory,
-        observers=observers,
-    )
-    return record, cfg
 
 
 def prepare_out_dir(out_dir: Path) -> None:
@@ -166,11 +135,23 @@ def run_job(
 ) -> dict[str, Any]:
     """Run one trial, write its outputs into ``out_dir`` and return its summary."""
     from tb_explore.trial.outputs import summary_dict, write_outputs
+    from tb_explore.trial.registry import resolve_strategy
 
     check_seed(spec.seed)
-    job_config(spec)  # a bad config fails before the folder is made
+    cfg = job_config(spec)  # a bad config or strategy fails before the folder is made
+    resolve_strategy(spec.strategy)
     prepare_out_dir(out_dir)
-    watchers = [*observers_for(options, spec.world), *observers]
-    record, cfg = simulate_job(spec, options, progress_factory, watchers)
+    record = simulate(
+        spec.world,
+        cfg,
+        spec.strategy,
+        seed=spec.seed,
+        time_limit=spec.time_limit,
+        start=spec.start,
+        strategy_params=spec.strategy_params,
+        options=options,
+        progress_factory=progress_factory,
+        observers=[*observers_for(options), *observers],
+    )
     write_outputs(record, cfg, out_dir, animate=options.animate)
     return summary_dict(record)

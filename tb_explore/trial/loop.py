@@ -27,7 +27,7 @@ from tb_explore.core.scanmatch import ScanMatcher
 from tb_explore.errors import StartPoseError, StrategyError
 from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
 from tb_explore.strategy import StrategyContext, strategy_done, strategy_name, strategy_state
-from tb_explore.trial.checks import map_size_warning, world_warnings
+from tb_explore.trial.checks import world_warnings
 from tb_explore.trial.hooks import RunStart, TickInfo, notify
 from tb_explore.trial.metrics import Scorer, Scores, max_speed_near
 from tb_explore.trial.registry import build_strategy, resolve_strategy, strategy_label
@@ -175,11 +175,11 @@ class ContestSession:
         self.record = RunRecord(
             world, self.truth, strategy_label, seed, start, time_limit, mapper=mapper
         )
-        built = getattr(getattr(sim, "built", None), "warnings", ())
+        built = tuple(getattr(getattr(sim, "built", None), "warnings", ()))
         self.record.world_warnings = world_warnings(world, cfg, start, built)
-        map_warning = map_size_warning(world, cfg, start)
-        if map_warning is not None:
-            log.warning("%s", map_warning)
+        for line in self.record.world_warnings:
+            if line not in world.warnings and line not in built:  # the others are logged
+                log.warning("%s", line)
         self.camera = sim.camera_offset()
         self.dt = 1.0 / cfg.sim.control_hz
         self.n_ticks = int(round(time_limit * cfg.sim.control_hz))
@@ -429,15 +429,17 @@ def run_contest(
     realtime: bool = False,
     observers: Sequence[Any] = (),
     params: dict[str, Any] | None = None,
+    label: str | None = None,
 ) -> RunRecord:
     """Run one contest trial on an open simulator and return its record.
 
     ``sim`` is a ``tb_explore.sim.simulation.Simulation`` already placed at ``start``;
     ``strategy`` a name, ``file.py:Class`` or ``module:Class`` string, or a class;
     ``params`` the strategy's own parameters (``ctx.params``, over the config's
-    ``strategy_params``); ``progress(t, coverage, state)`` is called about once per simulated
-    second. Ctrl-C ends the run early with stop_reason ``interrupted``; an exception in the
-    strategy ends it with ``strategy_error``; the record is complete either way. A strategy
+    ``strategy_params``); ``label`` the name the record gives it (default: from
+    ``strategy``); ``progress(t, coverage, state)`` is called about once per simulated second.
+    Ctrl-C ends the run early with stop_reason ``interrupted``; an exception in the strategy
+    ends it with ``strategy_error``; the record is complete either way. A strategy
     that cannot be found or built, or whose ``step`` returns something other than a
     ``Twist``, raises ``StrategyError``.
     """
@@ -449,7 +451,7 @@ def run_contest(
         start,
         time_limit,
         seed=seed,
-        strategy_label=strategy_label(strategy),
+        strategy_label=label or strategy_label(strategy),
         animate=animate,
         progress=progress,
         realtime=realtime,
