@@ -23,6 +23,45 @@ from tb_explore.errors import ConfigError
 
 
 @dataclass(frozen=True)
+class Bounds:
+    """The values a numeric config key accepts (besides being finite): above ``low`` (or at
+    it, when ``low_closed``) and below ``high`` (or at it, when ``high_closed``); ``None`` is
+    unbounded. ``rule`` is what a refusal says the value must be."""
+
+    rule: str
+    low: float | None = None
+    high: float | None = None
+    low_closed: bool = False
+    high_closed: bool = False
+
+    def admits(self, value: float) -> bool:
+        """True when ``value`` lies within these bounds."""
+        if self.low is not None and (
+            value < self.low or (value == self.low and not self.low_closed)
+        ):
+            return False
+        return self.high is None or value < self.high or (value == self.high and self.high_closed)
+
+
+POSITIVE = Bounds("must be positive", low=0.0)  # every numeric key without bounds of its own
+NON_NEGATIVE = Bounds("must be 0 or more", low=0.0, low_closed=True)
+NEGATIVE = Bounds("must be negative", high=0.0)
+FINITE = Bounds("must be a finite number")  # any finite value
+FRACTION = Bounds("must be above 0 and at most 1", low=0.0, high=1.0, high_closed=True)
+SHARE = Bounds("must be between 0 and 1", low=0.0, high=1.0, low_closed=True, high_closed=True)
+RIGHT_ANGLE_OPEN = Bounds("must be from 0 up to below 90 deg", low=0.0, high=90.0, low_closed=True)
+ACUTE_ANGLE = Bounds("must be above 0 and below 90 deg", low=0.0, high=90.0)
+
+_BOUNDS = "tb_explore.bounds"  # the dataclass field metadata key that holds a field's Bounds
+
+
+def bounded(default: Any, bounds: Bounds) -> Any:
+    """A config field with ``default`` that accepts only values within ``bounds`` (a numeric
+    field declared without it must be positive)."""
+    return field(default=default, metadata={_BOUNDS: bounds})
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """Physics and sensor rates."""
 
@@ -94,8 +133,10 @@ class LimitsConfig:
     linear_decel: float = 2.5  # [m/s^2] largest fall of |v| per second the smoother imposes
     angular_accel: float = 1.0  # [rad/s^2] largest rise of |w| per second
     angular_decel: float = 3.2  # [rad/s^2] largest fall of |w| per second the smoother imposes
-    linear_deadband: float = 0.001  # [m/s] smaller |v| outputs are sent as zero
-    angular_deadband: float = 0.001  # [rad/s] smaller |w| outputs are sent as zero
+    # [m/s] smaller |v| outputs are sent as zero
+    linear_deadband: float = bounded(0.001, NON_NEGATIVE)
+    # [rad/s] smaller |w| outputs are sent as zero
+    angular_deadband: float = bounded(0.001, NON_NEGATIVE)
 
 
 @dataclass(frozen=True)
@@ -105,20 +146,21 @@ class MapperConfig:
     resolution: float = 0.05  # [m/cell]
     size: float = 16.0  # [m] side of the square map, centred on the start pose
     usable_range: float = 6.0  # [m] beams are cut here and then mark no endpoint
-    l_free: float = -0.4  # log-odds added to cells a beam passes through
+    l_free: float = bounded(-0.4, NEGATIVE)  # log-odds added to cells a beam passes through
     l_occ: float = 0.85  # log-odds added to a beam's endpoint cell
     l_bump: float = 3.0  # log-odds added where a bumper hit
-    l_min: float = -4.0  # clamp
+    l_min: float = bounded(-4.0, NEGATIVE)  # clamp
     l_max: float = 4.0  # clamp
-    occupied_threshold: float = 0.65  # probability above which a cell is occupied
-    free_threshold: float = 0.196  # probability below which a cell is free
+    # probability above which a cell is occupied
+    occupied_threshold: float = bounded(0.65, FRACTION)
+    free_threshold: float = bounded(0.196, FRACTION)  # probability below which a cell is free
     bump_halfwidth: float = 0.05  # [m] a bump marks this far either side along the edge
     bump_sticky: bool = True  # beams never clear cells a bumper hit (low obstacles)
     hit_push: float = 0.025  # [m] a return's endpoint is marked this far beyond its range
     # [deg] returns meeting a surface at up to this incidence (from the range slope) are
     # pushed hit_push along the surface normal, i.e. hit_push / cos(incidence) along the
     # beam; steeper ones (edges, grazing hits) keep hit_push along the beam. 0 = off.
-    push_max_incidence: float = 60.0
+    push_max_incidence: float = bounded(60.0, RIGHT_ANGLE_OPEN)
     # Centre rule: where a return's surface normal is known (a smooth surface, or one side
     # up to push_max_incidence), its endpoint is the first cell along the beam whose centre
     # lies behind the face, searched up to centre_walk [m] beyond the return (else the push
@@ -129,8 +171,8 @@ class MapperConfig:
     # Returns meeting a surface at more than grazing_from [deg] add l_occ x cos(incidence) /
     # cos(grazing_from) to their endpoint cell, at least l_occ x grazing_weight (1 = off):
     # one grazing return per scan would otherwise keep the cell in front of a face occupied.
-    grazing_from: float = 60.0
-    grazing_weight: float = 0.25
+    grazing_from: float = bounded(60.0, RIGHT_ANGLE_OPEN)
+    grazing_weight: float = bounded(0.25, FRACTION)
 
 
 @dataclass(frozen=True)
@@ -138,7 +180,7 @@ class ScanMatchConfig:
     """Translation-only scan matching against the run's own returns (core/scanmatch.py)."""
 
     enabled: bool = True
-    gain: float = 0.3  # share of each scan's least-squares step taken
+    gain: float = bounded(0.3, FRACTION)  # share of each scan's least-squares step taken
     max_step: float = 0.005  # [m] largest offset change per scan
     min_count: int = 10  # returns a cell must hold before it is matched against
     max_count: int = 40  # a cell's reference is frozen at this many returns
@@ -146,10 +188,13 @@ class ScanMatchConfig:
     min_returns: int = 30  # matched returns (per constrained direction) a step needs
     max_residual: float = 0.12  # [m] returns farther from their paired face are ignored
     huber_residual: float = 0.03  # [m] pairs farther than this weigh this / residual
-    search_cells: int = 2  # a return pairs with a face cell up to this far along its normal
-    max_incidence_deg: float = 70.0  # [deg] steeper returns have unreliable normals
+    # a return pairs with a face cell up to this far along its normal
+    search_cells: int = bounded(2, NON_NEGATIVE)
+    # [deg] steeper returns have unreliable normals
+    max_incidence_deg: float = bounded(70.0, ACUTE_ANGLE)
     max_range: float = 3.0  # [m] farther returns are not matched
-    min_normal_agreement: float = 0.9  # a cell's normals must agree this well (mean length)
+    # a cell's normals must agree this well (mean length)
+    min_normal_agreement: float = bounded(0.9, FRACTION)
     slope_span: int = 4  # [beams] baseline of the range slope, each side
 
 
@@ -163,10 +208,11 @@ class RandomWalkConfig:
     fast_move: float = 0.25  # [m/s]
     slow_move: float = 0.1  # [m/s]
     fast_spin: float = math.pi / 6  # [rad/s]
-    scan_chance: float = 0.3  # probability of a 360 deg scan after a step
-    min_deflection_deg: float = 50.0  # [deg] smallest random turn when blocked
+    scan_chance: float = bounded(0.3, FRACTION)  # probability of a 360 deg scan after a step
+    min_deflection_deg: float = bounded(50.0, FINITE)  # [deg] smallest random turn when blocked
     max_deflection_deg: float = 135.0  # [deg] largest random turn
-    deflection_weight: float = 3.0  # power that centres random turns towards the low end
+    # power that centres random turns towards the low end
+    deflection_weight: float = bounded(3.0, FINITE)
     scan_steps: int = 12  # stops in a full scan turn
     laser_window_deg: float = 10.0  # [deg] half-width of the window for the nearest range
     bumper_retreat_dist: float = 0.1  # [m]
@@ -190,7 +236,8 @@ class FrontierConfig:
     distance_weight: float = 1.0  # cost per metre of path
     gain_weight: float = 0.6  # reward per metre of frontier
     turn_weight: float = 0.3  # cost per radian of initial turn
-    commit_ratio: float = 0.7  # switch goals only if the new cost is below this share
+    # switch goals only if the new cost is below this share
+    commit_ratio: float = bounded(0.7, FRACTION)
     inflation_margin: float = 0.07  # [m] added to the robot radius in the costmap
     goal_tolerance: float = 0.25  # [m]
     no_progress_timeout: float = 20.0  # [s] a goal without progress is blacklisted
@@ -234,7 +281,8 @@ class FrontierConfig:
     interior_clearance: float = 0.3  # [m] unknown cells this near obstacles are "inside" them
     interior_depth: float = 0.5  # [m] how far behind a frontier the unknown space is examined
     interior_penalty: float = 8.0  # [m] cost added to a frontier leading only inside obstacles
-    interior_share: float = 0.0  # and obstacles make at least this share of the known
+    # and obstacles make at least this share of the known
+    interior_share: float = bounded(0.0, SHARE)
     # cells around that space (0: not required; 0.5 spares shadows between free cells,
     # but measured over 3 starts on 7 worlds it explored the 2020 world less well)
     contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
@@ -267,31 +315,6 @@ class Config:
     strategy_params: dict[str, Any] = field(default_factory=dict)
 
 
-# Values that must be strictly positive; everything numeric else must only be finite.
-_NON_POSITIVE_OK = {
-    "l_free",
-    "l_min",
-    "deflection_weight",
-    "min_deflection_deg",
-    "interior_share",
-    "push_max_incidence",
-    "grazing_from",
-    "search_cells",
-    "linear_deadband",
-    "angular_deadband",
-}
-_PROBABILITIES = {
-    "scan_chance",
-    "occupied_threshold",
-    "free_threshold",
-    "commit_ratio",
-    "interior_share",
-    "grazing_weight",
-    "gain",
-    "min_normal_agreement",
-}
-
-
 # A number in exponent notation without a dot (1e-9, 3E4), which YAML 1.1 leaves a string.
 _FLOAT_TEXT = re.compile(r"[-+]?\d+(\.\d*)?[eE][-+]?\d+")
 
@@ -304,8 +327,8 @@ def _suggest(key: str, valid: list[str], prefix: str = "") -> str:
     return f"; valid keys: {', '.join(prefix + v for v in valid)}"
 
 
-def _coerce(path: str, name: str, value: Any, annotation: Any) -> Any:
-    """Check one leaf value against its declared type and range; return it converted."""
+def _coerce(path: str, value: Any, annotation: Any, bounds: Bounds) -> Any:
+    """Check one leaf value against its declared type and ``bounds``; return it converted."""
     if annotation in (float, "float"):
         if isinstance(value, str) and _FLOAT_TEXT.fullmatch(value.strip()):
             value = float(value)  # YAML 1.1 reads 1e-9 (no dot) as a string
@@ -325,10 +348,8 @@ def _coerce(path: str, name: str, value: Any, annotation: Any) -> Any:
         if not isinstance(value, bool):
             raise ConfigError(f"config key '{path}': expected true or false, got {value!r}")
         return value
-    if name in _PROBABILITIES and not 0.0 <= value <= 1.0:
-        raise ConfigError(f"config key '{path}': must be between 0 and 1, got {value!r}")
-    if name not in _NON_POSITIVE_OK and value <= 0:
-        raise ConfigError(f"config key '{path}': must be positive, got {value!r}")
+    if not bounds.admits(value):
+        raise ConfigError(f"config key '{path}': {bounds.rule}, got {value!r}")
     return value
 
 
@@ -342,6 +363,23 @@ def _strategy_params(path: str, value: Any) -> dict[str, Any]:
         if not isinstance(name, str) or not name:
             raise ConfigError(f"config key '{path}': parameter names must be strings")
     return dict(value)
+
+
+def field_bounds(f: dataclasses.Field[Any]) -> Bounds:
+    """The bounds a numeric config field accepts: its declared ones, else ``POSITIVE``."""
+    bounds = f.metadata.get(_BOUNDS, POSITIVE)
+    assert isinstance(bounds, Bounds)
+    return bounds
+
+
+def key_bounds(dotted: str) -> Bounds:
+    """The bounds of the numeric config key ``dotted`` (``'mapper.l_free'``)."""
+    section, _, name = dotted.partition(".")
+    cls = typing.get_type_hints(Config).get(section)
+    fields = {f.name: f for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else {}
+    if name not in fields or typing.get_type_hints(cls)[name] not in (float, int):
+        raise ConfigError(f"no numeric config key '{dotted}'")
+    return field_bounds(fields[name])
 
 
 def _build(cls: type, data: Any, prefix: str) -> Any:
@@ -362,7 +400,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         elif dataclasses.is_dataclass(hint):
             kwargs[key] = _build(hint, value, path)
         else:
-            kwargs[key] = _coerce(path, key, value, hint)
+            kwargs[key] = _coerce(path, value, hint, field_bounds(fields[key]))
     return cls(**kwargs)
 
 
@@ -398,36 +436,12 @@ def _check_memory(cfg: Config) -> None:
 
 
 def _check_consistency(cfg: Config) -> None:
-    for name in ("linear_deadband", "angular_deadband"):
-        if getattr(cfg.limits, name) < 0:
-            raise ConfigError(f"config key 'limits.{name}': must be 0 or more")
+    """The rules that tie keys to each other (each key's own range is its ``Bounds``)."""
     _check_memory(cfg)
     if cfg.limits.slow_linear > cfg.limits.max_linear:
         raise ConfigError("config key 'limits.slow_linear': must not exceed limits.max_linear")
     if cfg.mapper.free_threshold >= cfg.mapper.occupied_threshold:
         raise ConfigError("config key 'mapper.free_threshold': must be below occupied_threshold")
-    if cfg.mapper.l_min >= 0 or cfg.mapper.l_free >= 0:
-        raise ConfigError("config keys 'mapper.l_min' and 'mapper.l_free' must be negative")
-    if not 0.0 <= cfg.mapper.push_max_incidence < 90.0:
-        raise ConfigError(
-            "config key 'mapper.push_max_incidence': must be 0 (off) up to below 90 deg, "
-            f"got {cfg.mapper.push_max_incidence!r}"
-        )
-    if cfg.scan_match.search_cells < 0:
-        raise ConfigError(
-            "config key 'scan_match.search_cells': must be 0 or more, "
-            f"got {cfg.scan_match.search_cells!r}"
-        )
-    if not 0.0 < cfg.scan_match.max_incidence_deg < 90.0:
-        raise ConfigError(
-            "config key 'scan_match.max_incidence_deg': must be above 0 and below 90 deg, "
-            f"got {cfg.scan_match.max_incidence_deg!r}"
-        )
-    if not 0.0 <= cfg.mapper.grazing_from < 90.0:
-        raise ConfigError(
-            "config key 'mapper.grazing_from': must be from 0 up to below 90 deg, "
-            f"got {cfg.mapper.grazing_from!r}"
-        )
     if cfg.random_walk.min_deflection_deg >= cfg.random_walk.max_deflection_deg:
         raise ConfigError(
             "config key 'random_walk.min_deflection_deg': must be below max_deflection_deg"

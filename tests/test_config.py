@@ -1,10 +1,29 @@
 """The configuration tree: defaults, YAML loading and one-line errors with suggestions."""
 
+import dataclasses
 import math
+import typing
 
 import pytest
 
-from tb_explore.config import Config, config_from_dict, load_config, with_overrides
+from tb_explore import config
+from tb_explore.config import (
+    ACUTE_ANGLE,
+    FINITE,
+    FRACTION,
+    NEGATIVE,
+    NON_NEGATIVE,
+    POSITIVE,
+    RIGHT_ANGLE_OPEN,
+    SHARE,
+    Bounds,
+    Config,
+    ScanMatchConfig,
+    config_from_dict,
+    key_bounds,
+    load_config,
+    with_overrides,
+)
 from tb_explore.errors import ConfigError
 
 
@@ -35,7 +54,10 @@ def test_yaml_overrides_nested_keys(tmp_path):
         ({"limits": {"max_linear": "fast"}}, "expected a number"),
         ({"limits": {"max_linear": -1}}, "must be positive"),
         ({"limits": {"max_linear": float("nan")}}, "finite"),
-        ({"random_walk": {"scan_chance": 1.5}}, "between 0 and 1"),
+        ({"random_walk": {"scan_chance": 1.5}}, "above 0 and at most 1"),
+        ({"frontier": {"interior_share": 1.5}}, "between 0 and 1"),
+        ({"mapper": {"l_free": 0.0}}, "'mapper.l_free': must be negative"),
+        ({"mapper": {"grazing_from": 90.0}}, "'mapper.grazing_from': must be from 0 up to"),
         ({"random_walk": {"scan_steps": 2.5}}, "integer"),
         ({"limits": 3}, "mapping"),
         ({"limits": {"slow_linear": 0.3}}, "must not exceed"),
@@ -75,3 +97,108 @@ def test_exponent_numbers_yaml_reads_as_strings_are_accepted(tmp_path):
     assert cfg.frontier.interior_penalty == 1e-3 and cfg.limits.linear_accel == 0.5
     with pytest.raises(ConfigError, match="expected a number"):
         config_from_dict({"limits": {"max_linear": "1e"}})
+
+
+def _numeric_keys() -> list[str]:
+    """Every numeric leaf of the config tree, dotted."""
+    keys = []
+    for section in dataclasses.fields(Config):
+        cls = typing.get_type_hints(Config)[section.name]
+        if dataclasses.is_dataclass(cls):
+            hints = typing.get_type_hints(cls)
+            keys += [
+                f"{section.name}.{f.name}"
+                for f in dataclasses.fields(cls)
+                if hints[f.name] in (float, int)
+            ]
+    return keys
+
+
+# Every key whose range is not the default (positive), and its range.
+EXPECTED_BOUNDS = {
+    "limits.linear_deadband": NON_NEGATIVE,
+    "limits.angular_deadband": NON_NEGATIVE,
+    "mapper.l_free": NEGATIVE,
+    "mapper.l_min": NEGATIVE,
+    "mapper.occupied_threshold": FRACTION,
+    "mapper.free_threshold": FRACTION,
+    "mapper.push_max_incidence": RIGHT_ANGLE_OPEN,
+    "mapper.grazing_from": RIGHT_ANGLE_OPEN,
+    "mapper.grazing_weight": FRACTION,
+    "scan_match.gain": FRACTION,
+    "scan_match.search_cells": NON_NEGATIVE,
+    "scan_match.max_incidence_deg": ACUTE_ANGLE,
+    "scan_match.min_normal_agreement": FRACTION,
+    "random_walk.scan_chance": FRACTION,
+    "random_walk.min_deflection_deg": FINITE,
+    "random_walk.deflection_weight": FINITE,
+    "frontier.commit_ratio": FRACTION,
+    "frontier.interior_share": SHARE,
+}
+
+
+def test_each_key_has_its_own_bounds():
+    """The bounds are declared per dotted key: exactly the listed keys have their own, every
+    other numeric key must be positive; every default lies within its key's bounds."""
+    keys = _numeric_keys()
+    assert len(keys) > 100
+    declared = {k: key_bounds(k) for k in keys if key_bounds(k) != POSITIVE}
+    assert declared == EXPECTED_BOUNDS
+    defaults = config.config_to_dict(Config())
+    for key in keys:
+        section, name = key.split(".")
+        assert key_bounds(key).admits(defaults[section][name]), key
+    with pytest.raises(ConfigError, match="no numeric config key 'mapper.bump_sticky'"):
+        key_bounds("mapper.bump_sticky")
+
+
+def _outside(bounds: Bounds) -> float:
+    """A finite value ``bounds`` refuses (FINITE refuses none: NaN stands in)."""
+    if bounds.low is not None:
+        return bounds.low if not bounds.low_closed else bounds.low - 1.0
+    if bounds.high is not None:
+        return bounds.high if not bounds.high_closed else bounds.high + 1.0
+    return math.nan
+
+
+@pytest.mark.parametrize("key", _numeric_keys())
+def test_every_numeric_key_refuses_out_of_range_in_one_line_naming_it(key):
+    """A value outside a key's bounds is one line naming the dotted key and the rule."""
+    bounds = key_bounds(key)
+    section, name = key.split(".")
+    value = _outside(bounds)
+    if isinstance(getattr(getattr(Config(), section), name), int):
+        if math.isnan(value):
+            pytest.skip("an integer is always finite")
+        value = int(value)
+    with pytest.raises(ConfigError) as exc:
+        config_from_dict({section: {name: value}})
+    text = str(exc.value)
+    assert "\n" not in text and f"config key '{key}'" in text
+    assert (bounds.rule if not math.isnan(value) else "finite") in text
+
+
+@dataclasses.dataclass(frozen=True)
+class _Other:
+    """A section whose keys share leaf names with keys of other sections."""
+
+    gain: float = 0.5  # like scan_match.gain (a fraction there)
+    l_free: float = 1.0  # like mapper.l_free (negative there)
+    interior_share: float = 2.0  # like frontier.interior_share (0 to 1 there)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Tree:
+    scan_match: ScanMatchConfig = dataclasses.field(default_factory=ScanMatchConfig)
+    other: _Other = dataclasses.field(default_factory=_Other)
+
+
+def test_a_leaf_name_does_not_carry_another_sections_rule():
+    """Bounds belong to a field, not to its leaf name: 'other.gain' is a plain positive
+    number although 'scan_match.gain' must be at most 1."""
+    tree = config._build(_Tree, {"other": {"gain": 2.0, "l_free": 3.0, "interior_share": 5.0}}, "")
+    assert (tree.other.gain, tree.other.l_free, tree.other.interior_share) == (2.0, 3.0, 5.0)
+    with pytest.raises(ConfigError, match="'other.l_free': must be positive"):
+        config._build(_Tree, {"other": {"l_free": -1.0}}, "")
+    with pytest.raises(ConfigError, match="'scan_match.gain': must be above 0 and at most 1"):
+        config._build(_Tree, {"scan_match": {"gain": 2.0}}, "")
