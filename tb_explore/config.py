@@ -462,7 +462,7 @@ _MAX_YAML_ITEMS = 100_000  # values a YAML file may expand to (aliases counted e
 _MAX_MESSAGE = 1000  # [characters] of an error message (a key list fits; a huge value not)
 
 
-def _short(text: str, limit: int = _MAX_MESSAGE) -> str:
+def shorten(text: str, limit: int = _MAX_MESSAGE) -> str:
     """``text`` on one line, cut to ``limit`` characters."""
     line = " ".join(text.split())
     return line if len(line) <= limit else line[: limit - 3] + "..."
@@ -505,7 +505,7 @@ def _expanded_items(root: Any, limit: int) -> int:
     return memo.get(id(root), 1)
 
 
-def _read_yaml_file(path: str | Path, what: str) -> Any:
+def read_yaml_file(path: str | Path, what: str) -> Any:
     """The data of a small YAML file (``what``: "config file", "sweep file"), checked cheaply
     before use: at most 1 MB, at most 100000 values once aliases are expanded; every problem
     a one-line ConfigError that never prints the values."""
@@ -523,7 +523,7 @@ def _read_yaml_file(path: str | Path, what: str) -> Any:
         data = yaml.safe_load(raw.decode("utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(f"{what} '{p}' is not valid YAML: {_short(first)}") from None
+        raise ConfigError(f"{what} '{p}' is not valid YAML: {shorten(first)}") from None
     except RecursionError:
         raise ConfigError(f"{what} '{p}' is nested too deeply") from None
     if _expanded_items(data, _MAX_YAML_ITEMS) > _MAX_YAML_ITEMS:
@@ -534,16 +534,21 @@ def _read_yaml_file(path: str | Path, what: str) -> Any:
     return data
 
 
+# The former private names, kept until tb_explore.sweep.spec imports the public ones.
+_read_yaml_file = read_yaml_file
+_short = shorten
+
+
 def load_config(path: str | Path | None) -> Config:
     """Read a YAML config file (``None`` gives the defaults): at most 1 MB and 100000
     values; an error message never quotes more than a few hundred characters of a value."""
     if path is None:
         return Config()
-    data = _read_yaml_file(path, "config file")
+    data = read_yaml_file(path, "config file")
     try:
         return config_from_dict(data)
     except ConfigError as exc:
-        raise ConfigError(_short(str(exc))) from None
+        raise ConfigError(shorten(str(exc))) from None
 
 
 def config_to_dict(cfg: Any) -> dict[str, Any]:

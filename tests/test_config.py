@@ -202,3 +202,15 @@ def test_a_leaf_name_does_not_carry_another_sections_rule():
         config._build(_Tree, {"other": {"l_free": -1.0}}, "")
     with pytest.raises(ConfigError, match="'scan_match.gain': must be above 0 and at most 1"):
         config._build(_Tree, {"scan_match": {"gain": 2.0}}, "")
+
+
+def test_yaml_reader_and_shorten_are_public(tmp_path):
+    """read_yaml_file and shorten serve the sweep files too: one-line errors naming the file
+    and its kind; shorten folds white space and cuts to the limit."""
+    path = tmp_path / "s.yaml"
+    path.write_text("a: 1\nb: [2, 3]\n")
+    assert config.read_yaml_file(path, "sweep file") == {"a": 1, "b": [2, 3]}
+    with pytest.raises(ConfigError, match="sweep file '.*nope.yaml' not found"):
+        config.read_yaml_file(tmp_path / "nope.yaml", "sweep file")
+    assert config.shorten("a\n  b\tc") == "a b c"
+    assert config.shorten("x" * 50, 10) == "xxxxxxx..."

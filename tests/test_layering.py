@@ -308,7 +308,6 @@ def private_imports(graph: dict[str, list[Import]], package: str = PACKAGE) -> l
 # Imports of another subpackage's private names that exist now: each should become public or
 # move. The test fails on any import not listed here (a list entry that is gone is fine).
 KNOWN_PRIVATE_IMPORTS = {
-    "tb_explore.sim.bodies imports private tb_explore.world._sdf_text",
     "tb_explore.sweep.spec imports private tb_explore.config._read_yaml_file",
     "tb_explore.sweep.spec imports private tb_explore.config._short",
 }
