@@ -14,7 +14,7 @@ from tb_explore.msgs import Pose2D
 from tb_explore.sim import _cull_kernel as kern
 from tb_explore.sim.camera import mount_rotation
 from tb_explore.sim.culling import CLIP_TOL, Shortcuts, _nearest
-from tb_explore.sim.quiet import pybullet
+from tb_explore.sim.pybullet_gateway import pybullet
 from tb_explore.world.model import Model
 
 ONLY = {

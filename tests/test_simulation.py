@@ -146,7 +146,8 @@ def test_visual_alpha_is_forced_opaque(make_sim) -> None:
 
 
 def test_silent_in_a_subprocess() -> None:
-    """Importing, creating and stepping a simulation prints nothing on stdout or stderr."""
+    """Importing, creating and stepping a simulation prints nothing on stdout or stderr, and
+    leaves no file open at exit (ResourceWarnings are shown)."""
     code = textwrap.dedent(
         f"""
         import sys
@@ -163,7 +164,11 @@ def test_silent_in_a_subprocess() -> None:
         """
     )
     out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO
+        [sys.executable, "-W", "always::ResourceWarning", "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=REPO,
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout == "" and out.stderr == ""
@@ -173,7 +178,7 @@ def test_verbose_passes_pybullet_output_through() -> None:
     """With verbose the capture is off: PyBullet's own lines reach the terminal."""
     code = textwrap.dedent(
         """
-        from tb_explore.sim.quiet import captured, pybullet
+        from tb_explore.sim.pybullet_gateway import captured, pybullet
         with captured(verbose=True):
             c = pybullet.connect(pybullet.DIRECT)
             v = pybullet.createVisualShape(pybullet.GEOM_PLANE, physicsClientId=c)
@@ -190,7 +195,7 @@ def test_verbose_passes_pybullet_output_through() -> None:
 
 def test_captured_output_becomes_warnings(caplog: pytest.LogCaptureFixture) -> None:
     """Problem lines caught from PyBullet are logged as warnings; noise is dropped."""
-    from tb_explore.sim.quiet import report
+    from tb_explore.sim.pybullet_gateway import report
 
     with caplog.at_level("WARNING", logger="tb_explore.sim.pybullet"):
         found = report(
@@ -204,7 +209,7 @@ def test_captured_output_becomes_warnings(caplog: pytest.LogCaptureFixture) -> N
 
 def test_real_pybullet_warning_is_logged(caplog: pytest.LogCaptureFixture) -> None:
     """A b3Warning printed by PyBullet's C code inside captured() becomes a log warning."""
-    from tb_explore.sim.quiet import captured, pybullet
+    from tb_explore.sim.pybullet_gateway import captured, pybullet
 
     with caplog.at_level("WARNING", logger="tb_explore.sim.pybullet"), captured():
         c = pybullet.connect(pybullet.DIRECT)
@@ -221,7 +226,7 @@ def test_capture_reports_each_block_once_and_restores_the_descriptors(
     import ctypes
     import os
 
-    from tb_explore.sim.quiet import captured
+    from tb_explore.sim.pybullet_gateway import captured
 
     libc = ctypes.CDLL(None)
     with caplog.at_level("WARNING", logger="tb_explore.sim.pybullet"):
@@ -333,7 +338,7 @@ def test_meshes_multi_shape_links_and_dynamic_models(make_sim, tmp_path: Path) -
         sim.apply(Twist.from_vw(0.2, 0.0))
         sim.advance(0.1)
     assert sim.true_pose().x > 0.35  # the robot went past the crate's old face at 0.45 - 0.178
-    from tb_explore.sim.quiet import pybullet
+    from tb_explore.sim.pybullet_gateway import pybullet
 
     crate = next(b for b, n in sim.built.names.items() if n == "crate/link")
     (x, _, _), _ = pybullet.getBasePositionAndOrientation(crate, physicsClientId=sim.client)
@@ -353,7 +358,7 @@ def _reference_view_matrix(position: np.ndarray, rotation: np.ndarray) -> list[f
 def test_view_matrix_is_bit_identical_to_the_reference() -> None:
     """Every float of the view matrix equals the straightforward construction, bit for bit."""
     from tb_explore.sim.camera import mount_rotation, view_matrix
-    from tb_explore.sim.quiet import pybullet
+    from tb_explore.sim.pybullet_gateway import pybullet
 
     rng = np.random.default_rng(4)
     for _ in range(500):
@@ -367,7 +372,7 @@ def test_view_matrix_is_bit_identical_to_the_reference() -> None:
 
 def test_true_twist_is_bit_identical_to_the_numpy_formula(make_sim) -> None:
     """The plain-float ground-truth twist equals lin + ang x arm computed with np.cross."""
-    from tb_explore.sim.quiet import pybullet
+    from tb_explore.sim.pybullet_gateway import pybullet
 
     sim = make_sim(arena_world(), start=Pose2D(-1.0, 0.2, 0.4))
     checked = 0

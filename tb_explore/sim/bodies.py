@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tb_explore.errors import WorldError
-from tb_explore.sim.quiet import pybullet
+from tb_explore.sim.pybullet_gateway import pybullet
 from tb_explore.world.model import Geometry, Link, Model, Transform, World
 from tb_explore.world.sdf import read_xml
 

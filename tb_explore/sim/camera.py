@@ -20,7 +20,7 @@ import numpy as np
 from tb_explore.config import CameraConfig, ScanConfig
 from tb_explore.core.depth import buffer_to_depth, scan_band
 from tb_explore.msgs import CameraInfo, DepthImage, Header
-from tb_explore.sim.quiet import pybullet
+from tb_explore.sim.pybullet_gateway import pybullet
 
 FRAME_ID = "camera_depth_frame"
 _GL_AXES = [1, 2, 0]  # camera axes (left, up, forward) -> OpenGL (x, y, -z) ...

@@ -32,7 +32,7 @@ import numpy as np
 from tb_explore.sim import _cull_kernel as kern
 from tb_explore.sim.bodies import BuiltWorld
 from tb_explore.sim.camera import DepthCamera, projection_matrix, view_matrix
-from tb_explore.sim.quiet import pybullet
+from tb_explore.sim.pybullet_gateway import pybullet
 
 log = logging.getLogger(__name__)
 

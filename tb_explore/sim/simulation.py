@@ -47,7 +47,7 @@ from tb_explore.msgs import (
 from tb_explore.sim.bodies import BuiltWorld, build_world
 from tb_explore.sim.camera import DepthCamera, mount_rotation
 from tb_explore.sim.culling import BandCuller, CullStats, Shortcuts
-from tb_explore.sim.quiet import captured, pybullet
+from tb_explore.sim.pybullet_gateway import captured, pybullet
 from tb_explore.sim.robot_model import (
     LeanRobot,
     RobotGeometry,
