@@ -161,12 +161,12 @@ class MapperConfig:
     # pushed hit_push along the surface normal, i.e. hit_push / cos(incidence) along the
     # beam; steeper ones (edges, grazing hits) keep hit_push along the beam. 0 = off.
     push_max_incidence: float = bounded(60.0, RIGHT_ANGLE_OPEN)
-    # Centre rule: where a return's surface normal is known (a smooth surface, or one side
+    # Center rule: where a return's surface normal is known (a smooth surface, or one side
     # up to push_max_incidence), its endpoint is the first cell along the beam whose centre
-    # lies behind the face, searched up to centre_walk [m] beyond the return (else the push
+    # lies behind the face, searched up to center_walk [m] beyond the return (else the push
     # above): a cell is occupied when its centre is inside the obstacle.
-    centre_rule: bool = True
-    centre_walk: float = 0.2
+    center_rule: bool = True
+    center_walk: float = 0.2
     push_slope_span: int = 4  # [beams] baseline of the range slope, each side
     # Returns meeting a surface at more than grazing_from [deg] add l_occ x cos(incidence) /
     # cos(grazing_from) to their endpoint cell, at least l_occ x grazing_weight (1 = off):

@@ -244,8 +244,8 @@ def random_boxes(rng: np.random.Generator, n: int) -> np.ndarray:
         else:
             quat = rng.normal(size=4)
         rot = np.array(pybullet.getMatrixFromQuaternion(quat / np.linalg.norm(quat))).reshape(3, 3)
-        centre = np.r_[rng.uniform(-4.0, 4.0, 2), rng.uniform(-0.5, 1.5)]
-        out[i] = (signs * half) @ rot.T + centre
+        center = np.r_[rng.uniform(-4.0, 4.0, 2), rng.uniform(-0.5, 1.5)]
+        out[i] = (signs * half) @ rot.T + center
     return out
 
 

@@ -22,7 +22,7 @@ FALLOFF = 0.3  # [m] FrontierConfig.wall_falloff
 N = 60  # cells: a 3 x 3 m grid
 
 
-def _centres() -> np.ndarray:
+def _centers() -> np.ndarray:
     return (np.arange(N) + 0.5) * RES  # [m] cell centres along either axis
 
 
@@ -30,7 +30,7 @@ def _door_grid(width: float, x0: float) -> np.ndarray:
     """A closed 3 x 3 m room cut by a 0.1 m wall at y = 1.45..1.55 m with a door from x0 to
     x0 + width [m]: a cell is occupied when its centre lies inside a wall (the mapper's rule)."""
     g = np.zeros((N, N), bool)
-    c = _centres()
+    c = _centers()
     rows = (c > 1.45) & (c < 1.55)
     cols = (c < x0) | (c > x0 + width)
     g[np.ix_(rows, cols)] = True
@@ -104,7 +104,7 @@ def test_robot_passes_wider_doors_keeping_off_both_faces(width, x0):
     assert (x0 + width - x[near] - RADIUS).min() >= 0.02
 
 
-def test_door_centre_line_between_cells():
+def test_door_center_line_between_cells():
     """Through a 0.40 m door whose centre line runs along cell edges, the straight stretch
     runs on that line, not on either column of cell centres beside it."""
     grid = _door_grid(0.40, 1.30)
@@ -121,11 +121,11 @@ def test_robot_does_not_fit_narrower_doors(width, x0):
     assert not passable_cells(grid, RES, RADIUS)[door_rows].any()
 
 
-def test_wide_corridor_path_keeps_its_centre_line():
+def test_wide_corridor_path_keeps_its_center_line():
     """Along a 1.2 m corridor the path keeps to the centre line (within half a cell) and
     its points are not moved (nothing is narrow there)."""
     g = np.zeros((N, N), bool)
-    c = _centres()
+    c = _centers()
     g[:, (c < 0.9) | (c > 2.1)] = True  # corridor x = 0.9 .. 2.1 m, centre line x = 1.5 m
     path = _plan(g, start=(3, 23), goal=(56, 36))
     assert path is not None

@@ -86,7 +86,7 @@ def test_endpoint_not_erased_by_same_scan(mapper: OccupancyMapper) -> None:
     ("surface", "occupied_x", "free_x"),
     [(1.99, 2.025, 1.975), (2.03, 2.075, 2.025), (2.01, 2.025, 1.975)],
 )
-def test_endpoint_lands_in_the_cell_whose_centre_is_behind_the_surface(
+def test_endpoint_lands_in_the_cell_whose_center_is_behind_the_surface(
     surface: float, occupied_x: float, free_x: float
 ) -> None:
     """hit_push (half a cell) marks the first cell whose centre lies behind the surface and
@@ -305,7 +305,7 @@ def surface_incidence(
     return tan_phi, smooth, tan_signed
 
 
-def centre_rule_push(
+def center_rule_push(
     ranges: np.ndarray,
     incidence: tuple[np.ndarray, np.ndarray, np.ndarray],
     tan_push: float,
@@ -420,13 +420,13 @@ class ReferenceMapper:
         incidence = surface_incidence(ranges, scan.angle_increment, cfg.push_slope_span)
         tan_phi, smooth, _ = incidence
         push = endpoint_push(tan_phi, cfg.hit_push, cfg.push_max_incidence)
-        if cfg.centre_rule:
+        if cfg.center_rule:
             limit = cfg.push_max_incidence
             tan_push = math.tan(math.radians(limit)) if limit > 0.0 else 0.0
             sign = 1.0 if scan.angle_increment > 0 else -1.0
             sensor = (sx, sy, res)
-            walk = cfg.centre_walk / res
-            push = centre_rule_push(ranges, incidence, tan_push, (dx, dy, sign), sensor, walk, push)
+            walk = cfg.center_walk / res
+            push = center_rule_push(ranges, incidence, tan_push, (dx, dy, sign), sensor, walk, push)
         weight = endpoint_weight(tan_phi, smooth, cfg.grazing_from, cfg.grazing_weight)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         t0, t1 = np.zeros(nb), lc.copy()  # slab clipping to the map
@@ -607,7 +607,7 @@ def test_oblique_wall_is_not_drawn_thick() -> None:
     cfg = MapperConfig()
     for push_limit, front_free in ((60.0, True), (0.0, False)):
         m = OccupancyMapper(
-            dataclasses.replace(cfg, push_max_incidence=push_limit, centre_rule=False)
+            dataclasses.replace(cfg, push_max_incidence=push_limit, center_rule=False)
         )
         for _ in range(6):
             pose = Pose2D(0.0, -1.9, math.radians(52.0))
@@ -646,7 +646,7 @@ def test_grazing_returns_do_not_keep_the_cell_in_front_of_a_face_occupied() -> N
     jitter = [-0.012, -0.004, 0.0, 0.010, 0.012]  # [m] true minus believed sensor x
     outcome = {}
     for weight in (0.25, 1.0):  # (the weight alone: the centre rule frees it either way)
-        m = OccupancyMapper(MapperConfig(grazing_weight=weight, centre_rule=False))
+        m = OccupancyMapper(MapperConfig(grazing_weight=weight, center_rule=False))
         for k in range(40):
             believed = Pose2D(1.2, -1.0, math.radians(76.0))
             a = believed.theta + A_MIN + INC * np.arange(N_BEAMS)
@@ -659,10 +659,10 @@ def test_grazing_returns_do_not_keep_the_cell_in_front_of_a_face_occupied() -> N
     assert outcome == {0.25: True, 1.0: False}
 
 
-def _cylinder_ranges(pose: Pose2D, centre: tuple[float, float], radius: float) -> np.ndarray:
+def _cylinder_ranges(pose: Pose2D, center: tuple[float, float], radius: float) -> np.ndarray:
     """Ranges [m] of the scan from ``pose`` to a cylinder (NaN where a beam misses it)."""
     a = pose.theta + A_MIN + INC * np.arange(N_BEAMS)
-    ox, oy = pose.x - centre[0], pose.y - centre[1]
+    ox, oy = pose.x - center[0], pose.y - center[1]
     b = np.cos(a) * ox + np.sin(a) * oy
     disc = b * b - (ox * ox + oy * oy - radius * radius)
     with np.errstate(invalid="ignore"):
@@ -680,14 +680,14 @@ def _half_plane_ranges(pose: Pose2D, point: tuple[float, float], normal: float) 
         return np.where(facing > 1e-9, depth / facing, np.nan)
 
 
-@pytest.mark.parametrize("centre_rule", [True, False])
-def test_centre_rule_draws_an_oblique_wall_without_a_rim(centre_rule: bool) -> None:
+@pytest.mark.parametrize("center_rule", [True, False])
+def test_center_rule_draws_an_oblique_wall_without_a_rim(center_rule: bool) -> None:
     """A wall at 30 deg to the grid seen from a 140 deg arc in front: with the centre rule
     hardly any occupied cell has its centre in front of the face, while the half-cell push
     along the normal draws a rim of them (a cell there can hold a point half a cell deep
     with its centre up to 0.18 cell in front); no cell with its centre behind is free."""
     point, normal = (1.503, 0.217), math.radians(30.0)
-    m = OccupancyMapper(MapperConfig(centre_rule=centre_rule))
+    m = OccupancyMapper(MapperConfig(center_rule=center_rule))
     for k in range(15):
         bearing = normal + math.radians(-70.0 + 10.0 * k)
         d = 0.9 + 0.15 * (k % 5)  # [m] from the face point
@@ -700,38 +700,38 @@ def test_centre_rule_draws_an_oblique_wall_without_a_rim(centre_rule: bool) -> N
     occupied = m.occupied_mask()
     in_front = (occupied & (depth < 0.0)).sum() / occupied.sum()
     assert not (m.free_mask() & (depth >= 0.0)).any()
-    if centre_rule:
+    if center_rule:
         assert in_front < 0.02, in_front
     else:  # what the rule mends
         assert in_front > 0.1, in_front
 
 
-def test_centre_rule_frees_nothing_inside_a_cylinder() -> None:
+def test_center_rule_frees_nothing_inside_a_cylinder() -> None:
     """A 0.15 m cylinder seen from 16 poses around it: no cell whose centre lies inside is
     drawn free (the walk along a curved face judges the cells by its tangent)."""
-    centre, radius = (1.512, 0.318), 0.15
+    center, radius = (1.512, 0.318), 0.15
     m = OccupancyMapper(MapperConfig())
     for k in range(16):
         bearing = 2.0 * math.pi * k / 16
         d = 1.0 + 0.1 * (k % 4)  # [m] sensor to the cylinder's axis
-        pose = Pose2D(centre[0] - d * math.cos(bearing), centre[1] - d * math.sin(bearing), 0.0)
+        pose = Pose2D(center[0] - d * math.cos(bearing), center[1] - d * math.sin(bearing), 0.0)
         pose = Pose2D(pose.x, pose.y, bearing + 0.2 * ((k % 3) - 1))
-        m.update(make_scan(_cylinder_ranges(pose, centre, radius)), pose)
+        m.update(make_scan(_cylinder_ranges(pose, center, radius)), pose)
     rows, cols = np.mgrid[0 : m.height, 0 : m.width]
     x, y = m.cell_to_world(rows, cols)
-    inside = np.hypot(x - centre[0], y - centre[1]) < radius
+    inside = np.hypot(x - center[0], y - center[1]) < radius
     assert not (m.free_mask() & inside).any()
     assert m.occupied_mask()[inside].sum() >= 12  # its whole outline is drawn
 
 
-def test_centre_rule_frees_the_cell_in_front_of_a_grazed_face() -> None:
+def test_center_rule_frees_the_cell_in_front_of_a_grazed_face() -> None:
     """A face 7.9 mm before a cell border (the cell's centre 17 mm in front of it) seen only
     at 72-80 deg: the plain push (2.5 cm along the beam, under 7.9 mm along the normal)
     keeps that cell occupied; the centre rule walks on to the cell behind the face."""
     face = 2.0421  # [m] face x; the cell 2.00..2.05 (centre 2.025) holds it
     outcome = {}
     for rule in (True, False):
-        m = OccupancyMapper(MapperConfig(centre_rule=rule))
+        m = OccupancyMapper(MapperConfig(center_rule=rule))
         for k in range(20):
             pose = Pose2D(1.2 + 0.003 * (k % 5), -1.0, math.radians(76.0))
             a = pose.theta + A_MIN + INC * np.arange(N_BEAMS)

@@ -104,8 +104,8 @@ def test_obstacle_touching_a_wall_is_not_found_by_the_wall():
 # --------------------------------------------------------------- thin walls on real footprints
 
 
-def _thin_wall_truth(y_centre: float, thickness: float = 0.02):
-    """Ground truth of a 2 m long wall along x centred at ``y_centre`` [m] (plus a far box so
+def _thin_wall_truth(y_center: float, thickness: float = 0.02):
+    """Ground truth of a 2 m long wall along x centred at ``y_center`` [m] (plus a far box so
     the grid is 5 cm cells around it), and the truth's row of each cell centre."""
     import sys
     from pathlib import Path
@@ -116,7 +116,7 @@ def _thin_wall_truth(y_centre: float, thickness: float = 0.02):
     from tb_explore.world.model import World
     from tb_explore.world.truth import ground_truth
 
-    wall = box_model("wall", 0.0, y_centre, 2.0, thickness, 0.6)
+    wall = box_model("wall", 0.0, y_center, 2.0, thickness, 0.6)
     world = World("thin", "<test>", (ground_model(), wall))
     return ground_truth(world, resolution=0.05, margin=0.5)
 
@@ -182,7 +182,7 @@ def test_wall_inside_one_cell_scores_like_a_thick_wall_with_the_same_face() -> N
     assert scorer.score(free, occ).false_free == 0.0
 
 
-def test_thick_obstacles_keep_the_centre_rule() -> None:
+def test_thick_obstacles_keep_the_center_rule() -> None:
     """A 20 cm box has no centre-line cells: its partners list is empty."""
     truth = _thin_wall_truth(0.5, thickness=0.2)
     wall = next(o for o in truth.obstacles if o.name == "wall")

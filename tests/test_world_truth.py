@@ -193,7 +193,7 @@ def test_reachable_free_clearance_and_blocked_start():
     assert not reachable_free(gt, 50.0, 50.0).any()
 
 
-def test_reachable_free_clearance_is_a_disc_of_cell_centres():
+def test_reachable_free_clearance_is_a_disc_of_cell_centers():
     """Clearance blocks the cells whose centre lies within it of an occupied cell centre."""
     w = world_of(("b", Geometry("box", pose(0.05, 0.05, 0.1), (0.04, 0.04, 0.2))))
     gt = ground_truth(w, resolution=0.1, margin=1.0)

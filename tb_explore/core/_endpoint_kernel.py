@@ -16,7 +16,7 @@
   keeps the free cell in front of the face occupied. Edges, isolated returns and unknown
   incidence count in full.
 
-- Centre rule (:func:`centre_push`): a map cell is occupied when its centre lies inside the
+- Centre rule (:func:`center_push`): a map cell is occupied when its centre lies inside the
   obstacle (how the ground truth is drawn). From the surface point and its normal (the signed
   range slope), the endpoint walks along the beam, cell by cell, to the first cell whose
   centre lies behind the face; the cells it crosses first have their centres in front of the
@@ -28,7 +28,7 @@
   test, so those returns keep the push.
 
 Plain loops in one pass; ``tests/test_grid.py`` keeps the whole-array numpy formulation
-(``surface_incidence``, ``endpoint_push``, ``endpoint_weight``, and ``centre_rule_push`` as
+(``surface_incidence``, ``endpoint_push``, ``endpoint_weight``, and ``center_rule_push`` as
 slab intersections) and checks these give the same bits. :func:`cell_max_weights` is
 ``np.maximum.at`` and a gather.
 """
@@ -119,7 +119,7 @@ def cell_max_weights(hits, weight, best):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def centre_push(r, tan_signed, dx, dy, sign, sx, sy, res, max_walk, push):  # type: ignore[no-untyped-def]
+def center_push(r, tan_signed, dx, dy, sign, sx, sy, res, max_walk, push):  # type: ignore[no-untyped-def]
     """Replace ``push`` [m] by the centre rule's where a beam's surface normal is known.
 
     ``r`` ranges [m]; ``tan_signed`` from :func:`push_and_weight` (NaN: keep ``push``);

@@ -71,9 +71,9 @@ def scan_model(info: CameraInfo, scan_cfg: ScanConfig) -> ScanModel:
     def ray(u: float, v: float) -> tuple[float, float, float]:
         return ((u - cx) / fx, (v - cy) / fy, 1.0)
 
-    centre = ray(cx, cy)
-    angle_max = _ray_angle(ray(0.0, cy), centre)
-    angle_min = -_ray_angle(centre, ray(width - 1.0, cy))
+    center = ray(cx, cy)
+    angle_max = _ray_angle(ray(0.0, cy), center)
+    angle_min = -_ray_angle(center, ray(width - 1.0, cy))
     # The message fields are float32: the index formula uses the stored values.
     amin32 = float(np.float32(angle_min))
     amax32 = float(np.float32(angle_max))

@@ -263,7 +263,7 @@ def _fit_line(seg: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return mean + t[0] * u, mean + t[-1] * u, dev
 
 
-def _centre_line(
+def _center_line(
     obstacles: np.ndarray, seg: np.ndarray, probe_cells: float, rounds: int = 3
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """The passage axis through a run of points (M, 2): fit a line, move every point along
@@ -298,7 +298,7 @@ def find_passages(
     """The runs of consecutive narrow points; straight when every point lies within
     ``tolerance`` [cells] of the least-squares line through them (the passage's axis, from
     ``start`` to ``end``: the first and last points' projections on it). With
-    ``obstacles``, each run is first centred (:func:`_centre_line`): a path crossing a door
+    ``obstacles``, each run is first centred (:func:`_center_line`): a path crossing a door
     at a slant still gets the door's own centre line."""
     out: list[Passage] = []
     narrow = np.asarray(refined.narrow, bool)
@@ -313,7 +313,7 @@ def find_passages(
             j += 1
         seg = refined.points[i : j + 1]
         if obstacles is not None and len(seg) > 1:
-            a, b, dev = _centre_line(np.asarray(obstacles, bool), seg, probe_cells)
+            a, b, dev = _center_line(np.asarray(obstacles, bool), seg, probe_cells)
         else:
             a, b, dev = _fit_line(seg)
         gap = float(refined.gap[i : j + 1].min())

@@ -9,7 +9,7 @@ Beam rules (gmapping as the course ran it):
 - Beams shorter than ``range_min`` are ignored.
 - Finite beams up to ``usable_range`` clear the cells they cross and mark their endpoint
   cell occupied; the endpoint cell is never cleared by the same scan. The endpoint cell is
-  the first one along the beam whose centre lies behind the face (``centre_rule``, the
+  the first one along the beam whose centre lies behind the face (``center_rule``, the
   normal from the range slope), else the cell ``hit_push`` (half a cell) inside the obstacle
   along the normal, or along the beam at edges (``_endpoint_kernel``); grazing returns on
   smooth surfaces add less than ``l_occ``.
@@ -33,7 +33,7 @@ import numpy as np
 
 from tb_explore.config import MapperConfig
 from tb_explore.core import announce_kernel_compile
-from tb_explore.core._endpoint_kernel import cell_max_weights, centre_push, push_and_weight
+from tb_explore.core._endpoint_kernel import cell_max_weights, center_push, push_and_weight
 from tb_explore.core.geometry import to_world_array
 from tb_explore.msgs import Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
 
@@ -246,10 +246,10 @@ class OccupancyMapper:
         # thicken every wall): pushed ``hit_push`` deeper along the surface normal, or,
         # with the centre rule, in the first cell along the beam whose centre is behind it.
         push, weight, tan_signed = self._push_and_weight(ranges, float(scan.angle_increment))
-        if cfg.centre_rule:
+        if cfg.center_rule:
             sign = 1.0 if scan.angle_increment > 0 else -1.0
-            walk = cfg.centre_walk / res  # [cells]
-            centre_push(ranges, tan_signed, dx, dy, sign, sx, sy, res, walk, push)
+            walk = cfg.center_walk / res  # [cells]
+            center_push(ranges, tan_signed, dx, dy, sign, sx, sy, res, walk, push)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
         # Sensor farther than every beam from each border: no beam leaves the map and
         # clipping would be the identity (the margin covers rounding).

@@ -106,7 +106,7 @@ def _read(path: str) -> RobotGeometry:
     sphere, _ = _only_shape(urdf, wheel_links[0], "sphere")
     cyl, cyl_origin = _only_shape(urdf, BASE_LINK, "cylinder")
     base_tf = tf(BASE_LINK)
-    cyl_centre_z = float((base_tf @ cyl_origin)[2, 3])
+    cyl_center_z = float((base_tf @ cyl_origin)[2, 3])
     cam = tf(CAMERA_FRAME)
     yaw, pitch = _yaw_pitch(cam[:3, :3])
     mass = sum(link.inertial.mass for link in urdf.robot.links if link.inertial is not None)
@@ -127,8 +127,8 @@ def _read(path: str) -> RobotGeometry:
         camera_pitch=pitch,
         base_radius=float(cyl.radius),
         base_link_height=float(base_tf[2, 3]),
-        base_z_min=cyl_centre_z - float(cyl.length) / 2,
-        base_z_max=cyl_centre_z + float(cyl.length) / 2,
+        base_z_min=cyl_center_z - float(cyl.length) / 2,
+        base_z_max=cyl_center_z + float(cyl.length) / 2,
         total_mass=float(mass),
     )
 
@@ -162,10 +162,10 @@ def _shape_extent(geom, tf: np.ndarray) -> tuple[float, float, float] | None:
     """(largest horizontal distance from the base axis, lowest z, highest z) [m] of a
     collision shape placed by ``tf`` in base_footprint; None for shapes not handled."""
     axis = tf[:3, 2]
-    centre = tf[:3, 3]
+    center = tf[:3, 3]
     if geom.cylinder is not None and abs(float(axis[2])) > 1.0 - 1e-9:  # upright cylinder
         r, half = float(geom.cylinder.radius), float(geom.cylinder.length) / 2.0
-        return float(np.hypot(centre[0], centre[1])) + r, centre[2] - half, centre[2] + half
+        return float(np.hypot(center[0], center[1])) + r, center[2] - half, center[2] + half
     if geom.box is not None:
         half = np.asarray(geom.box.size, dtype=float) / 2.0
     elif geom.cylinder is not None:
@@ -176,7 +176,7 @@ def _shape_extent(geom, tf: np.ndarray) -> tuple[float, float, float] | None:
     else:
         return None
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
-    pts = (signs * half) @ tf[:3, :3].T + centre
+    pts = (signs * half) @ tf[:3, :3].T + center
     return float(np.hypot(pts[:, 0], pts[:, 1]).max()), pts[:, 2].min(), pts[:, 2].max()
 
 

@@ -495,7 +495,7 @@ class Simulation:
         if pts:
             pos, orn = self._footprint()
             _, inv_orn = p.invertTransform((0.0, 0.0, 0.0), orn)
-            centre = math.radians(bcfg.center_half_angle_deg)
+            center = math.radians(bcfg.center_half_angle_deg)
             side = math.radians(bcfg.side_max_angle_deg)
             base_z = pos[2] + self.robot.base_link_height  # [m] world z of base_link
             band_lo, band_hi = base_z + bcfg.z_min, base_z + bcfg.z_max
@@ -510,11 +510,11 @@ class Simulation:
                 if math.hypot(d[0], d[1]) < 0.5:
                     continue  # pushed from above or below: not a bumper
                 angle = wrap_angle_lower(math.atan2(d[1], d[0]))
-                if -centre <= angle <= centre:
+                if -center <= angle <= center:
                     which = Bumper.CENTER
-                elif centre < angle <= side:
+                elif center < angle <= side:
                     which = Bumper.LEFT
-                elif -side <= angle < -centre:
+                elif -side <= angle < -center:
                     which = Bumper.RIGHT
                 else:
                     continue  # behind the robot: no bumper there

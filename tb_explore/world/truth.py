@@ -237,10 +237,10 @@ _BOX_EDGES = np.array(
 def _shape_footprint(geom: Geometry, lo: float, hi: float) -> tuple[Footprint | None, float, float]:
     """(footprint in the band or None, bottom_z, top_z) of a box / cylinder / sphere."""
     mat = geom.pose.matrix()
-    rot, centre = mat[:3, :3], mat[:3, 3]
+    rot, center = mat[:3, :3], mat[:3, 3]
     if geom.kind == "box":
         half = np.asarray(geom.size[:3], float) / 2.0
-        verts = centre + (_BOX_SIGNS * half) @ rot.T
+        verts = center + (_BOX_SIGNS * half) @ rot.T
         bottom, top = float(verts[:, 2].min()), float(verts[:, 2].max())
         if not (top > lo and bottom < hi):
             return None, bottom, top
@@ -251,18 +251,18 @@ def _shape_footprint(geom: Geometry, lo: float, hi: float) -> tuple[Footprint | 
         axis = rot[:, 2]
         az = min(1.0, abs(float(axis[2])))
         reach = az * length / 2.0 + radius * math.sqrt(max(0.0, 1.0 - az * az))
-        bottom, top = float(centre[2] - reach), float(centre[2] + reach)
+        bottom, top = float(center[2] - reach), float(center[2] + reach)
         if not (top > lo and bottom < hi):
             return None, bottom, top
         if az > 1.0 - 1e-9:
-            return Footprint("disc", centre[None, :2].copy(), radius, bottom, top), bottom, top
+            return Footprint("disc", center[None, :2].copy(), radius, bottom, top), bottom, top
         n = _CYL_SIDES
         ang = 2.0 * math.pi * np.arange(n) / n
         r_out = radius / math.cos(math.pi / n)
         ring = np.stack([np.cos(ang), np.sin(ang), np.zeros(n)], axis=1) * r_out
         ends = [np.array([0.0, 0.0, -length / 2.0]), np.array([0.0, 0.0, length / 2.0])]
         local = np.concatenate([ring + ends[0], ring + ends[1]], axis=0)
-        verts = centre + local @ rot.T
+        verts = center + local @ rot.T
         idx = np.arange(n)
         edges = np.concatenate(
             [
@@ -275,12 +275,12 @@ def _shape_footprint(geom: Geometry, lo: float, hi: float) -> tuple[Footprint | 
         return Footprint("polygon", _hull(pts), 0.0, bottom, top), bottom, top
     if geom.kind == "sphere":
         radius = float(geom.size[0])
-        bottom, top = float(centre[2] - radius), float(centre[2] + radius)
+        bottom, top = float(center[2] - radius), float(center[2] + radius)
         if not (top > lo and bottom < hi):
             return None, bottom, top
-        dz = max(0.0, lo - centre[2], centre[2] - hi)
+        dz = max(0.0, lo - center[2], center[2] - hi)
         r_eff = math.sqrt(max(0.0, radius * radius - dz * dz))
-        return Footprint("disc", centre[None, :2].copy(), r_eff, bottom, top), bottom, top
+        return Footprint("disc", center[None, :2].copy(), r_eff, bottom, top), bottom, top
     return None, math.nan, math.nan
 
 
@@ -304,7 +304,7 @@ def _rasterise(fp: Footprint, mask: np.ndarray, origin: tuple[float, float], res
     if fp.kind == "disc":
         samples = fp.points if fp.radius < res else np.empty((0, 2))
     else:
-        samples = _centre_line(fp.points, res)
+        samples = _center_line(fp.points, res)
     if len(samples):
         rows, cols = _cells_of(samples, origin, res, mask.shape)
         mask[rows, cols] = True
@@ -320,7 +320,7 @@ def _cells_of(
     return rows[ok], cols[ok]
 
 
-def _centres_of(
+def _centers_of(
     rows: np.ndarray, cols: np.ndarray, origin: tuple[float, float], res: float
 ) -> np.ndarray:
     """World (x, y) [m] (N, 2) of the centres of cells (rows, cols)."""
@@ -360,7 +360,7 @@ def _thin_partners(
             return none
         line, steps = fp.points, _ALL_NEIGHBOURS
     else:
-        line = _centre_line(fp.points, res)
+        line = _center_line(fp.points, res)
         if len(line) == 0 or len(fp.points) < 3:
             return none
         minor = _axes(fp.points)[2]  # unit vector across the shape
@@ -370,8 +370,8 @@ def _thin_partners(
     rows, cols = _cells_of(line, origin, res, shape)
     cells = np.unique(rows * w + cols)
     rows, cols = cells // w, cells % w
-    centre = _centres_of(rows, cols, origin, res)
-    keep = ~_inside(fp, centre)
+    center = _centers_of(rows, cols, origin, res)
+    keep = ~_inside(fp, center)
     rows, cols = rows[keep], cols[keep]
     offsets = np.linspace(-_TOUCH, res + _TOUCH, _OVERLAP_SAMPLES)  # [m] from a cell corner
     ox, oy = np.meshgrid(offsets, offsets)
@@ -391,18 +391,18 @@ def _thin_partners(
 def _axes(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(centre, major, minor) of a polygon's vertices: their mean and the unit vectors along
     and across the shape (principal axes)."""
-    centre = poly.mean(axis=0)
-    rel = poly - centre
+    center = poly.mean(axis=0)
+    rel = poly - center
     evecs = np.linalg.eigh(rel.T @ rel)[1]
-    return centre, evecs[:, 1], evecs[:, 0]
+    return center, evecs[:, 1], evecs[:, 0]
 
 
-def _centre_line(poly: np.ndarray, res: float) -> np.ndarray:
+def _center_line(poly: np.ndarray, res: float) -> np.ndarray:
     """Sample points along the long axis of a polygon narrower than two cells (else none)."""
     if len(poly) == 1:
         return poly.copy()
-    centre, major, minor = _axes(poly)
-    rel = poly - centre
+    center, major, minor = _axes(poly)
+    rel = poly - center
     t = rel @ major
     width = float(np.ptp(rel @ minor))
     if width >= 2.0 * res:
@@ -413,10 +413,10 @@ def _centre_line(poly: np.ndarray, res: float) -> np.ndarray:
     if hi < lo:
         lo = hi = 0.5 * (lo + hi)
     n = max(2, int(math.ceil((hi - lo) / (res / 4.0))) + 1)
-    line = centre + np.linspace(lo, hi, n)[:, None] * major
+    line = center + np.linspace(lo, hi, n)[:, None] * major
     if len(poly) >= 3:
         line = line[_inside_convex(poly, line, tol=1e-7)]
-    return line if len(line) else centre[None, :]
+    return line if len(line) else center[None, :]
 
 
 # --------------------------------------------------------------------------- public
@@ -509,10 +509,10 @@ def _obstacle_partners(
     out = np.unique(np.concatenate(pairs), axis=0)
     w = shape[1]
     rows, cols = out[:, 0] // w, out[:, 0] % w
-    centre = _centres_of(rows, cols, origin, res)
+    center = _centers_of(rows, cols, origin, res)
     inside = np.zeros(len(out), dtype=bool)
     for fp in fps:
-        inside |= _inside(fp, centre)
+        inside |= _inside(fp, center)
     return out[~inside]
 
 
