@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -60,7 +61,15 @@ def main(argv: Sequence[str]) -> int:
             rows = run_sweep(
                 sweep, out_dir, args.workers, args.backend, args.address, progress=not args.quiet
             )
-            report = write_report(out_dir, rows, sweep.columns)
+            report = write_report(
+                out_dir,
+                rows,
+                sweep.columns,
+                targets=sweep.targets,
+                report_file=Path(sweep.report_file) if sweep.report_file else None,
+                title=sweep.title,
+                command="python -m tb_explore " + shlex.join(["sweep", *argv]),
+            )
     except OutputError as exc:
         sys.stderr.write(f"{PROG} sweep: error: {exc}\n")
         return 1

@@ -13,7 +13,15 @@ params:                       # dotted config keys -> lists of values, swept as 
 strategy_params:              # the strategy's own parameters (ctx.params), a grid too
   gain: [0.5, 1.0]
 record: true                  # every run also writes a ROS 2 bag, run.mcap (record extra)
+starts: {yaw_step: 25}        # [deg] seed k starts turned by k x 25 deg from the world's start
+targets: {strategy: frontier, min_coverage_300s: 0.95, beats: random-walk}  # see targets.py
+report:                       # optional: where report.md goes and its title
+  file: comparison.md         # relative to the sweep file (default OUT/report.md)
+  title: "Strategy comparison"
 ```
+
+The frontier strategy is deterministic for a given start, so its seeds repeat one run unless
+``starts`` turns them apart; a run whose turn is 0 (seed 0) starts from the world's pose.
 
 Reading (``parse_sweep``) checks everything and has no side effects; expanding
 (``expand_sweep``) writes generated worlds under the output folder and fixes each run's
@@ -29,6 +37,7 @@ import difflib
 import hashlib
 import itertools
 import json
+import math
 import os
 import re
 from dataclasses import asdict, dataclass, field
@@ -37,6 +46,8 @@ from typing import Any
 
 from tb_explore.config import _read_yaml_file, _short, config_to_dict, load_config, with_overrides
 from tb_explore.errors import ConfigError, StrategyError, TbExploreError
+from tb_explore.msgs import Pose2D
+from tb_explore.sweep.targets import Targets, parse_targets
 from tb_explore.trial.job import JobSpec, check_seed
 from tb_explore.trial.registry import (
     is_file_spec,
@@ -54,7 +65,12 @@ SWEEP_KEYS = (
     "strategy_params",
     "config",
     "record",
+    "starts",
+    "targets",
+    "report",
 )
+START_KEYS = ("yaw_step",)
+REPORT_KEYS = ("file", "title")
 MAX_GENERATED_WORLDS = 1000  # worlds one sweep may generate (all generate: entries together)
 MAX_RUNS = 100_000  # runs one sweep may expand to
 MAX_WORLD_TEXT = 20_000_000  # [bytes] world files up to this size travel with each Ray task
@@ -109,6 +125,10 @@ class SweepPlan:
     strategy_param_keys: tuple[str, ...]
     sources: dict[str, StrategySource] = field(default_factory=dict)
     record: bool = False  # every run also writes run.mcap
+    yaw_step: float = 0.0  # [deg] seed k starts turned by k x this from the world's start
+    targets: Targets | None = None
+    report_file: str | None = None  # absolute path of the report (None: OUT/report.md)
+    title: str | None = None  # the report's heading
 
     @property
     def world_count(self) -> int:
@@ -127,6 +147,9 @@ class Sweep:
     param_keys: tuple[str, ...]
     source: Path
     strategy_param_keys: tuple[str, ...] = ()
+    targets: Targets | None = None
+    report_file: str | None = None  # absolute path of the report (None: OUT/report.md)
+    title: str | None = None  # the report's heading
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -223,6 +246,64 @@ def _grid(path: Path, key: str, value: Any, prefix: str) -> tuple[tuple[str, ...
     return keys, [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*grids)]
 
 
+def _check_starts(path: Path, value: Any) -> float:
+    """The ``starts`` mapping's yaw step [deg] (0 without one)."""
+    if value is None:
+        return 0.0
+    if not isinstance(value, dict):
+        raise _err(path, "'starts' must be a mapping (" + ", ".join(START_KEYS) + ")")
+    for key in value:
+        if key not in START_KEYS:
+            raise _err(path, f"unknown 'starts' key '{key}' (" + ", ".join(START_KEYS) + ")")
+    step = value.get("yaw_step", 0.0)
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not abs(step) < 1e6:
+        raise _err(path, f"'starts.yaw_step' must be a number of degrees, got {step!r}")
+    return step
+
+
+def _check_report(path: Path, value: Any) -> tuple[str | None, str | None]:
+    """The ``report`` mapping: the report's absolute path (from the sweep file's folder) and
+    its title, each None when not given."""
+    if value is None:
+        return None, None
+    if not isinstance(value, dict):
+        raise _err(path, "'report' must be a mapping (" + ", ".join(REPORT_KEYS) + ")")
+    for key, item in value.items():
+        if key not in REPORT_KEYS:
+            raise _err(path, f"unknown 'report' key '{key}' (" + ", ".join(REPORT_KEYS) + ")")
+        if not isinstance(item, str) or not item.strip():
+            raise _err(path, f"'report.{key}' must be a non-empty string, got {item!r}")
+    file = value.get("file")
+    if file is not None:
+        if not file.endswith(".md"):
+            raise _err(path, f"'report.file' must name a .md file, got {file!r}")
+        file = str((path.parent / file).resolve())
+    return file, value.get("title")
+
+
+def start_of(
+    world_start: Pose2D | None, seed: int, yaw_step: float
+) -> tuple[float, float, float] | None:
+    """Seed ``seed``'s start: the world's start pose (None: the origin) turned by seed x
+    ``yaw_step`` [deg]; None (the world's own start) when the turn is 0."""
+    offset = math.radians(seed * yaw_step)  # [rad]
+    if not offset:
+        return None
+    s0 = world_start or Pose2D()
+    return (s0.x, s0.y, s0.theta + offset)
+
+
+def _world_start(world: str) -> Pose2D | None:
+    """The start pose a world file names (None: none, or the world cannot be loaded, which
+    the run itself then reports)."""
+    from tb_explore.world.sdf import load_world
+
+    try:
+        return load_world(world).start
+    except TbExploreError:
+        return None
+
+
 def parse_sweep(path: Path) -> SweepPlan:
     """Read and check a sweep file without writing anything (one-line ConfigError)."""
     data = _read_yaml_file(path, "sweep file")
@@ -272,7 +353,14 @@ def parse_sweep(path: Path) -> SweepPlan:
     record = data.get("record", False)
     if not isinstance(record, bool):
         raise _err(path, f"'record' must be true or false, got {record!r}")
+    yaw_step = _check_starts(path, data.get("starts"))
+    targets = parse_targets(data.get("targets"), lambda message: _err(path, message))
+    report_file, title = _check_report(path, data.get("report"))
     plan = SweepPlan(
+        yaw_step=yaw_step,
+        targets=targets,
+        report_file=report_file,
+        title=title,
         record=record,
         source=path,
         world_entries=tuple(worlds),
@@ -391,11 +479,14 @@ def expand_sweep(plan: SweepPlan, out_dir: Path) -> Sweep:
     worlds = _generate(plan, out_dir)
     world_ids = {w: _world_identity(w) for w in dict.fromkeys(worlds)}
     configs: dict[str, dict[str, Any]] = {}
+    world_starts: dict[str, Pose2D | None] = {}
     runs = []
     for world, strategy, seed, combo, scombo in itertools.product(
         worlds, plan.strategies, plan.seeds, plan.combos, plan.strategy_combos
     ):
         label = Path(world).stem if world.endswith((".sdf", ".world")) else world
+        if plan.yaw_step and world not in world_starts:
+            world_starts[world] = _world_start(world)
         tag = strategy_tag(strategy, path.parent)
         run_id = _safe(f"{label}__{tag}__seed{seed}{_param_tag(combo, scombo)}")
         job = JobSpec(
@@ -403,6 +494,7 @@ def expand_sweep(plan: SweepPlan, out_dir: Path) -> Sweep:
             strategy=strategy,
             seed=seed,
             time_limit=plan.time_limit,
+            start=start_of(world_starts[world], seed, plan.yaw_step) if plan.yaw_step else None,
             config_file=plan.config_file,
             params=combo,
             strategy_params=scombo,
@@ -422,7 +514,15 @@ def expand_sweep(plan: SweepPlan, out_dir: Path) -> Sweep:
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)
         raise _err(path, f"two runs would share the folder '{dup}' (a world listed twice?)")
-    return Sweep(tuple(runs), plan.param_keys, path, plan.strategy_param_keys)
+    return Sweep(
+        tuple(runs),
+        plan.param_keys,
+        path,
+        plan.strategy_param_keys,
+        targets=plan.targets,
+        report_file=plan.report_file,
+        title=plan.title,
+    )
 
 
 def load_sweep(path: Path, out_dir: Path) -> Sweep:
