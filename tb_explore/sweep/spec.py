@@ -44,7 +44,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tb_explore.config import _read_yaml_file, _short, config_to_dict, load_config, with_overrides
+from tb_explore.config import (
+    config_to_dict,
+    load_config,
+    read_yaml_file,
+    shorten,
+    with_overrides,
+)
 from tb_explore.errors import ConfigError, StrategyError, TbExploreError
 from tb_explore.msgs import Pose2D
 from tb_explore.sweep.targets import Targets, parse_targets
@@ -158,7 +164,7 @@ class Sweep:
 
 
 def _err(path: Path, message: str) -> ConfigError:
-    return ConfigError(_short(f"sweep file '{path}': {message}"))
+    return ConfigError(shorten(f"sweep file '{path}': {message}"))
 
 
 def _list_of(path: Path, key: str, value: Any, kind: type) -> list[Any]:
@@ -306,7 +312,7 @@ def _world_start(world: str) -> Pose2D | None:
 
 def parse_sweep(path: Path) -> SweepPlan:
     """Read and check a sweep file without writing anything (one-line ConfigError)."""
-    data = _read_yaml_file(path, "sweep file")
+    data = read_yaml_file(path, "sweep file")
     if not isinstance(data, dict):
         raise _err(path, "expected a mapping with keys " + ", ".join(SWEEP_KEYS))
     for key in data:
