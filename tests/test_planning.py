@@ -12,7 +12,6 @@ from tb_explore.core.planning import (
     astar,
     costmap,
     distance_transform,
-    inflate,
     line_of_sight,
     path_cost,
     path_length,
@@ -45,19 +44,6 @@ def dijkstra(passable: np.ndarray, start: tuple[int, int], cut: bool = True) -> 
                         dist[rr, cc] = nd
                         heapq.heappush(heap, (nd, (rr, cc)))
     return dist
-
-
-def test_inflate_disc() -> None:
-    """One obstacle cell inflates to the disc of integer offsets within the radius."""
-    occ = np.zeros((11, 11), bool)
-    occ[5, 5] = True
-    out = inflate(occ, 2.5)
-    rr, cc = np.mgrid[0:11, 0:11]
-    assert (out == ((rr - 5) ** 2 + (cc - 5) ** 2 <= 6.25)).all()
-    assert (inflate(occ, 0.0) == occ).all()
-    edge = np.zeros((5, 5), bool)
-    edge[0, 0] = True
-    assert inflate(edge, 1.0).sum() == 3  # clipped at the border
 
 
 def test_distance_transform_exact_within_cap() -> None:

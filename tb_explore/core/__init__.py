@@ -2,7 +2,7 @@
 
 Dependencies: numpy, numba (the compiled kernels, ``_*_kernel*.py``, each checked against the
 numpy formulation it reproduces) and PyYAML (map_server files). The core never imports
-pybullet, matplotlib or the sim, viz and run layers (``tests/test_layering.py``).
+pybullet, matplotlib or the sim, viz and trial layers (``tests/test_layering.py``).
 
 numba compiles the kernels on their first call and keeps them in its cache (``__pycache__``
 beside the sources, or ``NUMBA_CACHE_DIR``): the first run after an install or an upgrade

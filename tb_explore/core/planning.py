@@ -1,4 +1,4 @@
-"""Grid path planning: inflation, distance transform, costmap, wavefront, A*, smoothing.
+"""Grid path planning: distance transform, costmap, wavefront, A*, smoothing.
 
 All grids are indexed ``[row, col]`` (row = y index); distances are in cells unless a
 name says otherwise. Costs are per cell entered (>= 1, ``inf`` = blocked); a move costs
@@ -25,44 +25,7 @@ SQRT2 = math.sqrt(2.0)
 Cell = tuple[int, int]
 
 
-# --------------------------------------------------------------------------- morphology
-def _dilate_rows(mask: np.ndarray, half: int) -> np.ndarray:
-    """Each row's mask dilated by ``half`` cells left and right (running-sum window)."""
-    if half <= 0:
-        return mask.copy()
-    h, w = mask.shape
-    cs = np.zeros((h, w + 1), np.int32)
-    np.cumsum(mask, axis=1, out=cs[:, 1:])
-    lo = np.clip(np.arange(w) - half, 0, w)
-    hi = np.clip(np.arange(w) + half + 1, 0, w)
-    return (cs[:, hi] - cs[:, lo]) > 0
-
-
-def inflate(occupied: np.ndarray, radius_cells: float) -> np.ndarray:
-    """Dilate ``occupied`` by a disc: True where a True cell lies within radius_cells.
-
-    Cell centres at distance <= radius_cells count (a disc of integer offsets).
-    """
-    occ = np.asarray(occupied, bool)
-    if radius_cells < 0:
-        return np.zeros_like(occ)
-    r = int(math.floor(radius_cells))
-    out = np.zeros_like(occ)
-    h = occ.shape[0]
-    rows_cache: dict[int, np.ndarray] = {}
-    for dy in range(-r, r + 1):
-        half = int(math.floor(math.sqrt(max(radius_cells**2 - dy * dy, 0.0)) + 1e-9))
-        if half not in rows_cache:
-            rows_cache[half] = _dilate_rows(occ, half)
-        rows = rows_cache[half]
-        # out[y] |= rows[y + dy]
-        if dy >= 0:
-            out[: h - dy] |= rows[dy:]
-        else:
-            out[-dy:] |= rows[: h + dy]
-    return out
-
-
+# --------------------------------------------------------------------------- distances
 def distance_transform(obstacles: np.ndarray, max_dist: float | None = None) -> np.ndarray:
     """Euclidean distance [cells] from each cell centre to the nearest obstacle cell centre.
 

@@ -87,11 +87,6 @@ def _nth(n: int, period: tuple[int, int]) -> int:
     return -((-n * period[0]) // period[1])
 
 
-def _yaw_of(quat: tuple[float, float, float, float]) -> float:
-    """Heading [rad] of a frame's x axis projected on the floor (quat: PyBullet's x, y, z, w)."""
-    return Quaternion(*quat).yaw
-
-
 class Simulation:
     """One simulated TurtleBot 2 in one world, on its own PyBullet client.
 
@@ -395,7 +390,7 @@ class Simulation:
     def true_pose(self) -> Pose2D:
         """Ground-truth planar pose of base_footprint (not the centre of mass)."""
         pos, orn = self._footprint()
-        return Pose2D(float(pos[0]), float(pos[1]), _yaw_of(orn))
+        return Pose2D(float(pos[0]), float(pos[1]), Quaternion(*orn).yaw)
 
     def true_twist(self) -> tuple[float, float]:
         """Ground truth (forward speed of base_footprint [m/s], yaw rate [rad/s])."""
@@ -406,7 +401,7 @@ class Simulation:
         ax, ay, az = pos[0] - com[0], pos[1] - com[1], pos[2] - com[2]  # [m] CoM -> footprint
         vx = lin[0] + (ang[1] * az - ang[2] * ay)  # lin + ang x arm, as np.cross does it
         vy = lin[1] + (ang[2] * ax - ang[0] * az)
-        yaw = _yaw_of(orn)
+        yaw = Quaternion(*orn).yaw
         return float(vx * math.cos(yaw) + vy * math.sin(yaw)), float(ang[2])
 
     def take_touched(self) -> bool:
@@ -425,7 +420,7 @@ class Simulation:
         ql, qr, _, _ = self._read_encoders()
         self._enc = (ql, qr)
         _, orn = self._footprint()
-        self._gyro_yaw = _yaw_of(orn)
+        self._gyro_yaw = Quaternion(*orn).yaw
         self._odom_xy = [0.0, 0.0]
         self._odom_theta = 0.0
         self._odom_v = 0.0
@@ -441,7 +436,7 @@ class Simulation:
             _, orn = self._footprint()
         else:  # the CoM frame is parallel to base_footprint: one call fewer
             _, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self._client)
-        yaw = _yaw_of(orn)
+        yaw = Quaternion(*orn).yaw
         dtheta = wrap_angle_lower(yaw - self._gyro_yaw)
         self._gyro_yaw = yaw
         mid = self._odom_theta + dtheta / 2.0
@@ -560,7 +555,7 @@ class Simulation:
         TurtleBot rests on both casters, level.
         """
         pos, orn = self._footprint()
-        level = mount_rotation(_yaw_of(orn), 0.0)  # the base's heading only
+        level = mount_rotation(Quaternion(*orn).yaw, 0.0)  # the base's heading only
         return np.asarray(pos) + level @ self._cam_pos, level @ self._cam_rot
 
     def render_depth(self, full: bool = False) -> DepthImage:
