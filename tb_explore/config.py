@@ -20,6 +20,7 @@ from typing import Any
 import yaml
 
 from tb_explore.errors import ConfigError
+from tb_explore.msgs import CameraInfo
 
 
 @dataclass(frozen=True)
@@ -79,16 +80,19 @@ class SimConfig:
     solver_residual: float = 1e-7  # solver stops early below this residual (PyBullet default)
 
 
+_KINECT = CameraInfo()  # the Kinect's pinhole figures, declared once in msgs.CameraInfo
+
+
 @dataclass(frozen=True)
 class CameraConfig:
     """Kinect depth camera (gazebo_ros_openni_kinect figures)."""
 
-    width: int = 640  # [px]
-    height: int = 480  # [px]
-    fx: float = 554.2563  # [px]
-    fy: float = 554.2563  # [px]
-    cx: float = 320.5  # [px]
-    cy: float = 240.5  # [px]
+    width: int = _KINECT.width  # [px]
+    height: int = _KINECT.height  # [px]
+    fx: float = _KINECT.fx  # [px]
+    fy: float = _KINECT.fy  # [px]
+    cx: float = _KINECT.cx  # [px]
+    cy: float = _KINECT.cy  # [px]
     clip_near: float = 0.05  # [m] render near plane
     clip_far: float = 8.0  # [m] render far plane
     min_depth: float = 0.4  # [m] published depth is NaN at or below this
