@@ -29,8 +29,7 @@ importing core, msgs and control really puts in ``sys.modules``.
    ``a/__init__`` before ``a.b`` by design), only imports written in the source.
 
 6. A private module or name (leading underscore) is imported only inside the subpackage that
-   owns it (``tb_explore.x`` and below); the imports of that kind that exist are listed in
-   ``KNOWN_PRIVATE_IMPORTS`` to be mended, and no new one may appear.
+   owns it (``tb_explore.x`` and below).
 
 Each rule is shown failing on a planted violation in a synthetic package (``tmp_path``).
 """
@@ -305,14 +304,6 @@ def private_imports(graph: dict[str, list[Import]], package: str = PACKAGE) -> l
     return sorted(out)
 
 
-# Imports of another subpackage's private names that exist now: each should become public or
-# move. The test fails on any import not listed here (a list entry that is gone is fine).
-KNOWN_PRIVATE_IMPORTS = {
-    "tb_explore.sweep.spec imports private tb_explore.config._read_yaml_file",
-    "tb_explore.sweep.spec imports private tb_explore.config._short",
-}
-
-
 # --------------------------------------------------------------------------- the package
 @pytest.fixture(scope="module")
 def graph() -> dict[str, list[Import]]:
@@ -358,14 +349,9 @@ def test_importing_core_msgs_control_loads_no_sim_viz_or_their_libraries(graph):
     assert out.stdout.strip() == "[]"
 
 
-def test_no_new_imports_of_private_names_across_subpackages(graph):
-    """Rule 6: nothing imports another subpackage's private (underscore) modules or names,
-    beyond the known ones listed to be mended."""
-    found = {
-        line.split(":", 1)[0] + " imports" + line.split(" imports", 1)[1]
-        for line in private_imports(graph)
-    }
-    assert sorted(found - KNOWN_PRIVATE_IMPORTS) == []
+def test_no_imports_of_private_names_across_subpackages(graph):
+    """Rule 6: nothing imports another subpackage's private (underscore) modules or names."""
+    assert private_imports(graph) == []
 
 
 # --------------------------------------------------------------------------- planted
