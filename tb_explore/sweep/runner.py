@@ -13,7 +13,9 @@ row with ``status: error`` and does not stop the sweep.
 One process owns a sweep folder at a time (``sweep.lock``, held with ``flock`` and naming
 the owner's pid and host; the lock of a process that died is taken over with a warning), and
 a folder holds one sweep (``sweep.json`` names its sweep file). Ctrl-C stops every run at
-once, queued ones included, on both backends.
+once, queued ones included, on both backends. Before workers start, numba's kernels are
+compiled in the sweep's own process (``tb_explore.sweep.warmup``) when several workers of
+this machine would otherwise compile them at once.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from typing import Any
 from tb_explore.errors import ConfigError, TbExploreError
 from tb_explore.progress import SweepProgress
 from tb_explore.sweep.spec import Sweep, SweepRun
+from tb_explore.sweep.warmup import kernels_cached, warm_up_kernels
 from tb_explore.trial.job import JobOptions, JobSpec, run_job
 from tb_explore.trial.outputs import SUMMARY, OutputError
 
@@ -85,7 +88,7 @@ def _outcome_of(summary: dict[str, Any]) -> dict[str, Any]:
     return {"status": "interrupted"}
 
 
-def _materialise(task: dict[str, Any], scratch: Path) -> tuple[JobSpec, str | None]:
+def materialise(task: dict[str, Any], scratch: Path) -> tuple[JobSpec, str | None]:
     """The JobSpec to run: the strategy class built from the source the task carries, the
     world file rewritten from its text into ``scratch`` when this machine lacks it (or has
     another version). Returns the spec and the original world path when rewritten."""
@@ -135,7 +138,7 @@ def execute_run(task: dict[str, Any], out_dir: str) -> dict[str, Any]:
     scratch = Path(tempfile.mkdtemp(prefix="tb_explore_task_"))
     try:
         try:
-            spec, original_world = _materialise(task, scratch)
+            spec, original_world = materialise(task, scratch)
             options = JobOptions(record=str(out / BAG_FILE)) if task.get("record") else JobOptions()
             summary = run_job(spec, out, options)
             if original_world is not None:
@@ -613,6 +616,18 @@ def _run_ray(
 # --------------------------------------------------------------------------- the sweep
 
 
+def needs_warm_up(todo: list[SweepRun], workers: int, backend: str, address: str | None) -> bool:
+    """Whether to compile the kernels in this process before starting workers: when more
+    than one worker on this machine may compile at once (a local pool of two or more, or a
+    local Ray instance; a cluster's machines have caches of their own) and numba's cache
+    lacks a kernel."""
+    if backend == "ray":
+        concurrent = address is None and workers > 1 and len(todo) > 1
+    else:
+        concurrent = min(workers, len(todo)) > 1
+    return concurrent and not kernels_cached()
+
+
 def run_sweep(
     sweep: Sweep,
     out_dir: Path,
@@ -678,6 +693,8 @@ def _run_locked(
         write_results(results_path, rows())
 
     try:
+        if needs_warm_up(todo, workers, backend, address):
+            warm_up_kernels(todo)
         if backend == "ray":
             _run_ray(todo, runs_dir, address, workers, on_done)
         elif todo:
