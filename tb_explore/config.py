@@ -3,7 +3,8 @@
 Every constant of the simulation, the sensors, the contest rules, the mapper and the
 strategies lives here. ``load_config`` reads a YAML file whose nested keys mirror this tree
 (``limits: {max_linear: 0.2}``); an unknown key or a value of the wrong type or range raises
-``ConfigError`` naming the key and suggesting the closest valid one.
+``ConfigError`` naming the key and suggesting the closest valid one. A numeric field's range
+is declared with its default (``bounded(default, Bounds)``); without one it must be positive.
 """
 
 from __future__ import annotations
@@ -74,8 +75,7 @@ class SimConfig:
     wheel_max_force: float = 5.0  # [N*m] motor torque limit for velocity control
     bumper_stop: bool = True  # a new bumper press stops the wheels at once (at the 50 Hz
     # bumper sample), until the next command, as kobuki_safety_controller does on a real
-    # TurtleBot; without it the wheels push for up to a control tick and slip (odometry
-    # gains ~2.4 cm in a head-on hit at 0.25 m/s instead of ~0.4 cm)
+    # TurtleBot; without it the wheels push on for up to a control tick and slip
     solver_iterations: int = 50  # PyBullet constraint solver iterations
     solver_residual: float = 1e-7  # solver stops early below this residual (PyBullet default)
 
@@ -137,10 +137,8 @@ class LimitsConfig:
     linear_decel: float = 2.5  # [m/s^2] largest fall of |v| per second the smoother imposes
     angular_accel: float = 1.0  # [rad/s^2] largest rise of |w| per second
     angular_decel: float = 3.2  # [rad/s^2] largest fall of |w| per second the smoother imposes
-    # [m/s] smaller |v| outputs are sent as zero
-    linear_deadband: float = bounded(0.001, NON_NEGATIVE)
-    # [rad/s] smaller |w| outputs are sent as zero
-    angular_deadband: float = bounded(0.001, NON_NEGATIVE)
+    linear_deadband: float = bounded(0.001, NON_NEGATIVE)  # [m/s] smaller |v| is sent as 0
+    angular_deadband: float = bounded(0.001, NON_NEGATIVE)  # [rad/s] smaller |w| is sent as 0
 
 
 @dataclass(frozen=True)
@@ -155,9 +153,8 @@ class MapperConfig:
     l_bump: float = 3.0  # log-odds added where a bumper hit
     l_min: float = bounded(-4.0, NEGATIVE)  # clamp
     l_max: float = 4.0  # clamp
-    # probability above which a cell is occupied
-    occupied_threshold: float = bounded(0.65, FRACTION)
-    free_threshold: float = bounded(0.196, FRACTION)  # probability below which a cell is free
+    occupied_threshold: float = bounded(0.65, FRACTION)  # probability above which: occupied
+    free_threshold: float = bounded(0.196, FRACTION)  # probability below which: free
     bump_halfwidth: float = 0.05  # [m] a bump marks this far either side along the edge
     bump_sticky: bool = True  # beams never clear cells a bumper hit (low obstacles)
     hit_push: float = 0.025  # [m] a return's endpoint is marked this far beyond its range
@@ -192,13 +189,10 @@ class ScanMatchConfig:
     min_returns: int = 30  # matched returns (per constrained direction) a step needs
     max_residual: float = 0.12  # [m] returns farther from their paired face are ignored
     huber_residual: float = 0.03  # [m] pairs farther than this weigh this / residual
-    # a return pairs with a face cell up to this far along its normal
-    search_cells: int = bounded(2, NON_NEGATIVE)
-    # [deg] steeper returns have unreliable normals
-    max_incidence_deg: float = bounded(70.0, ACUTE_ANGLE)
+    search_cells: int = bounded(2, NON_NEGATIVE)  # [cells] faces sought this far along a normal
+    max_incidence_deg: float = bounded(70.0, ACUTE_ANGLE)  # [deg] steeper: unreliable normals
     max_range: float = 3.0  # [m] farther returns are not matched
-    # a cell's normals must agree this well (mean length)
-    min_normal_agreement: float = bounded(0.9, FRACTION)
+    min_normal_agreement: float = bounded(0.9, FRACTION)  # least mean of a cell's unit normals
     slope_span: int = 4  # [beams] baseline of the range slope, each side
 
 
@@ -215,8 +209,7 @@ class RandomWalkConfig:
     scan_chance: float = bounded(0.3, FRACTION)  # probability of a 360 deg scan after a step
     min_deflection_deg: float = bounded(50.0, FINITE)  # [deg] smallest random turn when blocked
     max_deflection_deg: float = 135.0  # [deg] largest random turn
-    # power that centres random turns towards the low end
-    deflection_weight: float = bounded(3.0, FINITE)
+    deflection_weight: float = bounded(3.0, FINITE)  # power skewing random turns to the low end
     scan_steps: int = 12  # stops in a full scan turn
     laser_window_deg: float = 10.0  # [deg] half-width of the window for the nearest range
     bumper_retreat_dist: float = 0.1  # [m]
@@ -240,8 +233,7 @@ class FrontierConfig:
     distance_weight: float = 1.0  # cost per metre of path
     gain_weight: float = 0.6  # reward per metre of frontier
     turn_weight: float = 0.3  # cost per radian of initial turn
-    # switch goals only if the new cost is below this share
-    commit_ratio: float = bounded(0.7, FRACTION)
+    commit_ratio: float = bounded(0.7, FRACTION)  # a new goal's cost must be below this share
     inflation_margin: float = 0.07  # [m] added to the robot radius in the costmap
     goal_tolerance: float = 0.25  # [m]
     no_progress_timeout: float = 20.0  # [s] a goal without progress is blacklisted
@@ -253,8 +245,7 @@ class FrontierConfig:
     unknown_cost: float = 4.0  # extra cost per unknown cell crossed by a plan
     wall_falloff: float = 0.3  # [m] beyond the margin, plans pay less the farther from walls
     # (0.3: the penalty reaches past the governor's 0.1 m/s zone, 0.3 m from the robot's
-    # edge, so plans keep to the 0.25 m/s lane where there is room; 0.2 on 2021 practice,
-    # 8 starts: 90.3-98.1% by 300 s, 0.3: 95.4-98.2%)
+    # edge, so plans keep to the 0.25 m/s lane where there is room)
     max_gain: float = 3.0  # [m] frontier length counted at most in the goal cost
     switch_margin: float = 0.3  # [m] a new goal must also beat the current one by this
     backoff_distance: float = 0.15  # [m] reverse this far after a bumper hit
@@ -285,10 +276,9 @@ class FrontierConfig:
     interior_clearance: float = 0.3  # [m] unknown cells this near obstacles are "inside" them
     interior_depth: float = 0.5  # [m] how far behind a frontier the unknown space is examined
     interior_penalty: float = 8.0  # [m] cost added to a frontier leading only inside obstacles
-    # and obstacles make at least this share of the known
+    # ... and obstacles make at least this share of the known cells around that space (0: the
+    # share is not required)
     interior_share: float = bounded(0.0, SHARE)
-    # cells around that space (0: not required; 0.5 spares shadows between free cells,
-    # but measured over 3 starts on 7 worlds it explored the 2020 world less well)
     contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
 
 
