@@ -1,9 +1,9 @@
 """Compiled (numba) body of one scan-matcher update (see ``tb_explore.core.scanmatch``).
 
 One pass over the beams picks the returns usable for matching and their points and normals,
-a second fits them to the per-cell reference, a third adds them to it. Written as plain
-loops: the numpy formulation it replaced spent ~0.5 ms per scan in a hundred small array
-calls. ``tests/test_scanmatch.py`` keeps that formulation and checks the two agree.
+a second fits them to the per-cell reference, a third adds them to it. Plain loops, not
+a hundred small array calls per scan; ``tests/test_scanmatch.py`` keeps the numpy
+formulation and checks the two agree.
 """
 
 from __future__ import annotations

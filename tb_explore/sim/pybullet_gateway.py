@@ -54,8 +54,8 @@ def _capture_fd() -> int:
 def _make_flush() -> Callable[[], None]:
     """A function flushing C stdio's stdout and stderr (all streams where they have no name).
 
-    ``fflush(NULL)`` walks and locks every open stream (about 7 us here); flushing the two
-    streams that write to descriptors 1 and 2 is all a capture needs.
+    ``fflush(NULL)`` walks and locks every open stream; flushing the two streams that write
+    to descriptors 1 and 2 is all a capture needs.
     """
     try:
         libc = ctypes.CDLL(None)
@@ -105,7 +105,7 @@ def report(text: str) -> list[str]:
     return problems
 
 
-class captured:  # noqa: N801  (used like the function it replaced: ``with captured():``)
+class captured:  # noqa: N801  (named like a function: it is used as ``with captured():``)
     """Capture fds 1 and 2 for the block (no-op when verbose, nested or off the main thread).
 
     A class rather than a generator context manager: it is entered once per ``advance``

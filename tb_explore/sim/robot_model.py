@@ -186,8 +186,8 @@ def lean_robot(urdf_path: str | None = None) -> LeanRobot | None:
     above it (plates, poles, the Kinect box): anything upright that reaches them from the
     side meets the wider base first. None when no shape qualifies.
 
-    Those shapes only add contact work to every physics step (about 16 % of a step here);
-    the inertia, the visuals and every other collision stay as they are.
+    Those shapes only add contact work to every physics step; the inertia, the visuals and
+    every other collision stay as they are.
     """
     import xml.etree.ElementTree as ET
 
