@@ -5,14 +5,15 @@ reports the real-time factor (simulated seconds per wall second) and the wall ti
 part: physics, rendering, depth to scan, sensors, mapping, planning, control, logging and
 outputs (``write_outputs`` into a temporary folder, timed apart from the run).
 
-Beside it runs the *floor*: a bare loop on the same world, URDF and settings that does only
-what the simulation must do anyway, raw ``stepSimulation`` at 240 Hz and a
-``getCameraImage`` of the 640 x 10 band at 10 Hz, replaying the run's wheel commands at the
-same physics steps (so it drives the very same trajectory and renders the very same views).
-The plain floor draws the whole scene, as before the render shortcuts; the "shortcut floor"
-draws what the run's culler draws. The bare loops advance in one-second slices interleaved
-with the run (from its progress callback), so the machine's changing load hits both alike;
-their time is taken out of the run's.
+Beside it runs the *floor*: what the simulation must do anyway, the physics steps at 240 Hz
+and the render of the 640 x 10 band at 10 Hz, timed by the simulation's own timers on a second
+simulation of the same world, URDF and settings that is given the run's applied commands tick
+by tick (so it drives the very same trajectory and renders the very same views; nothing
+maps, plans or controls there). The plain floor draws the whole scene, as without the render
+shortcuts; the "shortcut floor" draws what the run's culler draws. The floors advance in
+one-second slices interleaved with the run (from its progress callback), so the machine's
+changing load hits both alike; their time is taken out of the run's. Only the simulation's
+public methods are used.
 """
 
 from __future__ import annotations
@@ -54,66 +55,63 @@ def default_world() -> str:
 
 
 @dataclass
-class BareLoop:
-    """The floor: raw physics steps and band renders at the run's rates, nothing else."""
+class CommandLog:
+    """A run observer keeping the command applied at every control tick, in order."""
 
-    sim: Any  # a Simulation (its bodies, URDF and settings)
-    culled: bool  # render through the culler (the run's shortcuts) or the plain scene
-    step: int = 0
-    scans: int = 1  # the scan at step 0 was taken at setup, as in the run
-    next_cmd: int = 0  # index into the wheel log
-    physics: float = 0.0  # [s] wall
-    rendering: float = 0.0  # [s] wall
-    renders: int = 0
+    commands: list[Any] = field(default_factory=list)  # Twist per tick
 
-    def run_to(self, target: int, wheel_log: list[tuple[int, tuple[float, float]]]) -> None:
-        """Step to physics step ``target``, replaying the wheel commands logged by the run."""
-        from tb_explore.sim.quiet import pybullet
+    def on_tick(self, tick: Any) -> None:
+        """Keep the tick's applied command (``TickInfo.cmd``)."""
+        self.commands.append(tick.cmd)
 
+
+@dataclass
+class FloorRun:
+    """The floor: a second simulation of the same world driven by the run's applied
+    commands, tick by tick, with no mapping, planning or control. Its physics and rendering
+    times are the simulation's own timers (``Simulation.timings``), so they count the
+    stepping and the band renders only."""
+
+    sim: Any  # a Simulation
+    dt: float  # [s] control period
+    done: int = 0  # commands replayed
+    renders: int = 0  # scans rendered since the start
+
+    def run_to(self, step: int, commands: list[Any]) -> None:
+        """Replay commands until this simulation reaches physics step ``step``."""
         sim = self.sim
-        c = sim.client
-        step = pybullet.stepSimulation
-        period = sim._scan_period  # (num, den) steps between scans
-        clock = time.perf_counter
-        while self.step < target:
-            while self.next_cmd < len(wheel_log) and wheel_log[self.next_cmd][0] <= self.step:
-                sim.send_wheels(wheel_log[self.next_cmd][1])
-                self.next_cmd += 1
-            next_scan = -((-self.scans * period[0]) // period[1])
-            stop = min(target, next_scan)
-            if self.next_cmd < len(wheel_log):
-                stop = min(stop, wheel_log[self.next_cmd][0])
-            t0 = clock()
-            for _ in range(stop - self.step):
-                step(c)
-            t1 = clock()
-            self.physics += t1 - t0
-            self.step = stop
-            if stop == next_scan:
-                pos, rot = sim._camera_pose()
-                if self.culled:
-                    sim._band_buffer(pos, rot)
-                else:
-                    sim._camera.render_buffer(pos, rot)
-                self.rendering += clock() - t1
+        while sim.step_count < step and self.done < len(commands):
+            sim.apply(commands[self.done])
+            sim.advance(self.dt)
+            self.done += 1
+            if sim.sense().scan is not None:
                 self.renders += 1
-                self.scans += 1
+
+    @property
+    def physics(self) -> float:
+        """[s] wall time of the physics steps."""
+        return self.sim.timings()["physics"]
+
+    @property
+    def rendering(self) -> float:
+        """[s] wall time of the band renders (the culler's included)."""
+        return self.sim.timings()["rendering"]
 
     @property
     def total(self) -> float:
-        """[s] wall time of the bare loop."""
+        """[s] wall time of the floor."""
         return self.physics + self.rendering
 
 
 @dataclass
 class _Interleaver:
-    """Runs the bare loops up to the run's current step from its progress callback."""
+    """Runs the floors up to the run's current step from its progress callback."""
 
     full: Any
-    loops: list[BareLoop]
+    loops: list[FloorRun]
+    log: CommandLog
     paused: float = 0.0  # [s] wall time spent in here (taken out of the run's time)
     flips: int = 0
-    slices: list[tuple[float, ...]] = field(default_factory=list)  # per-slice wall times
 
     rss: list[tuple[float, float]] = field(default_factory=list)  # (sim t [s], RSS [MB])
 
@@ -125,11 +123,11 @@ class _Interleaver:
         self.paused += time.perf_counter() - t0
 
     def catch_up(self) -> None:
-        """Bring every bare loop to the run's step (alternating which goes first)."""
+        """Bring every floor to the run's step (alternating which goes first)."""
         order = self.loops if self.flips % 2 == 0 else self.loops[::-1]
         self.flips += 1
         for loop in order:
-            loop.run_to(self.full.step_count, self.full.wheel_log)
+            loop.run_to(self.full.step_count, self.log.commands)
 
 
 def current_rss_mb() -> float:
@@ -169,10 +167,13 @@ def run_bench(
     plain = Simulation(world, cfg, start=start, shortcuts=Shortcuts.none())
     cut = Simulation(world, cfg, start=start, shortcuts=shortcuts)
     try:
-        full.wheel_log = []
-        loops = [BareLoop(plain, culled=False), BareLoop(cut, culled=True)]
-        inter = _Interleaver(full, loops)
-        record = run_contest(full, world, cfg, strategy, seed, start, sim_time, progress=inter)
+        dt = 1.0 / cfg.sim.control_hz
+        loops = [FloorRun(plain, dt), FloorRun(cut, dt)]
+        log = CommandLog()
+        inter = _Interleaver(full, loops, log)
+        record = run_contest(
+            full, world, cfg, strategy, seed, start, sim_time, progress=inter, observers=[log]
+        )
         inter.catch_up()  # the last partial second (after the run: not inside its time)
         exact = plain.true_pose() == full.true_pose() == cut.true_pose()
         sim_t = full.timings()
@@ -190,7 +191,7 @@ def run_bench(
 
     lt = dict(record.timings)
     wall = record.wall_time - inter.paused
-    lt["recording"] = lt.get("recording", 0.0) - inter.paused  # the bare loops ran in there
+    lt["recording"] = lt.get("recording", 0.0) - inter.paused  # the floors ran in there
     parts = {
         "physics": sim_t["physics"],
         "rendering": sim_t["rendering"],
@@ -259,7 +260,8 @@ def format_table(res: dict[str, Any]) -> str:
     f, fs = res["floor"], res["floor_shortcuts"]
     lines += [
         "",
-        f"{'bare loop (floor)':32}{'seconds':>10}{'physics':>10}{'render':>10}{'RTF':>8}",
+        f"{'floor (physics + band renders)':32}{'seconds':>10}{'physics':>10}{'render':>10}"
+        f"{'RTF':>8}",
         f"{'plain scene':32}{f['wall_time']:>10.2f}{f['physics']:>10.2f}{f['rendering']:>10.2f}"
         f"{f['rtf']:>8.1f}",
         f"{'with the render shortcuts':32}{fs['wall_time']:>10.2f}{fs['physics']:>10.2f}"
@@ -271,7 +273,7 @@ def format_table(res: dict[str, Any]) -> str:
         f"peak RSS:                    {res['peak_rss_mb']:.0f} MB (target < 500; three clients)",
         "RSS over the run [MB]:       "
         + " ".join(f"{m:.0f}@{t:.0f}s" for t, m in res.get("rss_mb", [])),
-        f"bare loops drove the same trajectory: {res['replay_exact']}",
+        f"the floors drove the same trajectory: {res['replay_exact']}",
     ]
     if res["cull"]:
         c = res["cull"]
@@ -281,6 +283,135 @@ def format_table(res: dict[str, Any]) -> str:
             f"{c['drawn_parts'] / n:.1f} parts drawn per scan"
         )
     return "\n".join(lines)
+
+
+SENSOR_TARGET = 1.2  # acceptable tb_explore / raw ratio of the sensor bench
+SENSOR_CMD = (0.2, 0.3)  # (v [m/s], w [rad/s]) driven while stepping
+
+
+def sensor_costs(world_name: str, scans: int = 10, steps: int = 96, rounds: int = 30) -> dict:
+    """The cost of one scan and one physics step against the raw PyBullet work inside them.
+
+    "scan" is ``Simulation.scan_now`` (band render through the culler, depth image,
+    LaserScan); its raw part is the time inside the render calls (``cull_stats.raw_render``),
+    and "whole scene" the render time of a simulation without render shortcuts, what a plain
+    loop drawing every body pays. "step" is one physics step inside ``Simulation.advance``
+    (bumper and odometry sampling included, scans switched off); its raw part is the
+    simulation's own physics timer. Measurements alternate in short rounds; times are
+    medians and ratios the medians of the per-round ratios (the machine's load changes
+    between rounds). Public simulation methods only.
+    """
+    import dataclasses
+    import statistics
+
+    from tb_explore.config import Config
+    from tb_explore.msgs import Twist
+    from tb_explore.sim.culling import Shortcuts
+    from tb_explore.sim.simulation import Simulation
+    from tb_explore.world.sdf import load_world
+
+    world = load_world(world_name)
+    cfg = Config()
+    # scans off for the step measurement (only the one at t = 0)
+    no_scan = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, scan_hz=1e-6))
+    sims = [
+        Simulation(world, cfg),
+        Simulation(world, no_scan),
+        Simulation(world, cfg, shortcuts=Shortcuts.none()),  # every body drawn
+    ]
+    sim, sim_steps, whole = sims
+    ours_scan, raw_scan, whole_scan, ours_step, raw_step = [], [], [], [], []
+    n_steps = max(24, steps - steps % 24)
+    clock = time.perf_counter
+    try:
+        bodies = len(sim.built.bodies)
+        for _ in range(rounds):
+            raw0 = sim.cull_stats.raw_render if sim.cull_stats else sim.timings()["rendering"]
+            t0 = clock()
+            for _ in range(scans):
+                sim.scan_now()
+            ours_scan.append((clock() - t0) / scans)
+            raw1 = sim.cull_stats.raw_render if sim.cull_stats else sim.timings()["rendering"]
+            raw_scan.append((raw1 - raw0) / scans)
+            r0 = whole.timings()["rendering"]
+            for _ in range(scans):
+                whole.scan_now()
+            whole_scan.append((whole.timings()["rendering"] - r0) / scans)
+            p0 = sim_steps.timings()["physics"]
+            t0 = clock()
+            for _ in range(n_steps // 24):
+                sim_steps.apply(Twist.from_vw(*SENSOR_CMD))
+                sim_steps.advance(0.1)
+            ours_step.append((clock() - t0) / n_steps)
+            raw_step.append((sim_steps.timings()["physics"] - p0) / n_steps)
+    finally:
+        for s in sims:
+            s.close()
+
+    def ratio(a: list[float], b: list[float]) -> float:
+        return statistics.median(x / y for x, y in zip(a, b, strict=True) if y > 0)
+
+    res: dict[str, Any] = {
+        "world": world.name,
+        "bodies": bodies,
+        "scan_ms": 1e3 * statistics.median(ours_scan),
+        "bare_scan_ms": 1e3 * statistics.median(raw_scan),
+        "bare_whole_scene_scan_ms": 1e3 * statistics.median(whole_scan),
+        "step_us": 1e6 * statistics.median(ours_step),
+        "bare_step_us": 1e6 * statistics.median(raw_step),
+        # medians of the paired per-round ratios: robust to load changing between rounds
+        "scan_ratio": ratio(ours_scan, raw_scan),
+        "scan_ratio_vs_whole_scene": ratio(ours_scan, whole_scan),
+        "step_ratio": ratio(ours_step, raw_step),
+        "target_ratio": SENSOR_TARGET,
+    }
+    res["ok"] = (
+        res["scan_ratio_vs_whole_scene"] <= SENSOR_TARGET and res["step_ratio"] <= SENSOR_TARGET
+    )
+    return res
+
+
+def format_sensor_costs(res: dict[str, Any], rounds: int) -> str:
+    """The sensor bench's figures as a plain-text table."""
+    return "\n".join(
+        [
+            f"world {res['world']} ({res['bodies']} bodies), medians of {rounds} rounds",
+            f"{'':22}{'tb_explore':>12}{'raw':>12}{'ratio':>8}",
+            f"{'scan (640x10 + conv)':22}{res['scan_ms']:>10.3f}ms{res['bare_scan_ms']:>10.3f}ms"
+            f"{res['scan_ratio']:>8.2f}",
+            f"{'  vs whole scene':22}{res['scan_ms']:>10.3f}ms"
+            f"{res['bare_whole_scene_scan_ms']:>10.3f}ms{res['scan_ratio_vs_whole_scene']:>8.2f}",
+            f"{'physics step':22}{res['step_us']:>10.1f}us{res['bare_step_us']:>10.1f}us"
+            f"{res['step_ratio']:>8.2f}",
+            f"target: scan vs whole scene and step ratios <= {SENSOR_TARGET}: "
+            f"{'met' if res['ok'] else 'NOT met'} (the first scan ratio is the culling's own cost)",
+        ]
+    )
+
+
+def sensors_main(argv: list[str] | None = None) -> int:
+    """Entry point of ``tools/bench_sensors``; returns the exit code."""
+    from tb_explore.errors import TbExploreError
+
+    ap = argparse.ArgumentParser(
+        prog="bench_sensors", description=sensor_costs.__doc__.split("\n")[0]
+    )
+    ap.add_argument("world", nargs="?", default="practice", help="world file or bundled name")
+    ap.add_argument("--scans", type=int, default=10, help="scans per round")
+    ap.add_argument("--steps", type=int, default=96, help="physics steps per round")
+    ap.add_argument("--rounds", type=int, default=30, help="alternating measurement rounds")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON only")
+    args = ap.parse_args(argv)
+    if min(args.scans, args.steps, args.rounds) < 1:
+        print("bench_sensors: --scans, --steps and --rounds must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        res = sensor_costs(args.world, args.scans, args.steps, args.rounds)
+    except TbExploreError as exc:
+        print(f"bench_sensors: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(res, indent=2) if args.json else format_sensor_costs(res, args.rounds))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
