@@ -1,0 +1,17 @@
+"""Benchmarks and measurement tools over public package APIs.
+
+- :mod:`tb_explore.bench.trial`: ``python -m tb_explore bench``, how fast a contest trial
+  runs and where the time goes (``tools/bench``);
+- :mod:`tb_explore.bench.sensors`: one scan and one physics step against the raw work inside
+  them (``tools/bench_sensors``);
+- :mod:`tb_explore.bench.mapper_inputs`: the mapper's inputs of a run, recorded by a run
+  observer, saved, replayed and timed (``tools/bench_mapper``);
+- :mod:`tb_explore.bench.false_free`: where a run's false-free cells come from
+  (``tools/false_free_analysis``).
+"""
+
+from __future__ import annotations
+
+from tb_explore.bench.trial import default_world, format_table, main, run_bench
+
+__all__ = ["default_world", "format_table", "main", "run_bench"]
