@@ -58,23 +58,6 @@ def group_key(row: dict[str, Any], param_keys: tuple[str, ...]) -> tuple[str, ..
     return (row["strategy"], *(f"{k}={row.get(k)}" for k in param_keys))
 
 
-def resample_coverage(series: Series, grid: np.ndarray) -> np.ndarray | None:
-    """A coverage series resampled (step-wise) onto ``grid`` [s]; None when empty. After its
-    last sample the series keeps its final coverage (a run that ended explored)."""
-    if not series:
-        return None
-    t, c = np.array(series).T
-    idx = np.searchsorted(t, grid, side="right") - 1
-    out = np.where(idx >= 0, c[np.clip(idx, 0, None)], 0.0)
-    out[grid > t[-1]] = c[-1]
-    return out
-
-
-def coverage_curve(run_dir: Path, grid: np.ndarray) -> np.ndarray | None:
-    """A run's coverage.csv resampled (step-wise) onto ``grid`` [s]; None when missing."""
-    return resample_coverage(read_coverage(run_dir / "coverage.csv"), grid)
-
-
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     return lines + ["| " + " | ".join(cells) + " |" for cells in rows]
@@ -324,7 +307,7 @@ def _write_figures(
     time_limit: float,
 ) -> None:
     """The band figure (mean +/- std per group over every world) and the per-world one."""
-    from tb_explore.viz.compare_plot import save_coverage_comparison
+    from tb_explore.viz.compare_plot import resample, save_coverage_comparison
     from tb_explore.viz.sweep_plots import save_coverage_bands
 
     grid = np.linspace(0.0, max(time_limit, 1.0), 200)
@@ -332,8 +315,8 @@ def _write_figures(
     for groups in series.values():
         for group, members in groups.items():
             for s in members:
-                curve = resample_coverage(s, grid)
-                if curve is not None:
+                if s:  # before its first sample a run counts 0; after its last, its last
+                    curve = np.nan_to_num(resample(s, grid), nan=0.0)
                     stacks.setdefault(group, []).append(curve)
     curves = {
         g: (np.mean(stack, axis=0), np.std(stack, axis=0))
