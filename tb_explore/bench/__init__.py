@@ -7,7 +7,15 @@
 - :mod:`tb_explore.bench.mapper_inputs`: the mapper's inputs of a run, recorded by a run
   observer, saved, replayed and timed (``tools/bench_mapper``);
 - :mod:`tb_explore.bench.false_free`: where a run's false-free cells come from
-  (``tools/false_free_analysis``).
+  (``tools/false_free_analysis``);
+- :mod:`tb_explore.bench.sweep`: a sweep on one worker against N (``tools/bench_sweep``);
+- :mod:`tb_explore.bench.gym`: Gymnasium environment steps per second (``tools/bench_gym``);
+- :mod:`tb_explore.bench.record`: what a bag recorder and the live view cost
+  (``tools/bench_record``);
+- :mod:`tb_explore.bench.depth_scan`: the depth image and laser scan at a pose
+  (``tools/depth_to_scan``).
+
+Each module runs as ``python -m tb_explore.bench.NAME`` too (no checkout needed).
 """
 
 from __future__ import annotations

@@ -27,6 +27,7 @@ import argparse
 import csv
 import json
 import math
+import sys
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
@@ -335,3 +336,7 @@ def main(argv: list[str] | None = None) -> int:
         save_inputs(a.out / SEQ_FILE, inputs)
     print("\n".join(analyse(a.out, a.world, a.config, a.plot)))
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

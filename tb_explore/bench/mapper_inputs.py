@@ -333,3 +333,7 @@ def main(argv: list[str] | None = None) -> int:
         prof.disable()
         pstats.Stats(prof).sort_stats("tottime").print_stats(15)
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -135,3 +135,7 @@ def sensors_main(argv: list[str] | None = None) -> int:
         return 2
     print(json.dumps(res, indent=2) if args.json else format_sensor_costs(res, args.rounds))
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(sensors_main())

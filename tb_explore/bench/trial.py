@@ -314,3 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(json.dumps(res, indent=2) if args.json else format_table(res))
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
