@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from tb_explore.core.footprint import (
+    RefinedPath,
     face_reach,
     find_passages,
     footprint_costmap,
@@ -175,3 +176,37 @@ def test_costmap_keeps_margin_and_falloff():
     assert 4.0 + 1e-9 > row[6] > row[7] > 1.0  # the falloff beyond 0.273 m
     assert row[12] == 1.0  # 0.60 m: past 0.273 + 0.3
     assert row[26] == 5.0  # unknown
+
+
+def _pocket_grid() -> np.ndarray:
+    """A 0.60 m wide corridor between walls whose occupied centres lie at x = 0.125 and
+    0.725 m (faces about 0.55 m apart): the base keeps about 9.7 cm a side on its centre
+    line, more than the margin, less than the margin a cell off it."""
+    g = np.zeros((N, N), bool)
+    g[:, 2] = g[:, 14] = True
+    return g
+
+
+def test_refined_points_keep_their_order_along_a_slanted_path():
+    """A path slanting across a corridor is moved towards the centre line across its own
+    direction only: the moved points advance monotonically along the path."""
+    g = _pocket_grid()
+    rows = np.linspace(50.0, 10.0, 81)
+    cols = np.linspace(6.0, 10.0, 81)  # 4 cells sideways over 40 cells: off-centre points
+    refined = refine_path(
+        g, np.stack([rows, cols], axis=1), resolution=RES, robot_radius=RADIUS, margin=MARGIN
+    )
+    moved = np.abs(refined.points - np.stack([rows, cols], axis=1)).sum(axis=1) > 1e-9
+    assert moved.any()  # the off-centre points were narrow and moved
+    travel = np.diff(refined.points[:, 0])
+    assert (travel < 0.0).all()  # every point still lies further along (rows fall)
+
+
+def test_passage_axis_points_along_the_travel_even_for_unordered_points():
+    """A narrow run whose points came out of order still gets an axis directed the way the
+    path travels, spanning all its points."""
+    pts = np.array([[40.0, 8.0], [30.0, 8.0], [35.0, 8.0], [28.0, 8.0], [32.0, 8.0], [20.0, 8.0]])
+    gap = np.array([0.1, 0.03, 0.03, 0.03, 0.03, 0.1])
+    refined = RefinedPath(pts, gap, gap < MARGIN)
+    (passage,) = find_passages(refined, tolerance=0.25)
+    assert passage.start[0] == pytest.approx(35.0) and passage.end[0] == pytest.approx(28.0)

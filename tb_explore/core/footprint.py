@@ -198,10 +198,10 @@ def refine_path(
     """Move each narrow point of a cell path to the mid-point between the faces beside it.
 
     A point is narrow when its base would keep less than ``margin`` [m] to a face. It is
-    moved along the path's normal by up to ``probe_cells`` either way (sampled in
-    ``2 * probe_steps`` steps) to where the clearance is largest: between two faces that
-    is the mid-point, beside one face the point farthest from it. The first point (the
-    robot) stays. Gaps are measured from the base's edge to the nearest face [m].
+    moved along the normal of the given path (not of its moved neighbours, so the points
+    keep their order) by up to ``probe_cells`` either way (sampled in ``2 * probe_steps``
+    steps) to where the clearance is largest: between two faces that is the mid-point,
+    beside one face the point farthest from it. The first point (the robot) stays. Gaps are measured from the base's edge to the nearest face [m].
     """
     obs = np.asarray(obstacles, bool)
     res = float(resolution)
@@ -217,10 +217,11 @@ def refine_path(
     s = np.linspace(-probe_cells, probe_cells, 2 * probe_steps + 1)
     order = np.argsort(np.abs(s), kind="stable")  # ties go to the smallest move
     s = s[order]
+    given = pts.copy()  # normals come from the path as given, not from moved neighbours
     for i in range(1, n):
         if gap[i] >= margin:
             continue
-        a, b = pts[max(i - 1, 0)], pts[min(i + 1, n - 1)]
+        a, b = given[max(i - 1, 0)], given[min(i + 1, n - 1)]
         t = b - a
         norm = math.hypot(t[0], t[1])
         if norm < 1e-9:
@@ -247,34 +248,43 @@ class Passage:
     straight: bool  # its points lie within the tolerance of the line start-end
 
 
-def _fit_line(seg: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """The least-squares line through points (M, 2): the first and last points' projections
-    on it, and the largest distance [cells] of a point from it."""
+def _fit_line(
+    seg: np.ndarray, heading: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The least-squares line through points (M, 2), directed along ``heading`` (the
+    direction of travel; default: from the first point to the last): the smallest and the
+    largest of the points' projections on it, and the largest distance [cells] of a point
+    from it."""
     mean = seg.mean(axis=0)
     rel = seg - mean
     if len(seg) < 2 or float(np.abs(rel).max()) < 1e-12:
         return seg[0].copy(), seg[-1].copy(), 0.0
     _, _, vt = np.linalg.svd(rel, full_matrices=False)
     u = vt[0]
-    if float((seg[-1] - seg[0]) @ u) < 0.0:
+    ref = seg[-1] - seg[0] if heading is None else heading
+    if float(ref @ u) < 0.0:
         u = -u
     t = rel @ u
     dev = float(np.abs(rel @ np.array([-u[1], u[0]])).max())
-    return mean + t[0] * u, mean + t[-1] * u, dev
+    return mean + t.min() * u, mean + t.max() * u, dev
 
 
 def _center_line(
-    obstacles: np.ndarray, seg: np.ndarray, probe_cells: float, rounds: int = 3
+    obstacles: np.ndarray,
+    seg: np.ndarray,
+    probe_cells: float,
+    heading: np.ndarray | None = None,
+    rounds: int = 3,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """The passage axis through a run of points (M, 2): fit a line, move every point along
     the line's normal (up to ``probe_cells`` either way) to where the clearance is largest
     (the mid-point between the faces on either side), refit; ``rounds`` times. Returns
-    what :func:`_fit_line` returns for the moved points."""
+    what :func:`_fit_line` returns for the moved points (directed along ``heading``)."""
     pts = seg.copy()
     steps = np.linspace(-probe_cells, probe_cells, int(round(40 * probe_cells)) + 1)
     steps = steps[np.argsort(np.abs(steps), kind="stable")]  # ties: the smallest move
     k = int(math.ceil(probe_cells)) + 8
-    a, b, dev = _fit_line(pts)
+    a, b, dev = _fit_line(pts, heading)
     for _ in range(rounds):
         ab = b - a
         length = math.hypot(ab[0], ab[1])
@@ -285,7 +295,7 @@ def _center_line(
         for i in range(len(pts)):
             d = _clearances_around(obstacles, pts[i], offsets, k)
             pts[i] = pts[i] + offsets[int(np.argmax(d))]
-        a, b, dev = _fit_line(pts)
+        a, b, dev = _fit_line(pts, heading)
     return a, b, dev
 
 
@@ -297,7 +307,8 @@ def find_passages(
 ) -> list[Passage]:
     """The runs of consecutive narrow points; straight when every point lies within
     ``tolerance`` [cells] of the least-squares line through them (the passage's axis, from
-    ``start`` to ``end``: the first and last points' projections on it). With
+    ``start`` to ``end``: the extreme projections of the points on it, in the direction of
+    travel). With
     ``obstacles``, each run is first centred (:func:`_center_line`): a path crossing a door
     at a slant still gets the door's own centre line."""
     out: list[Passage] = []
@@ -312,10 +323,12 @@ def find_passages(
         while j + 1 < n and narrow[j + 1]:
             j += 1
         seg = refined.points[i : j + 1]
+        # the direction of travel over the run and its neighbours
+        heading = refined.points[min(j + 1, n - 1)] - refined.points[max(i - 1, 0)]
         if obstacles is not None and len(seg) > 1:
-            a, b, dev = _center_line(np.asarray(obstacles, bool), seg, probe_cells)
+            a, b, dev = _center_line(np.asarray(obstacles, bool), seg, probe_cells, heading)
         else:
-            a, b, dev = _fit_line(seg)
+            a, b, dev = _fit_line(seg, heading)
         gap = float(refined.gap[i : j + 1].min())
         out.append(Passage(i, j, a, b, gap, dev <= tolerance))
         i = j + 1
