@@ -201,7 +201,8 @@ def refine_path(
     moved along the normal of the given path (not of its moved neighbours, so the points
     keep their order) by up to ``probe_cells`` either way (sampled in ``2 * probe_steps``
     steps) to where the clearance is largest: between two faces that is the mid-point,
-    beside one face the point farthest from it. The first point (the robot) stays. Gaps are measured from the base's edge to the nearest face [m].
+    beside one face the point farthest from it. The first point (the robot) stays. Gaps
+    are measured from the base's edge to the nearest face [m].
     """
     obs = np.asarray(obstacles, bool)
     res = float(resolution)
