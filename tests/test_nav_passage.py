@@ -131,3 +131,32 @@ def test_a_door_the_map_shows_a_cell_too_narrow_is_tried_tight():
     assert goals.choose(view, pose, 1.0, True) == OK
     goal = goals.goal
     assert goal is not None and goal.tight and goal.target[1] > 1.95  # in the door or beyond
+
+
+def test_follower_joins_a_passage_it_is_already_in_without_turning_back():
+    """Handed a path whose passage starts behind it (a replan inside the approach), off the
+    axis and heading along it: the robot joins the axis ahead and drives out of the
+    passage without ever heading more than 90 deg away from the axis."""
+    cm = _costmap(_room((1.80, 2.22)))
+    view = cm.crop(Pose2D(1.2, 1.0, 0.0))
+    assert view is not None
+    path, _ = plan_to(view, 2.6, 3.2, 0.1)
+    [(a, _, b)] = straight_passages(path, cm, RADIUS)
+    axis = (path[b] - path[a]) / np.hypot(*(path[b] - path[a]))
+    heading = math.atan2(axis[1], axis[0])
+    x, y = path[a] + 0.15 * axis + 0.07 * np.array([-axis[1], axis[0]])
+    pose = Pose2D(float(x), float(y), heading)
+    follower = PathFollower(FollowerParams())
+    follower.set_path(path, (2.6, 3.2))
+    dt = 0.1  # [s]
+    worst = 0.0
+    for k in range(300):
+        v, w = follower.command(pose, cm, {}, k * dt)
+        th = pose.theta + w * dt
+        pose = Pose2D(pose.x + v * dt * math.cos(th), pose.y + v * dt * math.sin(th), th)
+        worst = max(worst, abs(math.remainder(pose.theta - heading, 2.0 * math.pi)))
+        if float((np.array([pose.x, pose.y]) - path[b]) @ axis) > 0.0:
+            break
+    else:
+        pytest.fail("never left the passage")
+    assert worst < math.pi / 2

@@ -141,9 +141,10 @@ class PathFollower:
     that would swing the base into an obstacle turns in place towards the path first.
 
     Through a straight narrow passage (:func:`straight_passages`, found when a path is
-    first followed) it drives in three legs, to the passage's entry, its narrowest point and
-    its exit: turning in place until the heading misses the leg's end by at most a quarter
-    cell, then straight ahead (zero yaw rate) at ``passage_speed``.
+    first followed) it drives in three legs, to the passage's entry (or, when already past
+    it but off the axis, to the axis a cell ahead), its narrowest point and its exit:
+    turning in place until the heading misses the leg's end by at most a quarter cell, then
+    straight ahead (zero yaw rate) at ``passage_speed``.
     """
 
     def __init__(self, params: FollowerParams) -> None:
@@ -202,7 +203,10 @@ class PathFollower:
             self._passed.add(self._active)
             self._active, self._leg = -1, 0
             return None
-        tx, ty = (entry, mid, exit_)[self._leg]
+        if self._leg == 0 and t > 0.0:  # past the entry, off the axis: line up ahead
+            tx, ty = entry + min(t + res, float((mid - entry) @ u)) * u
+        else:
+            tx, ty = (entry, mid, exit_)[self._leg]
         alpha = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
         dist = math.hypot(tx - pose.x, ty - pose.y)
         p = self.params
