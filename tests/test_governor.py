@@ -231,7 +231,8 @@ def test_speed_ups_are_ramped_in_the_run_loop_setting():
 def test_hard_brake_into_a_turn_ramps_the_turn():
     """Stopping from 0.2 m/s into a full-rate turn in place: v stops at once, the yaw rate
     rises by angular_accel x period per tick instead of jumping to the cap."""
-    gov = SpeedGovernor(LIM, control_period=0.1)
+    lim = LimitsConfig(angular_accel=1.0)  # [rad/s^2] a ramp of several ticks to the cap
+    gov = SpeedGovernor(lim, control_period=0.1)
     for _ in range(10):
         gov.limit(Twist.from_vw(0.2, -0.09), None, None, ORIGIN, CAM)
     rates = []
@@ -239,6 +240,6 @@ def test_hard_brake_into_a_turn_ramps_the_turn():
         out = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM)
         assert out.v == 0.0
         rates.append(out.w)
-    step = LIM.angular_accel * 0.1
+    step = lim.angular_accel * 0.1
     assert rates[:3] == pytest.approx([-0.09 - step, -0.09 - 2 * step, -0.09 - 3 * step])
     assert rates[-1] == pytest.approx(-0.5)
