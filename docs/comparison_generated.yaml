@@ -1,5 +1,6 @@
 # The strategy comparison of docs/comparison_generated.md: random-walk against frontier on
-# the generated worlds in docs/generated_worlds, one seed each.
+# the generated worlds in docs/generated_worlds (python -m tb_explore worlds generate: kinds
+# clutter, maze, open, rooms with seeds 31 and 777; narrow with seeds 500 and 501), one seed each.
 #   python -m tb_explore sweep docs/comparison_generated.yaml --workers 2 --out sweeps/comparison_generated
 # writes docs/comparison_generated.md and its figures (docs/comparison_generated_coverage*.png).
 worlds:
@@ -15,6 +16,15 @@ worlds:
   - generated_worlds/rooms_31_000.sdf
   - generated_worlds/rooms_31_001.sdf
   - generated_worlds/rooms_777_000.sdf
+  # narrow arenas: four rooms joined by doors 0.40-0.60 m wide (2-12 cm a side for the base)
+  - generated_worlds/narrow_500_000.sdf
+  - generated_worlds/narrow_500_001.sdf
+  - generated_worlds/narrow_500_002.sdf
+  - generated_worlds/narrow_500_003.sdf
+  - generated_worlds/narrow_501_000.sdf
+  - generated_worlds/narrow_501_001.sdf
+  - generated_worlds/narrow_501_002.sdf
+  - generated_worlds/narrow_501_003.sdf
 seeds: [0]
 strategies: [random-walk, frontier]
 time_limit: 900
