@@ -528,11 +528,6 @@ def read_yaml_file(path: str | Path, what: str) -> Any:
     return data
 
 
-# The former private names, kept until tb_explore.sweep.spec imports the public ones.
-_read_yaml_file = read_yaml_file
-_short = shorten
-
-
 def load_config(path: str | Path | None) -> Config:
     """Read a YAML config file (``None`` gives the defaults): at most 1 MB and 100000
     values; an error message never quotes more than a few hundred characters of a value."""

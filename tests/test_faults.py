@@ -528,9 +528,9 @@ def test_map_smaller_than_the_world_warns():
     for name in ("maze", "practice"):
         world = load_world(name)
         assert world_warnings(world, Config(), world.start or Pose2D()) == []
-    off_centre = Pose2D(2.5, 0.0, 0.0)  # an 8 m map from x = 2.5 misses x < -1.5
+    off_center = Pose2D(2.5, 0.0, 0.0)  # an 8 m map from x = 2.5 misses x < -1.5
     assert world_warnings(
-        arena_world(3.0), with_overrides(Config(), {"mapper.size": 8.0}), off_centre
+        arena_world(3.0), with_overrides(Config(), {"mapper.size": 8.0}), off_center
     )
 
 

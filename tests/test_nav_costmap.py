@@ -146,8 +146,8 @@ def test_crop_escapes_when_the_robot_stands_in_the_lethal_zone() -> None:
     assert not view.passable[view.robot] or view.cost[view.robot] > 1.0
 
 
-def test_path_blocked_and_obstacle_centres() -> None:
-    """path_blocked sees an occupied cell within the radius of a point; obstacle_centres
+def test_path_blocked_and_obstacle_centers() -> None:
+    """path_blocked sees an occupied cell within the radius of a point; obstacle_centers
     lists the occupied cells near the robot in world coordinates."""
     data = room()
     data[20, 20] = 100
@@ -157,7 +157,7 @@ def test_path_blocked_and_obstacle_centres() -> None:
     assert cm.path_blocked(np.array([[1.0, 1.0], [2.15, 2.05]]), 0.2)
     assert not cm.path_blocked(np.array([[1.0, 1.0], [2.25, 2.05]]), 0.2)
     assert not cm.path_blocked(np.zeros((0, 2)), 0.2)
-    ox, oy = cm.obstacle_centres(Pose2D(2.05, 2.05, 0.0), 2)
+    ox, oy = cm.obstacle_centers(Pose2D(2.05, 2.05, 0.0), 2)
     assert list(zip(ox, oy, strict=True)) == [pytest.approx((2.05, 2.05))]
 
 

@@ -91,7 +91,7 @@ def test_a_new_navigator_is_idle_and_stands_still() -> None:
     assert nav.status in STATUSES
 
 
-def test_corridor_plan_keeps_to_the_centre_line() -> None:
+def test_corridor_plan_keeps_to_the_center_line() -> None:
     """In a 1 m corridor the plan runs along its centre, inside it, from end to end."""
     data = np.full((60, 120), -1, np.int8)
     data[20:41, 5:115] = 0

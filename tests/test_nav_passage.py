@@ -20,14 +20,14 @@ RADIUS = 0.178  # [m]
 N = 80  # cells: a 4 x 4 m map
 
 
-def _centres() -> np.ndarray:
+def _centers() -> np.ndarray:
     return (np.arange(N) + 0.5) * RES
 
 
 def _room(door: tuple[float, float], beyond_unknown: bool = False) -> np.ndarray:
     """A walled 4 x 4 m room cut at y = 1.95..2.05 m by a wall with a door from x = door[0]
     to door[1] [m]; a cell is occupied when its centre lies inside a wall."""
-    c = _centres()
+    c = _centers()
     data = np.zeros((N, N), np.int8)
     rows = (c > 1.95) & (c < 2.05)
     cols = (c < door[0]) | (c > door[1])

@@ -61,7 +61,7 @@ def test_plan_goes_around_a_wall_and_is_none_into_a_closed_box() -> None:
     assert plan_cells(view, view.robot, view.to_cell(1.5, 1.5)) is None
 
 
-def test_dense_path_is_sampled_every_half_cell_between_cell_centres() -> None:
+def test_dense_path_is_sampled_every_half_cell_between_cell_centers() -> None:
     """The world path starts and ends at the end cells' centres, points <= half a cell apart."""
     view = costmap_of(room()).crop(Pose2D(0.5, 0.5, 0.0))
     assert view is not None

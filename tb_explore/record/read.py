@@ -23,6 +23,7 @@ from tb_explore.msgs import (
     MapMetaData,
     OccupancyGrid,
     Pose2D,
+    Quaternion,
 )
 from tb_explore.record import messages as ros
 
@@ -60,7 +61,8 @@ class RecordedRun:
 
 
 def _yaw(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    """Yaw [rad] of a decoded geometry_msgs/Quaternion."""
+    return Quaternion(float(q.x), float(q.y), float(q.z), float(q.w)).yaw
 
 
 def _planar(tf: Any) -> Pose2D:

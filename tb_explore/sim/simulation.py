@@ -114,8 +114,6 @@ class Simulation:
         self._t_scan = 0.0  # [s] depth buffer -> depth image -> LaserScan
         self._t_sensors = 0.0  # [s] bumpers and odometry
         self._culler: BandCuller | None = None
-        # (step, (left, right) [rad/s]) of every wheel command sent, when a list (benchmark)
-        self.wheel_log: list[tuple[int, tuple[float, float]]] | None = None
         self.world = world
         self.robot: RobotGeometry = read_robot_geometry(urdf_path)
         self.verbose = verbose
@@ -303,8 +301,6 @@ class Simulation:
         if target == self._wheel_cmd and not force:
             return
         self._wheel_cmd = target
-        if self.wheel_log is not None:
-            self.wheel_log.append((self._step, target))
         self.send_wheels(target)
 
     def send_wheels(self, target: tuple[float, float]) -> None:

@@ -1,4 +1,4 @@
-"""Coverage over time of several strategies on several worlds (tools/compare_strategies)."""
+"""Coverage over time of several strategies on several worlds (the sweep report's figures)."""
 
 from __future__ import annotations
 

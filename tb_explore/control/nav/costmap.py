@@ -297,7 +297,7 @@ class Costmap:
         win = data[r0:r1, c0:c1][disc]
         return float(((win < 0) | ((win >= self.free_value) & (win < self.occupied_value))).mean())
 
-    def obstacle_centres(self, pose: Pose2D, k: int) -> tuple[np.ndarray, np.ndarray]:
+    def obstacle_centers(self, pose: Pose2D, k: int) -> tuple[np.ndarray, np.ndarray]:
         """World centres x, y [m] of the obstacle cells (memory, occupied map cells, bump
         marks) within ``k`` cells of the robot's cell; empty arrays if there are none."""
         r, c = self.cell(pose.x, pose.y)

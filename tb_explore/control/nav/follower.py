@@ -53,7 +53,7 @@ def arc_blocked(costmap: Costmap, pose: Pose2D, v: float, w: float, params: Foll
     res = costmap.resolution
     rad = params.robot_radius + 0.5 * res + params.arc_clearance  # [m] to cell centres
     reach = rad + v * horizon + res
-    ox, oy = costmap.obstacle_centres(pose, int(math.ceil(reach / res)) + 1)
+    ox, oy = costmap.obstacle_centers(pose, int(math.ceil(reach / res)) + 1)
     if ox.size == 0:
         return False
     now = float(np.hypot(ox - pose.x, oy - pose.y).min())

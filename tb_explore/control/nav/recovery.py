@@ -59,7 +59,7 @@ def free_behind(costmap: Costmap, pose: Pose2D, distance: float, robot_radius: f
         return distance
     res = costmap.resolution
     rad = robot_radius + 0.5 * res + 0.01  # [m] to cell centres: half a cell and 1 cm
-    cx, cy = costmap.obstacle_centres(pose, int(math.ceil((rad + distance) / res)) + 1)
+    cx, cy = costmap.obstacle_centers(pose, int(math.ceil((rad + distance) / res)) + 1)
     if cx.size == 0:
         return distance
     ox, oy = cx - pose.x, cy - pose.y
