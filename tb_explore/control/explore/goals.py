@@ -35,8 +35,9 @@ from tb_explore.control.explore.scoring import (
     interior_flags,
     lower_bound,
 )
-from tb_explore.control.nav.costmap import Cell, Costmap, CostmapView
+from tb_explore.control.nav.costmap import Costmap
 from tb_explore.control.nav.planner import dense_path, plan_cells
+from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.frontier import Frontier, frontier_search
 from tb_explore.core.geometry import angle_diff
 from tb_explore.core.planning import path_length

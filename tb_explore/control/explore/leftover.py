@@ -15,7 +15,7 @@ import numpy as np
 
 from tb_explore.config import FrontierConfig
 from tb_explore.control.explore.scoring import interior_flags
-from tb_explore.control.nav.costmap import CostmapView
+from tb_explore.control.nav.view import CostmapView
 from tb_explore.core.frontier import Frontier, label_components
 
 Leftover = tuple[float, float, float]  # world x, y [m] of the centroid, length [m]

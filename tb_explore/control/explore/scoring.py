@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from tb_explore.config import FrontierConfig
-from tb_explore.control.nav.costmap import Cell, CostmapView
+from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.frontier import Frontier
 from tb_explore.core.geometry import angle_diff
 from tb_explore.core.planning import distance_transform

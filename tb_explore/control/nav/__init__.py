@@ -5,12 +5,7 @@ behaviours and the :class:`Navigator` that wires them for a strategy.
 the run; ``Navigator(config)`` builds one from plain arguments.
 """
 
-from tb_explore.control.nav.costmap import (
-    Costmap,
-    CostmapView,
-    InflationParams,
-    inflation_cost,
-)
+from tb_explore.control.nav.costmap import Costmap, InflationParams, inflation_cost
 from tb_explore.control.nav.follower import (
     FollowerParams,
     PathFollower,
@@ -35,6 +30,7 @@ from tb_explore.control.nav.recovery import (
     free_behind,
 )
 from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
+from tb_explore.control.nav.view import CostmapView
 
 __all__ = [
     "FULL_TURN",

@@ -27,16 +27,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
-from tb_explore.core.planning import AStarGrid, distance_transform
+from tb_explore.core.planning import distance_transform
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
-
-Cell = tuple[int, int]
 
 ESCAPE_COST = 40.0  # cost of lethal cells around the robot, so it can plan its way out
 CROP_PAD = 12  # [cells] margin kept around the known area and the robot by a crop
@@ -78,68 +77,6 @@ def inflation_cost(
 
 
 CostRule = Callable[[np.ndarray, np.ndarray, float, InflationParams], np.ndarray]
-
-
-@dataclass(eq=False)
-class CostmapView:
-    """A crop of the costmap: local cell ``(r, c)`` is map cell ``(r + r0, c + c0)``.
-
-    Bool masks ``free`` (known free, minus obstacles), ``unknown``, ``obstacles`` (map,
-    memory and bump marks), ``passable`` (free and not lethal); ``cost`` from the cost
-    rule (lethal cells around the robot lowered to ``ESCAPE_COST`` so it can plan out);
-    ``robot`` is the robot's local cell; ``robot_radius`` [m] the radius the cost kept
-    from the faces (half a cell less in a ``tight`` view), ``margin`` [m] the inflation
-    margin (a narrow place keeps less to a face); ``escaped``: the robot stood on a lethal
-    cell and the escape cost was applied.
-    """
-
-    r0: int
-    c0: int
-    resolution: float  # [m/cell]
-    origin: tuple[float, float]  # [m] world x, y of the map's cell (0, 0) corner
-    free: np.ndarray
-    unknown: np.ndarray
-    obstacles: np.ndarray
-    cost: np.ndarray
-    passable: np.ndarray
-    robot: Cell
-    robot_radius: float = 0.178  # [m]
-    margin: float = 0.07  # [m]
-    tight: bool = False
-    escaped: bool = False
-    _astar: AStarGrid | None = field(default=None, repr=False)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """(rows, cols) of the crop."""
-        return self.cost.shape  # type: ignore[return-value]
-
-    def to_world(self, r: float, c: float) -> tuple[float, float]:
-        """World x, y [m] of the centre of local cell (r, c) (fractional cells allowed)."""
-        res = self.resolution
-        return (
-            self.origin[0] + (c + self.c0 + 0.5) * res,
-            self.origin[1] + (r + self.r0 + 0.5) * res,
-        )
-
-    def to_cell(self, x: float, y: float) -> Cell:
-        """Local cell (row, col) holding world point x, y [m] (may lie outside the crop)."""
-        res = self.resolution
-        return (
-            int(math.floor((y - self.origin[1]) / res)) - self.r0,
-            int(math.floor((x - self.origin[0]) / res)) - self.c0,
-        )
-
-    def contains(self, cell: Cell) -> bool:
-        """Whether a local cell lies inside the crop."""
-        h, w = self.shape
-        return 0 <= cell[0] < h and 0 <= cell[1] < w
-
-    def astar(self) -> AStarGrid:
-        """The cost prepared for A* queries (built once per view)."""
-        if self._astar is None:
-            self._astar = AStarGrid(self.cost)
-        return self._astar
 
 
 class Costmap:

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from tb_explore.control.nav.costmap import Cell, CostmapView
+from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import find_passages, refine_path, straighten_passages
 from tb_explore.core.frontier import nearest_passable
 from tb_explore.core.planning import path_length, smooth_path

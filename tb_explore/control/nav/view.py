@@ -1,0 +1,78 @@
+"""A crop of the navigation costmap: the known part of its layers around the robot, what the
+planner and the frontier search work on (:meth:`tb_explore.control.nav.costmap.Costmap.crop`
+makes one). Cells are the crop's local ``(row, col)``; world points are x, y [m] in the map
+frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tb_explore.core.planning import AStarGrid
+
+Cell = tuple[int, int]
+
+
+@dataclass(eq=False)
+class CostmapView:
+    """A crop of the costmap: local cell ``(r, c)`` is map cell ``(r + r0, c + c0)``.
+
+    Bool masks ``free`` (known free, minus obstacles), ``unknown``, ``obstacles`` (map,
+    memory and bump marks), ``passable`` (free and not lethal); ``cost`` from the cost
+    rule (lethal cells around the robot lowered to ``ESCAPE_COST`` so it can plan out);
+    ``robot`` is the robot's local cell; ``robot_radius`` [m] the radius the cost kept
+    from the faces (half a cell less in a ``tight`` view), ``margin`` [m] the inflation
+    margin (a narrow place keeps less to a face); ``escaped``: the robot stood on a lethal
+    cell and the escape cost was applied.
+    """
+
+    r0: int
+    c0: int
+    resolution: float  # [m/cell]
+    origin: tuple[float, float]  # [m] world x, y of the map's cell (0, 0) corner
+    free: np.ndarray
+    unknown: np.ndarray
+    obstacles: np.ndarray
+    cost: np.ndarray
+    passable: np.ndarray
+    robot: Cell
+    robot_radius: float = 0.178  # [m]
+    margin: float = 0.07  # [m]
+    tight: bool = False
+    escaped: bool = False
+    _astar: AStarGrid | None = field(default=None, repr=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols) of the crop."""
+        return self.cost.shape  # type: ignore[return-value]
+
+    def to_world(self, r: float, c: float) -> tuple[float, float]:
+        """World x, y [m] of the centre of local cell (r, c) (fractional cells allowed)."""
+        res = self.resolution
+        return (
+            self.origin[0] + (c + self.c0 + 0.5) * res,
+            self.origin[1] + (r + self.r0 + 0.5) * res,
+        )
+
+    def to_cell(self, x: float, y: float) -> Cell:
+        """Local cell (row, col) holding world point x, y [m] (may lie outside the crop)."""
+        res = self.resolution
+        return (
+            int(math.floor((y - self.origin[1]) / res)) - self.r0,
+            int(math.floor((x - self.origin[0]) / res)) - self.c0,
+        )
+
+    def contains(self, cell: Cell) -> bool:
+        """Whether a local cell lies inside the crop."""
+        h, w = self.shape
+        return 0 <= cell[0] < h and 0 <= cell[1] < w
+
+    def astar(self) -> AStarGrid:
+        """The cost prepared for A* queries (built once per view)."""
+        if self._astar is None:
+            self._astar = AStarGrid(self.cost)
+        return self._astar
