@@ -135,7 +135,7 @@ class LimitsConfig:
     contact_hold: float = 1.0  # [s] the contact caps last this long after the last press
     linear_accel: float = 0.5  # [m/s^2] largest rise of |v| per second
     linear_decel: float = 2.5  # [m/s^2] largest fall of |v| per second the smoother imposes
-    angular_accel: float = 3.2  # [rad/s^2] largest rise of |w| per second
+    angular_accel: float = 1.0  # [rad/s^2] largest rise of |w| per second
     angular_decel: float = 3.2  # [rad/s^2] largest fall of |w| per second the smoother imposes
     linear_deadband: float = bounded(0.001, NON_NEGATIVE)  # [m/s] smaller |v| is sent as 0
     angular_deadband: float = bounded(0.001, NON_NEGATIVE)  # [rad/s] smaller |w| is sent as 0
