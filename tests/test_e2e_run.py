@@ -190,7 +190,7 @@ def test_ctrl_c_writes_every_output(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(6.0)
+    time.sleep(15.0)  # [s] past start-up (world, kernels) on a loaded machine, well before 900 s
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
