@@ -13,6 +13,7 @@ from tb_explore.core.footprint import (
     point_clearance,
     refine_path,
     straighten_passages,
+    true_runs,
 )
 from tb_explore.core.planning import astar
 
@@ -210,3 +211,9 @@ def test_passage_axis_points_along_the_travel_even_for_unordered_points():
     refined = RefinedPath(pts, gap, gap < MARGIN)
     (passage,) = find_passages(refined, tolerance=0.25)
     assert passage.start[0] == pytest.approx(35.0) and passage.end[0] == pytest.approx(28.0)
+
+
+def test_true_runs_are_first_and_last_indices_of_each_run():
+    mask = np.array([1, 1, 0, 1, 0, 0, 1, 1, 1], bool)
+    assert true_runs(mask) == [(0, 1), (3, 3), (6, 8)]
+    assert true_runs(np.zeros(4, bool)) == [] and true_runs(np.zeros(0, bool)) == []

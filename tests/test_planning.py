@@ -12,6 +12,7 @@ from tb_explore.core.planning import (
     astar,
     costmap,
     distance_transform,
+    grow4,
     line_of_sight,
     path_cost,
     path_length,
@@ -295,3 +296,11 @@ def test_compiled_astar_matches_reference_exactly() -> None:
                 tuple(int(v) for v in (rng.integers(0, h), rng.integers(0, w))) for _ in range(2)
             )
             assert grid.path(start, goal) == reference_astar(cost, start, goal), trial
+
+
+def test_grow4_adds_the_four_axis_neighbours_only():
+    m = np.zeros((5, 5), bool)
+    m[2, 2] = True
+    grown = grow4(m)
+    assert grown.sum() == 5 and grown[1, 2] and grown[3, 2] and grown[2, 1] and grown[2, 3]
+    assert not grown[1, 1]

@@ -43,6 +43,7 @@ __all__ = [
     "point_clearance",
     "refine_path",
     "straighten_passages",
+    "true_runs",
 ]
 
 
@@ -237,6 +238,15 @@ def refine_path(
     return RefinedPath(pts, gap, gap < float(margin))
 
 
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The runs of consecutive True entries of a 1-D bool array: (first, last) indices,
+    inclusive, in order."""
+    m = np.asarray(mask, bool).astype(np.int8)
+    edges = np.diff(np.concatenate([[0], m, [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
+
+
 @dataclass(frozen=True)
 class Passage:
     """A run of narrow points on a refined path."""
@@ -313,16 +323,8 @@ def find_passages(
     ``obstacles``, each run is first centred (:func:`_center_line`): a path crossing a door
     at a slant still gets the door's own centre line."""
     out: list[Passage] = []
-    narrow = np.asarray(refined.narrow, bool)
-    n = len(narrow)
-    i = 0
-    while i < n:
-        if not narrow[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < n and narrow[j + 1]:
-            j += 1
+    n = len(refined.narrow)
+    for i, j in true_runs(refined.narrow):
         seg = refined.points[i : j + 1]
         # the direction of travel over the run and its neighbours
         heading = refined.points[min(j + 1, n - 1)] - refined.points[max(i - 1, 0)]
@@ -332,7 +334,6 @@ def find_passages(
             a, b, dev = _fit_line(seg, heading)
         gap = float(refined.gap[i : j + 1].min())
         out.append(Passage(i, j, a, b, gap, dev <= tolerance))
-        i = j + 1
     return out
 
 

@@ -26,6 +26,16 @@ Cell = tuple[int, int]
 
 
 # --------------------------------------------------------------------------- distances
+def grow4(mask: np.ndarray) -> np.ndarray:
+    """A bool mask grown by one cell in the four axis directions (4-connected dilation)."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
+
+
 def distance_transform(obstacles: np.ndarray, max_dist: float | None = None) -> np.ndarray:
     """Euclidean distance [cells] from each cell centre to the nearest obstacle cell centre.
 

@@ -17,17 +17,9 @@ from tb_explore.config import FrontierConfig
 from tb_explore.control.explore.scoring import interior_flags
 from tb_explore.control.nav.view import CostmapView
 from tb_explore.core.frontier import Frontier, label_components
+from tb_explore.core.planning import grow4
 
 Leftover = tuple[float, float, float]  # world x, y [m] of the centroid, length [m]
-
-
-def _grow4(m: np.ndarray) -> np.ndarray:
-    out = m.copy()
-    out[1:] |= m[:-1]
-    out[:-1] |= m[1:]
-    out[:, 1:] |= m[:, :-1]
-    out[:, :-1] |= m[:, 1:]
-    return out
 
 
 def unreachable_frontiers(view: CostmapView, cfg: FrontierConfig) -> list[Leftover]:
@@ -38,7 +30,7 @@ def unreachable_frontiers(view: CostmapView, cfg: FrontierConfig) -> list[Leftov
     get to or see into."""
     res = view.resolution
     min_cells = max(int(math.ceil(cfg.min_frontier_size / res - 1e-9)), 1)
-    mask = _grow4(view.free) & view.unknown & ~view.free
+    mask = grow4(view.free) & view.unknown & ~view.free
     labels, n = label_components(mask, 8)
     groups = []
     for k in range(n):

@@ -15,7 +15,7 @@ from tb_explore.config import FrontierConfig
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.frontier import Frontier
 from tb_explore.core.geometry import angle_diff
-from tb_explore.core.planning import distance_transform
+from tb_explore.core.planning import distance_transform, grow4
 from tb_explore.msgs import Pose2D
 
 
@@ -72,16 +72,6 @@ def initial_turn(pose: Pose2D, pts: np.ndarray, lookahead: float) -> float:
     return angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
 
 
-def _grow4(m: np.ndarray) -> np.ndarray:
-    """A bool mask grown by one cell in the 4 directions."""
-    out = m.copy()
-    out[1:] |= m[:-1]
-    out[:-1] |= m[1:]
-    out[:, 1:] |= m[:, :-1]
-    out[:, :-1] |= m[:, 1:]
-    return out
-
-
 def interior_flags(view: CostmapView, frontiers: list[Frontier], cfg: FrontierConfig) -> list[bool]:
     """Which frontiers lead only into the inside of obstacles.
 
@@ -117,7 +107,7 @@ def interior_flags(view: CostmapView, frontiers: list[Frontier], cfg: FrontierCo
         for _ in range(steps):
             if found:
                 break
-            grow = _grow4(reach) & sp
+            grow = grow4(reach) & sp
             if np.array_equal(grow, reach):
                 break
             reach = grow
@@ -127,7 +117,7 @@ def interior_flags(view: CostmapView, frontiers: list[Frontier], cfg: FrontierCo
             continue
         mask = np.zeros(sp.shape, bool)
         mask[cells[:, 0] - r0, cells[:, 1] - c0] = True
-        ring = _grow4(reach | mask) & ~reach
+        ring = grow4(reach | mask) & ~reach
         n_obst = int((ring & view.obstacles[r0:r1, c0:c1]).sum())
         n_free = int((ring & known_free[r0:r1, c0:c1]).sum())
         flags.append(n_obst >= cfg.interior_share * max(n_obst + n_free, 1))

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tb_explore.control.nav.costmap import Costmap
-from tb_explore.core.footprint import face_reach, point_clearance
+from tb_explore.core.footprint import face_reach, point_clearance, true_runs
 from tb_explore.core.geometry import angle_diff
 from tb_explore.msgs import Bumper, Pose2D
 
@@ -108,14 +108,8 @@ def straight_passages(
     narrow = gap < margin
     tol = 0.25 * res  # [m]
     out = []
-    i, n = 0, len(path)
-    while i < n:
-        if not narrow[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < n and narrow[j + 1]:
-            j += 1
+    n = len(path)
+    for i, j in true_runs(narrow):
         a, b = path[i], path[j]
         if j > i and math.hypot(*(b - a)) > 1e-6:
             u = (b - a) / math.hypot(*(b - a))
@@ -127,7 +121,6 @@ def straight_passages(
                 while hi + 1 < n and off[hi + 1] <= tol:
                     hi += 1
                 out.append((lo, i + int(np.argmin(gap[i : j + 1])), hi))
-        i = j + 1
     return out
 
 
