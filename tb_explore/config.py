@@ -73,6 +73,9 @@ class SimConfig:
     bumper_hz: float = 50.0  # [Hz] bumper sampling (events on change only)
     cmd_timeout: float = 0.6  # [s] commands older than this are zeroed, as on the Kobuki
     wheel_max_force: float = 5.0  # [N*m] motor torque limit for velocity control
+    # [s] the wheel motors reach a new target speed linearly over this time (the drive's
+    # own acceleration; 0: in one physics step); a bumper stop is always at once
+    wheel_ramp: float = bounded(0.1, NON_NEGATIVE)
     bumper_stop: bool = True  # a new bumper press stops the wheels at once (at the 50 Hz
     # bumper sample), until the next command, as kobuki_safety_controller does on a real
     # TurtleBot; without it the wheels push on for up to a control tick and slip

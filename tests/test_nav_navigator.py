@@ -263,3 +263,25 @@ def test_from_context_shares_the_run_config_and_rng() -> None:
     nav = ctx.navigator()
     assert isinstance(nav, Navigator)
     assert nav.config is ctx.config and nav.rng is ctx.rng
+
+
+def test_a_bump_the_map_shows_adds_no_virtual_wall() -> None:
+    """A hit on a wall the map already holds backs off but adds no bump mark (a mark a
+    bumper wide at a door's jamb would close the door); a hit where the map shows nothing
+    (a low obstacle) adds one."""
+    data = room()
+    data[20, 30] = 100  # a post the camera mapped, centre (1.525, 1.025)
+    grid = grid_of(data)
+    hit = [BumperEvent(Bumper.CENTER, BumperState.PRESSED, 0.1, contact=(0.178, 0.0))]
+    nav = Navigator()
+    nav.go_to(3.0, 1.0)
+    pose = Pose2D(1.525 - 0.2, 1.025, 0.0)
+    nav.step(obs_at(0.0, pose, grid))
+    nav.step(obs_at(0.1, pose, grid, hit))
+    assert nav.event == "bump" and not nav.costmap.bump_marks.any()
+    low = Navigator()
+    low.go_to(3.0, 1.0)
+    free_pose = Pose2D(1.0, 2.0, 0.0)
+    low.step(obs_at(0.0, free_pose, grid))
+    low.step(obs_at(0.1, free_pose, grid, hit))
+    assert low.event == "bump" and low.costmap.bump_marks.any()

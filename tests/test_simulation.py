@@ -412,3 +412,24 @@ def test_scan_ranges_match_the_static_camera_tf(make_sim, yaw: float) -> None:
     assert depth.size > 300
     assert np.abs(np.median(depth)) < 0.001
     assert np.abs(depth).max() < 0.005  # (grazing returns near the corners)
+
+
+def test_wheels_ramp_to_a_new_speed_over_wheel_ramp(make_sim) -> None:
+    """A step command reaches the wheels over ``sim.wheel_ramp`` (0.1 s): after four physics
+    steps the base has a sixth of the new speed (with 0: nearly all of it), after the
+    ramp all of it."""
+    from tb_explore.config import config_from_dict
+
+    ramped = make_sim(arena_world(), start=Pose2D(-1.0, 0.0, 0.0))
+    at_once = make_sim(
+        arena_world(),
+        start=Pose2D(-1.0, 0.0, 0.0),
+        config=config_from_dict({"sim": {"wheel_ramp": 0.0}}),
+    )
+    for sim in (ramped, at_once):
+        sim.apply(Twist.from_vw(0.2, 0.0))
+        sim.advance(4 / 240)
+    assert ramped.true_twist()[0] < 0.06
+    assert at_once.true_twist()[0] > 0.15
+    ramped.advance(0.15)
+    assert ramped.true_twist()[0] == pytest.approx(0.2, abs=0.005)

@@ -63,13 +63,31 @@ def test_an_arc_from_rest_keeps_its_curvature():
     assert (v, w) == pytest.approx((0.2, 0.4))
 
 
-def test_a_commanded_stop_is_never_delayed():
-    """Even with a gentle deceleration limit a stop (or slow-down) passes at once."""
+def test_a_commanded_stop_brakes_at_the_decel_limit():
+    """A stop or slow-down falls by at most decel x period per call (nav2's smoother):
+    with 0.1 m/s^2 and 0.1 rad/s^2 a stop from (0.25, 0.3) gives (0.24, 0.29)."""
     sm = smoother(lin=AxisLimits(0.5, 0.1), ang=AxisLimits(1.0, 0.1))
     steady(sm, 0.25, 0.3)
+    assert sm.apply(0.0, 0.0, VMAX, WMAX) == pytest.approx((0.24, 0.29))
+    assert sm.apply(0.05, 0.06, VMAX, WMAX) == pytest.approx((0.23, 0.28))
+
+
+def test_a_turn_stops_over_two_calls_with_the_default_limits():
+    """Turning at 0.5 rad/s while driving at 0.2 m/s, then a stop: v (2.5 m/s^2) is at rest in
+    one call, w (3.2 rad/s^2) falls to 0.18 rad/s, then to rest."""
+    sm = smoother()
+    steady(sm, 0.2, 0.5)
+    assert sm.apply(0.0, 0.0, VMAX, WMAX) == pytest.approx((0.0, 0.18))
     assert sm.apply(0.0, 0.0, VMAX, WMAX) == (0.0, 0.0)
-    steady(sm, 0.25, 0.3)
-    assert sm.apply(0.05, 0.06, VMAX, WMAX) == pytest.approx((0.05, 0.06))
+
+
+def test_a_slower_zone_brakes_at_once():
+    """The zone's cap bounds the braking floor: entering the 0.1 m/s zone at 0.25 m/s gives
+    0.1 m/s in the same call, whatever the deceleration limit."""
+    sm = smoother(lin=AxisLimits(0.5, 0.1))
+    steady(sm, 0.25, 0.0)
+    assert sm.apply(0.25, 0.0, 0.1, WMAX) == pytest.approx((0.1, 0.0))
+    assert sm.apply(0.0, 0.0, 0.1, WMAX) == pytest.approx((0.09, 0.0))
 
 
 def test_hard_brake_into_a_turn_stops_then_ramps_the_turn():
@@ -82,22 +100,25 @@ def test_hard_brake_into_a_turn_stops_then_ramps_the_turn():
     assert [w for _, w in seen] == pytest.approx([0.19, 0.29, 0.39, 0.49, 0.5])
 
 
-def test_reversal_starts_the_new_direction_from_rest():
-    """Going from forward to reverse drops to zero at once and ramps the new side."""
+def test_reversal_brakes_then_starts_the_new_direction_from_rest():
+    """A reversal brakes in the old direction at the decel limit; once at rest the new side
+    ramps from zero: 0.2 m/s brakes to rest in one call, 0.5 rad/s needs two."""
     sm = smoother()
     steady(sm, 0.2, 0.0)
     assert sm.apply(-0.2, 0.0, VMAX, WMAX) == pytest.approx((-0.05, 0.0))
     steady(sm, 0.0, 0.5)
+    assert sm.apply(0.0, -0.5, VMAX, WMAX) == pytest.approx((0.0, 0.18))
     assert sm.apply(0.0, -0.5, VMAX, WMAX) == pytest.approx((0.0, -0.1))
 
 
 def test_deceleration_limit_keeps_an_axis_the_common_factor_would_brake():
     """Spinning at 0.5 rad/s, then an arc (0.25, 0.1): v may only start at 0.05 m/s, which
     with the arc's curvature would cut w to 0.02; the angular decel limit (0.32 per call)
-    keeps w at the command's own 0.1 instead (never above it)."""
+    keeps w at 0.18 instead; on the next call the arc (0.1, 0.04) is within the limits."""
     sm = smoother()
     steady(sm, 0.0, 0.5)
-    assert sm.apply(0.25, 0.1, VMAX, WMAX) == pytest.approx((0.05, 0.1))
+    assert sm.apply(0.25, 0.1, VMAX, WMAX) == pytest.approx((0.05, 0.18))
+    assert sm.apply(0.25, 0.1, VMAX, WMAX) == pytest.approx((0.1, 0.04))
     fast_brake = smoother(ang=AxisLimits(1.0, 100.0))
     steady(fast_brake, 0.0, 0.5)
     assert fast_brake.apply(0.25, 0.1, VMAX, WMAX) == pytest.approx((0.05, 0.02))
@@ -131,9 +152,9 @@ def test_reset_and_from_limits():
 
 
 def test_random_commands_keep_every_invariant():
-    """Random commands and caps: never faster than asked or than the caps, signs kept, each
-    rise within accel x period, each fall within decel x period unless the command asks for
-    less."""
+    """Random commands and caps: never above the caps; each rise within accel x period; each
+    fall within decel x period unless the cap forces more; the output's sign is the
+    command's, or the last output's while an axis brakes for a stop or reversal."""
     rng = np.random.default_rng(3)
     sm = smoother(lin=AxisLimits(0.5, 0.8), ang=AxisLimits(1.0, 1.5))
     last = (0.0, 0.0)
@@ -141,16 +162,16 @@ def test_random_commands_keep_every_invariant():
         v, w = rng.choice([-3.0, -0.1, 0.0, 0.05, 0.3, 3.0]), rng.choice([-6.0, -0.2, 0, 0.4, 6])
         vmax, wmax = rng.choice([0.08, 0.1, 0.25]), rng.choice([0.42, 0.52])
         out = sm.apply(v, w, vmax, wmax)
-        scale = min(1.0, vmax / abs(v) if v else 1.0, wmax / abs(w) if w else 1.0)
         axes = (sm.linear, sm.angular)
         for o, c, u, cap, lim in zip(out, (v, w), last, (vmax, wmax), axes, strict=True):
-            assert abs(o) <= abs(c) + 1e-12 and abs(o) <= cap + 1e-12
-            assert o == 0.0 or math.copysign(1.0, o) == math.copysign(1.0, c)
+            assert abs(o) <= cap + 1e-12
+            if o != 0.0 and o * c <= 0.0:  # still braking in the old direction
+                assert o * u > 0.0 and abs(o) < abs(u)
             rise = abs(o) - (abs(u) if o * u > 0 else 0.0)
             assert rise <= lim.accel * DT + 1e-12
-            if o * u > 0 and abs(u) - abs(o) > lim.decel * DT + 1e-12:
-                # braking harder than the limit only as far as the command asks
-                assert abs(o) == pytest.approx(abs(c) * scale)
+            fall = abs(u) - (abs(o) if o * u > 0 else 0.0)
+            if fall > lim.decel * DT + 1e-12:  # braking harder only down to the cap
+                assert abs(o) == pytest.approx(cap)
         last = out
 
 

@@ -16,14 +16,16 @@ things, in this order:
    are hard: entering a slower zone slows the command at once.
 2. **A velocity smoother** (:class:`VelocitySmoother`, per axis as nav2_velocity_smoother):
    per control period each axis may speed up by at most its acceleration limit times the
-   period and slow down by at most its deceleration limit, unless the command itself is
-   slower (a commanded slow-down or stop is never delayed); a reversal counts as a stop
-   followed by a start from rest; outputs inside the deadband are sent as zero.
+   period and slow down by at most its deceleration limit, a commanded stop included (a
+   stop while turning at the cap would otherwise jerk the base); only a slower zone's cap
+   brakes faster. A reversal brakes in the old direction, then starts from rest; outputs
+   inside the deadband are sent as zero.
 
 The caps are aimed at ``margin`` (0.99) of each zone's speed so the true base speed stays
 inside them despite tracking errors. Both axes are scaled by one factor whenever the
-limits allow it, so a command keeps its signs and its curvature (w / v), and no output is
-ever faster than the command on either axis.
+limits allow it, so a command keeps its signs and its curvature (w / v); an output is
+faster than the command only while an axis brakes at its deceleration limit, and never
+above the zone's caps.
 """
 
 from __future__ import annotations
@@ -83,7 +85,8 @@ class VelocitySmoother:
 
     def apply(self, v: float, w: float, max_v: float, max_w: float) -> tuple[float, float]:
         """The command (v [m/s], w [rad/s]) limited to |v| <= max_v, |w| <= max_w and to the
-        rate limits from the last output; signs kept, never faster than asked on either axis.
+        rate limits from the last output (an axis braking for a slow-down, stop or reversal
+        falls by at most its deceleration limit per period, down to the caps).
 
         A non-finite command is a stop.
         """
@@ -96,37 +99,50 @@ class VelocitySmoother:
         if abs(w) > max_w:
             scale = min(scale, max_w / abs(w))
         target = (v * scale, w * scale)
-        out = self._rate_limit(target) if self.period is not None else target
+        out = self._rate_limit(target, (max_v, max_w)) if self.period is not None else target
         self._last = out
         return (
             0.0 if abs(out[0]) < self.linear.deadband else out[0],
             0.0 if abs(out[1]) < self.angular.deadband else out[1],
         )
 
-    def _rate_limit(self, target: tuple[float, float]) -> tuple[float, float]:
+    def _rate_limit(
+        self, target: tuple[float, float], caps: tuple[float, float]
+    ) -> tuple[float, float]:
         """``target`` moved towards from the last output within the rate limits.
 
         Per axis, ``hi`` is the largest magnitude the acceleration limit allows and ``lo`` the
-        smallest the deceleration limit allows (never above the target's own magnitude).
-        The largest common factor k <= 1 with k |target| <= hi on every axis keeps the
-        curvature; an axis that k would slow below its ``lo`` keeps ``lo`` instead.
+        smallest the deceleration limit allows, never above the axis' cap (a slower zone
+        brakes at once). The largest common factor k <= 1 with k |target| <= hi on every
+        axis keeps the curvature; an axis that k (or the command) would slow below its
+        ``lo`` keeps ``lo`` instead. An axis asked to stop or reverse first slows down in
+        its old direction; once at rest it starts the new one from zero.
         """
         dt = self.period
         assert dt is not None
         k = 1.0
+        signs: list[float] = []
         floors: list[float] = []
-        for c, u, lim in zip(target, self._last, (self.linear, self.angular), strict=True):
+        axes = (self.linear, self.angular)
+        for c, u, cap, lim in zip(target, self._last, caps, axes, strict=True):
             mag = abs(c)
+            lo = min(max(abs(u) - lim.decel * dt, 0.0), cap)
             if c * u > 0.0:  # same direction: speeding up or slowing down from |u|
-                hi, lo = abs(u) + lim.accel * dt, abs(u) - lim.decel * dt
-            else:  # from rest, or reversing (the drop to zero is the command's own)
+                hi = abs(u) + lim.accel * dt
+                signs.append(math.copysign(1.0, c))
+            elif lo > 0.0:  # a stop or reversal still braking in the old direction
+                signs.append(math.copysign(1.0, u))
+                floors.append(lo)
+                continue
+            else:  # from rest, or at rest after braking
                 hi, lo = lim.accel * dt, 0.0
-            floors.append(min(max(lo, 0.0), mag))
+                signs.append(math.copysign(1.0, c) if c != 0.0 else 0.0)
+            floors.append(lo)
             if mag > hi:
                 k = min(k, hi / mag)
         return tuple(  # type: ignore[return-value]
-            math.copysign(max(k * abs(c), floor), c) if c != 0.0 else 0.0
-            for c, floor in zip(target, floors, strict=True)
+            sign * max(k * abs(c) if c * sign > 0.0 else 0.0, floor)
+            for c, sign, floor in zip(target, signs, floors, strict=True)
         )
 
 
@@ -216,8 +232,8 @@ class SpeedGovernor:
         camera_offset: Pose2D,
         in_contact: bool = False,
     ) -> Twist:
-        """The command capped to this tick's speed zone and smoothed (never faster than
-        ``cmd`` on either axis, signs kept).
+        """The command capped to this tick's speed zone and smoothed (never above the
+        zone's caps; faster than ``cmd`` only while braking at the deceleration limits).
 
         ``pose`` is the robot pose in the grid's frame (odometry); ``camera_offset`` the
         static base -> camera transform; ``in_contact``: a bumper is pressed or was moments

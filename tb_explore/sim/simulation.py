@@ -206,6 +206,10 @@ class Simulation:
         # State on the simulated clock.
         self._step = 0
         self._wheel_cmd = (0.0, 0.0)
+        self._ramp_steps = int(round(cfg.sim.wheel_ramp * self._hz))  # [steps]
+        self._ramp_from = (0.0, 0.0)  # [rad/s] wheel targets at the ramp's start
+        self._ramp_left = 0  # [steps] of the ramp still to send
+        self._wheel_sent = (0.0, 0.0)  # [rad/s] the targets the motors have now
         self._set_wheels(0.0, 0.0, force=True)
         self._cmd_step = 0
         self._cmd_active = False
@@ -296,16 +300,34 @@ class Simulation:
         self._set_wheels(v, w)
 
     def _set_wheels(self, v: float, w: float, force: bool = False) -> None:
+        """New wheel targets for (v [m/s], w [rad/s]): ramped over ``wheel_ramp`` from the
+        motors' present targets, or at once with ``force``."""
         half = w * self.robot.wheel_separation / 2.0
         target = ((v - half) / self.robot.wheel_radius, (v + half) / self.robot.wheel_radius)
         if target == self._wheel_cmd and not force:
             return
         self._wheel_cmd = target
-        self.send_wheels(target)
+        if force or self._ramp_steps <= 1:
+            self._ramp_left = 0
+            self.send_wheels(target)
+        else:
+            self._ramp_from = self._wheel_sent
+            self._ramp_left = self._ramp_steps
+
+    def _ramp_step(self) -> None:
+        """Send the ramp's next wheel targets (one physics step further along it)."""
+        k = (self._ramp_steps - self._ramp_left + 1) / self._ramp_steps
+        (a0, a1), (b0, b1) = self._ramp_from, self._wheel_cmd
+        self._ramp_left -= 1
+        if self._ramp_left == 0:
+            self.send_wheels((b0, b1))
+        else:
+            self.send_wheels((a0 + (b0 - a0) * k, a1 + (b1 - a1) * k))
 
     def send_wheels(self, target: tuple[float, float]) -> None:
         """Set the wheel motors' target speeds (left, right) [rad/s] as they are."""
         f = self.config.sim.wheel_max_force
+        self._wheel_sent = (float(target[0]), float(target[1]))
         pybullet.setJointMotorControlArray(
             self.body,
             self._wheels,
@@ -336,7 +358,12 @@ class Simulation:
                 if 0 <= timeout < stop:
                     stop = timeout
                 t0 = clock()
-                for _ in range(stop - self._step):
+                n = stop - self._step
+                while self._ramp_left > 0 and n > 0:
+                    self._ramp_step()
+                    step(c)
+                    n -= 1
+                for _ in range(n):
                     step(c)
                 physics += clock() - t0
                 self._step = stop
@@ -352,7 +379,7 @@ class Simulation:
                     if self._new_press:
                         self._new_press = False
                         if self.config.sim.bumper_stop:
-                            self._set_wheels(0.0, 0.0)  # until the next command
+                            self._set_wheels(0.0, 0.0, force=True)  # until the next command
                     sensors += clock() - t0
                 if stop == next_scan:
                     self._scan_n += 1

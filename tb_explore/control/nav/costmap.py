@@ -157,6 +157,31 @@ class Costmap:
             if 0 <= r < h and 0 <= c < w:
                 self.bump_marks[r, c] = True
 
+    def explains(self, pose: Pose2D, event: BumperEvent, robot_radius: float) -> bool:
+        """Whether the map already shows what a bumper hit: an occupied cell whose centre
+        lies within one and a half cells of the hit point (the centre of the cell holding a
+        face, or of a diagonal neighbour). Ask before ``update`` takes the tick's map, which
+        holds the mapper's own mark of this hit. A hit the map explains needs no virtual
+        wall: the costmap already keeps the base off that obstacle, and a wall a bumper wide
+        at a door's jamb would close the door."""
+        if self.grid is None:
+            return False
+        bx, by = bump_point(event.contact, event.bumper, robot_radius)
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        x, y = pose.x + c * bx - s * by, pose.y + s * bx + c * by
+        res = self.resolution
+        reach = 1.5 * res  # [m]
+        r, col = self.cell(x, y)
+        data = np.asarray(self.grid.data)
+        h, w = data.shape
+        r0, r1, c0, c1 = max(r - 2, 0), min(r + 3, h), max(col - 2, 0), min(col + 3, w)
+        if r0 >= r1 or c0 >= c1:
+            return False
+        rr, cc = np.nonzero(data[r0:r1, c0:c1] >= self.occupied_value)
+        ex = self.origin[0] + (cc + c0 + 0.5) * res - x
+        ey = self.origin[1] + (rr + r0 + 0.5) * res - y
+        return bool((ex * ex + ey * ey <= reach * reach).any())
+
     def clear_under(self, pose: Pose2D, robot_radius: float) -> None:
         """Forget bump marks whose cell centres lie inside the base (radius less one cell):
         where the robot stands there is no obstacle (a mark there is an over-wide patch or

@@ -26,11 +26,11 @@ import numpy as np
 
 from tb_explore.config import Config
 from tb_explore.control.base import Observation
-from tb_explore.control.nav.follower import PathFollower, turn_rate
+from tb_explore.control.nav.follower import PathFollower
 from tb_explore.control.nav.planner import plan_to
 from tb_explore.control.nav.recovery import BackOff, ProgressMeter, StuckDetector, Watchdog
 from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
-from tb_explore.core.geometry import angle_diff
+from tb_explore.control.nav.turns import Face, Spin, heading_rate
 from tb_explore.core.planning import load_compiled_kernels
 from tb_explore.msgs import BumperState, Pose2D, Twist
 
@@ -78,20 +78,12 @@ class Navigator:
         self._held: dict[int, float] = {}  # bumpers pressed now -> [s] when pressed
         self._last_cmd = (0.0, 0.0)
         self._event: str | None = None
-        # task data
-        self._goal = (0.0, 0.0)  # [m] go_to / follow_path target
+        self._goal = (0.0, 0.0)  # [m] go_to / follow_path target (the tasks' data from here)
         self._arrive_at = (0.0, 0.0)  # [m] where go_to arrives (the goal, or moved out of a wall)
         self._yaw: float | None = None  # [rad] go_to's final heading
         self._tolerance: float | None = None  # [m] follow_path's arrival distance
-        self._spin_angle: float | None = None  # [rad] spin's total turn (None: endless)
-        self._spin_rate = 0.0  # [rad/s]
-        self._spun = 0.0  # [rad]
-        self._spin_last_yaw: float | None = None  # [rad]
-        self._face_point = (0.0, 0.0)  # [m]
-        self._face_since = 0.0  # [s]
-        self._face_timeout = 0.0  # [s]
-        self._face_tol = 0.0  # [rad]
-        # go_to's plan bookkeeping
+        self._spin = Spin(None, 0.0)
+        self._face = Face((0.0, 0.0), 0.0, 0.0, 0.0)
         self._replan_due = False
         self._next_plan: float | None = None  # [s]
         self.progress = ProgressMeter(self.no_progress_timeout)
@@ -144,7 +136,7 @@ class Navigator:
     @property
     def spun(self) -> float:
         """[rad] how far the current spin has turned (always >= 0)."""
-        return self._spun
+        return self._spin.spun
 
     @property
     def held(self) -> dict[int, float]:
@@ -204,11 +196,12 @@ class Navigator:
         """Turn in place at the yaw-rate cap by ``angle`` [rad] (counter-clockwise when
         positive); None turns counter-clockwise until another task replaces it."""
         self._start_task("spin")
-        self._spin_angle = None if angle is None else abs(float(angle))
-        self._spin_rate = math.copysign(self.limits.max_angular, 1.0 if angle is None else angle)
-        self._spun = 0.0
-        # the count starts from this tick's heading (or, before any observation, the next's)
-        self._spin_last_yaw = self._pose.theta if self._observed else None
+        self._spin = Spin(
+            None if angle is None else abs(float(angle)),
+            math.copysign(self.limits.max_angular, 1.0 if angle is None else angle),
+            # the count starts from this tick's heading (or, before any observation, the next's)
+            last_yaw=self._pose.theta if self._observed else None,
+        )
 
     def face(
         self, x: float, y: float, tolerance: float | None = None, timeout: float | None = None
@@ -217,12 +210,12 @@ class Navigator:
         ``tolerance`` [rad] (default ``face_tolerance_deg``) or ``timeout`` [s] passed
         (default: half a turn's time plus 3 s)."""
         self._start_task("face")
-        self._face_point = (float(x), float(y))
-        self._face_tol = self.yaw_tolerance if tolerance is None else float(tolerance)
-        self._face_timeout = (
-            math.pi / self.limits.max_angular + 3.0 if timeout is None else float(timeout)
+        self._face = Face(
+            (float(x), float(y)),
+            self.yaw_tolerance if tolerance is None else float(tolerance),
+            math.pi / self.limits.max_angular + 3.0 if timeout is None else float(timeout),
+            self._now,
         )
-        self._face_since = self._now
 
     def cancel(self) -> None:
         """Drop the task and any recovery: status ``idle``, commands stop."""
@@ -264,17 +257,19 @@ class Navigator:
         pose = obs.odom.pose2d
         self._pose = pose
         self._observed = True
+        pressed = [e for e in obs.bumper_events if e.state == BumperState.PRESSED]
+        radius = self.limits.robot_radius
+        # a hit the map showed before this tick's map (which marks it) gets no virtual wall
+        unseen = [e for e in pressed if not self.costmap.explains(pose, e, radius)]
         if obs.grid is not None:
             self.costmap.update(obs.grid)
-        pressed = [e for e in obs.bumper_events if e.state == BumperState.PRESSED]
         for event in obs.bumper_events:
             if event.state == BumperState.PRESSED:
                 self._held.setdefault(int(event.bumper), obs.stamp)
             else:
                 self._held.pop(int(event.bumper), None)
-        radius = self.limits.robot_radius
         self.costmap.clear_under(pose, radius)
-        for event in pressed:
+        for event in unseen:
             self.costmap.mark_bump(pose, event, radius)
         mode = self.mode
         self._event = None
@@ -298,7 +293,7 @@ class Navigator:
         so; the caller may give a new task and call again in the same tick. A go_to resumes
         by itself after a recovery (replanning)."""
         pose = self._pose
-        if self._task == "goto" and self._no_progress():
+        if self._task == "goto" and self.progress.stalled(self._now):
             self.recovery.cancel()
             return self._end("failed", "no progress")
         if self.recovery.active:
@@ -310,19 +305,16 @@ class Navigator:
                 return 0.0, 0.0
             self._replan_due = True
         task = self._task
+        w: float | None = None
         if task == "spin":
-            last = pose.theta if self._spin_last_yaw is None else self._spin_last_yaw
-            self._spun += abs(angle_diff(pose.theta, last))
-            self._spin_last_yaw = pose.theta
-            if self._spin_angle is not None and self._spun >= self._spin_angle:
-                return self._end("arrived")
-            return 0.0, self._spin_rate
-        if task == "face":
-            fx, fy = self._face_point
-            err = angle_diff(math.atan2(fy - pose.y, fx - pose.x), pose.theta)
-            if abs(err) <= self._face_tol or self._now - self._face_since > self._face_timeout:
-                return self._end("arrived")
-            return 0.0, turn_rate(err, self.limits.max_angular)
+            w = self._spin.rate_at(pose.theta)
+        elif task == "face":
+            w = self._face.rate_at(pose, self._now, self.limits.max_angular)
+        elif task == "heading":
+            assert self._yaw is not None
+            w = heading_rate(self._yaw, pose, self.yaw_tolerance, self.limits.max_angular)
+        if task in ("spin", "face", "heading"):
+            return self._end("arrived") if w is None else (0.0, w)
         if task == "path":
             dist = math.hypot(self._goal[0] - pose.x, self._goal[1] - pose.y)
             if self._tolerance is not None and dist <= self._tolerance:
@@ -330,12 +322,6 @@ class Navigator:
             return self.follower.command(pose, self.costmap, self._held, self._now)
         if task == "goto":
             return self._goto_command(pose)
-        if task == "heading":
-            assert self._yaw is not None
-            err = angle_diff(self._yaw, pose.theta)
-            if abs(err) <= self.yaw_tolerance:
-                return self._end("arrived")
-            return 0.0, turn_rate(err, self.limits.max_angular)
         return 0.0, 0.0
 
     def emit(self, v: float, w: float) -> Twist:
@@ -381,7 +367,7 @@ class Navigator:
         replan = self._replan_due or now >= self._next_plan or blocked
         if replan and not self._plan(pose):
             return 0.0, 0.0
-        if self._no_progress():
+        if self.progress.stalled(self._now):
             return self._end("failed", "no progress")
         gx, gy = self._arrive_at
         if math.hypot(gx - pose.x, gy - pose.y) <= self.goal_tolerance:
@@ -391,9 +377,6 @@ class Navigator:
             self.follower.clear()
             return self.command()
         return self.follower.command(pose, self.costmap, self._held, now)
-
-    def _no_progress(self) -> bool:
-        return self.progress.stalled(self._now)
 
     def _plan(self, pose: Pose2D) -> bool:
         """Replan the go_to; False if it failed (status set) or there is no map yet."""
