@@ -38,6 +38,7 @@ __all__ = [
     "face_reach",
     "find_passages",
     "footprint_costmap",
+    "footprint_reach",
     "half_cell_clearance",
     "passable_cells",
     "point_clearance",
@@ -124,6 +125,16 @@ def footprint_costmap(
     )
     cost[~passable_cells(obstacles, res, robot_radius)] = np.inf
     return cost
+
+
+def footprint_reach(resolution: float, robot_radius: float, margin: float, falloff: float) -> int:
+    """How far [cells] the obstacle cells that decide :func:`footprint_costmap`'s cost of a
+    cell (without unknown cells) lie from it, at most, in rows and in columns: the cost
+    at a cell is a function of the obstacles within this many cells of it alone."""
+    res = float(resolution)
+    reach = face_reach(robot_radius, res) / res  # [cells] passability: points <= 1/2 cell off
+    graded = (face_reach(robot_radius, res) + float(margin) + float(falloff)) / res + 1.0
+    return int(math.ceil(max(reach + 0.5, graded))) + 1
 
 
 def point_clearance(obstacles: np.ndarray, points: np.ndarray, max_cells: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from tb_explore.config import FrontierConfig
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.frontier import Frontier
 from tb_explore.core.geometry import angle_diff
-from tb_explore.core.planning import distance_transform, grow4
+from tb_explore.core.planning import grow4
 from tb_explore.msgs import Pose2D
 
 
@@ -88,7 +88,7 @@ def interior_flags(view: CostmapView, frontiers: list[Frontier], cfg: FrontierCo
     if not frontiers:
         return []
     space = view.unknown & ~view.obstacles
-    roomy = space & (distance_transform(view.obstacles, max_dist=k + 1.0) > k)
+    roomy = space & (view.obstacle_distance(k + 1.0) > k)
     known_free = view.free & ~view.obstacles
     h, w = space.shape
     flags = []

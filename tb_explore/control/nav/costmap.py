@@ -31,10 +31,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
-from tb_explore.core.planning import distance_transform
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
 ESCAPE_COST = 40.0  # cost of lethal cells around the robot, so it can plan its way out
@@ -112,6 +112,7 @@ class Costmap:
         self.resolution = 0.0  # [m/cell] (the grid's, once one arrived)
         self.origin = (0.0, 0.0)  # [m]
         self._known: int | None = None
+        self._caches = CropCaches()  # crop results reused while few obstacle cells change
 
     # ----------------------------------------------------------------- layers
     def update(self, grid: OccupancyGrid) -> None:
@@ -315,14 +316,18 @@ class Costmap:
             params = replace(
                 params, robot_radius=params.robot_radius - 0.5 * res, unknown_cost=None
             )
-        cost = self.cost_rule(obstacles, unknown, res, params)
+        place = (r0, c0, res)
+        if self.cost_rule is inflation_cost:  # the same values as calling the rule
+            cost = self._caches.footprint_cost(inflation_cost, obstacles, unknown, params, place)
+        else:
+            cost = self.cost_rule(obstacles, unknown, res, params)
         if self.bump_marks is not None:
             # a bump mark is a guess a bumper's width wide, not a face the camera placed:
             # the base keeps robot_radius + lethal_padding from its cells' centres
             marks = self.bump_marks[r0:r1, c0:c1]
             if marks.any():
                 keep = (self.inflation.robot_radius + self.inflation.lethal_padding) / res
-                cost[distance_transform(marks, max_dist=keep + 1.0) < keep] = np.inf
+                cost[self._caches.within(marks, keep, place)] = np.inf
         robot = (rr - r0, cc - c0)
         escaped = not math.isfinite(cost[robot])
         if escaped:
@@ -349,6 +354,7 @@ class Costmap:
             margin=params.inflation_margin,
             tight=tight,
             escaped=escaped,
+            distances=lambda max_dist: self._caches.distance(obstacles, max_dist, place),
         )
 
     def obstacle_window(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:

@@ -7,11 +7,12 @@ frame.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from tb_explore.core.planning import AStarGrid
+from tb_explore.core.planning import AStarGrid, distance_transform
 
 Cell = tuple[int, int]
 
@@ -44,6 +45,8 @@ class CostmapView:
     tight: bool = False
     escaped: bool = False
     _astar: AStarGrid | None = field(default=None, repr=False)
+    # max_dist -> distance_transform(obstacles, max_dist) (a crop passes its costmap's cache)
+    distances: Callable[[float], np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -76,3 +79,11 @@ class CostmapView:
         if self._astar is None:
             self._astar = AStarGrid(self.cost)
         return self._astar
+
+    def obstacle_distance(self, max_dist: float) -> np.ndarray:
+        """Distance [cells] from each cell centre to the nearest obstacle cell centre, exact
+        up to ``max_dist`` [cells] (:func:`~tb_explore.core.planning.distance_transform`);
+        read-only when it comes from the costmap's cache."""
+        if self.distances is not None:
+            return self.distances(float(max_dist))
+        return distance_transform(self.obstacles, max_dist=max_dist)
