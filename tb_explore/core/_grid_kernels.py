@@ -13,9 +13,16 @@ Each gives the same values, bit for bit, as the numpy formulation its docstring 
 - :func:`squared_distances` is the distance transform of
   :func:`tb_explore.core.planning.distance_transform` (exact integers in float64).
 - :func:`segment_clear` is the line-of-sight test of :func:`tb_explore.core.planning.line_of_sight`.
+- :func:`run_clearances` and :func:`probe_clearances` are the nearest-obstacle distances of
+  :func:`tb_explore.core.footprint.point_clearance` (``sqrt`` of the least ``dr*dr + dc*dc``)
+  and of the footprint's probes (the least ``hypot(dr, dc)``, libm's, as numpy's).
+- :func:`any_within` is the occupied-cell test of
+  :meth:`tb_explore.control.nav.costmap.Costmap.path_blocked` (integer offsets).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -207,3 +214,93 @@ def segment_clear(cost: np.ndarray, r0: int, c0: int, r1: int, c1: int, max_cost
         if not cost[r, c] <= max_cost:
             return False
     return True
+
+
+@njit(cache=True)
+def run_clearances(obs: np.ndarray, pts: np.ndarray, cap: float, run: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Distance [cells] from each point (N, 2) to the nearest obstacle cell centre, taking
+    the points in runs of ``run``, each against the obstacle cells of its bounding box
+    grown by ``ceil(cap) + 1``; ``cap`` where there is none (or farther)."""
+    h, w = obs.shape
+    n = pts.shape[0]
+    out = np.full(n, cap)
+    k = int(np.ceil(cap)) + 1
+    for i in range(0, n, run):
+        j = min(i + run, n)
+        pr_lo = pts[i, 0]
+        pr_hi = pts[i, 0]
+        pc_lo = pts[i, 1]
+        pc_hi = pts[i, 1]
+        for q in range(i + 1, j):
+            pr_lo = min(pr_lo, pts[q, 0])
+            pr_hi = max(pr_hi, pts[q, 0])
+            pc_lo = min(pc_lo, pts[q, 1])
+            pc_hi = max(pc_hi, pts[q, 1])
+        r0 = max(int(np.floor(pr_lo)) - k, 0)
+        r1 = min(int(np.ceil(pr_hi)) + k + 1, h)
+        c0 = max(int(np.floor(pc_lo)) - k, 0)
+        c1 = min(int(np.ceil(pc_hi)) + k + 1, w)
+        if r0 >= r1 or c0 >= c1:
+            continue
+        best = np.full(j - i, np.inf)
+        found = False
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                if not obs[r, c]:
+                    continue
+                found = True
+                fr = float(r)
+                fc = float(c)
+                for q in range(i, j):
+                    dr = pts[q, 0] - fr
+                    dc = pts[q, 1] - fc
+                    d2 = dr * dr + dc * dc
+                    if d2 < best[q - i]:
+                        best[q - i] = d2
+        if found:
+            for q in range(i, j):
+                out[q] = min(np.sqrt(best[q - i]), cap)
+    return out
+
+
+@njit(cache=True)
+def probe_clearances(obs: np.ndarray, r: int, c: int, cand: np.ndarray, k: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Distance [cells] from each point of ``cand`` (M, 2) to the nearest obstacle cell
+    centre within ``k`` rows and columns of cell (r, c); ``k`` where there is none."""
+    h, w = obs.shape
+    m = cand.shape[0]
+    out = np.full(m, float(k))
+    r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+    if r0 >= r1 or c0 >= c1:
+        return out
+    best = np.full(m, np.inf)
+    found = False
+    for rr in range(r0, r1):
+        for cc in range(c0, c1):
+            if not obs[rr, cc]:
+                continue
+            found = True
+            for q in range(m):
+                d = math.hypot(cand[q, 0] - float(rr), cand[q, 1] - float(cc))
+                if d < best[q]:
+                    best[q] = d
+    if found:
+        for q in range(m):
+            out[q] = min(best[q], float(k))
+    return out
+
+
+@njit(cache=True)
+def any_within(occ: np.ndarray, rows: np.ndarray, cols: np.ndarray, k: int, rad2: float) -> bool:  # type: ignore[no-untyped-def]
+    """True if some ``occ`` cell within ``k`` rows and columns of one of the cells
+    (rows[i], cols[i]) lies at a squared distance below ``rad2`` [cells^2] from it."""
+    h, w = occ.shape
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        c = cols[i]
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+        for rr in range(r0, r1):
+            for cc in range(c0, c1):
+                if occ[rr, cc] and float((rr - r) ** 2 + (cc - c) ** 2) < rad2:
+                    return True
+    return False

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.core._grid_kernels import squared_distances
+from tb_explore.core._grid_kernels import probe_clearances, run_clearances, squared_distances
 from tb_explore.core.planning import costmap, distance_transform
 
 CLEARANCE_RUN = 32  # points measured against one window of obstacle cells
@@ -143,26 +143,9 @@ def point_clearance(obstacles: np.ndarray, points: np.ndarray, max_cells: float)
 
     Points are taken in runs of consecutive ones (a path's points lie close together),
     each run against the obstacle cells around its own bounding box."""
-    obs = np.asarray(obstacles, bool)
-    pts = np.asarray(points, np.float64).reshape(-1, 2)
-    cap = float(max_cells)
-    out = np.full(len(pts), cap)
-    h, w = obs.shape
-    k = int(math.ceil(cap)) + 1
-    for i in range(0, len(pts), CLEARANCE_RUN):
-        p = pts[i : i + CLEARANCE_RUN]
-        r0 = max(int(math.floor(p[:, 0].min())) - k, 0)
-        r1 = min(int(math.ceil(p[:, 0].max())) + k + 1, h)
-        c0 = max(int(math.floor(p[:, 1].min())) - k, 0)
-        c1 = min(int(math.ceil(p[:, 1].max())) + k + 1, w)
-        if r0 >= r1 or c0 >= c1:
-            continue
-        rr, cc = np.nonzero(obs[r0:r1, c0:c1])
-        if rr.size == 0:
-            continue
-        d2 = (p[:, :1] - (rr + r0)[None, :]) ** 2 + (p[:, 1:] - (cc + c0)[None, :]) ** 2
-        out[i : i + CLEARANCE_RUN] = np.minimum(np.sqrt(d2.min(axis=1)), cap)
-    return out
+    obs = np.ascontiguousarray(obstacles, bool)
+    pts = np.ascontiguousarray(points, np.float64).reshape(-1, 2)
+    return run_clearances(obs, pts, float(max_cells), CLEARANCE_RUN)
 
 
 @dataclass(frozen=True)
@@ -184,17 +167,9 @@ def _clearances_around(
 ) -> np.ndarray:
     """Distances [cells] from ``point + offsets`` (M, 2) to the nearest obstacle centre
     within ``k`` cells of ``point`` (``k`` where there is none)."""
-    h, w = obs.shape
-    r, c = int(round(point[0])), int(round(point[1]))
-    r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-    cand = point[None, :] + offsets
-    if r0 >= r1 or c0 >= c1:
-        return np.full(len(cand), float(k))
-    rr, cc = np.nonzero(obs[r0:r1, c0:c1])
-    if rr.size == 0:
-        return np.full(len(cand), float(k))
-    d = np.hypot(cand[:, :1] - (rr + r0)[None, :], cand[:, 1:] - (cc + c0)[None, :])
-    return np.minimum(d.min(axis=1), float(k))
+    cand = np.ascontiguousarray(point[None, :] + offsets, np.float64)
+    obs = np.ascontiguousarray(obs, bool)
+    return probe_clearances(obs, int(round(point[0])), int(round(point[1])), cand, int(k))
 
 
 def refine_path(

@@ -15,7 +15,10 @@ import numpy as np
 
 from tb_explore.core._astar_kernel import astar_search
 from tb_explore.core._grid_kernels import (
+    any_within,
     label_rowmajor,
+    probe_clearances,
+    run_clearances,
     segment_clear,
     squared_distances,
     wavefront_rounds,
@@ -365,3 +368,7 @@ def load_compiled_kernels() -> None:
     AStarGrid(cost).path((0, 0), (2, 2))
     line_of_sight(cost, (0, 0), (2, 2), 10.0)
     label_rowmajor(tiny, True)
+    pts = np.zeros((1, 2))
+    run_clearances(tiny, pts, 1.0, 32)
+    probe_clearances(tiny, 0, 0, pts, 1)
+    any_within(tiny, np.zeros(1, np.int64), np.zeros(1, np.int64), 1, 1.0)

@@ -33,6 +33,7 @@ import numpy as np
 
 from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.control.nav.view import Cell, CostmapView
+from tb_explore.core._grid_kernels import any_within
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
@@ -252,19 +253,19 @@ class Costmap:
         world points (N, 2) [m] (cell-centre distances)."""
         if self.grid is None or len(points) == 0:
             return False
-        data = self.grid.data
-        h, w = data.shape
         rad = robot_radius / self.resolution
+        pts = np.asarray(points, np.float64).reshape(-1, 2)
+        # the cells of the points, as cell() computes them
+        rows = np.floor((pts[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        cols = np.floor((pts[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
         k = int(math.ceil(rad))
-        for x, y in points:
-            r, c = self.cell(x, y)
-            r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-            if r0 >= r1 or c0 >= c1:
-                continue
-            rr, cc = np.nonzero(data[r0:r1, c0:c1] >= self.occupied_value)
-            if rr.size and (((rr + r0 - r) ** 2 + (cc + c0 - c) ** 2) < rad * rad).any():
-                return True
-        return False
+        h, w = self.grid.data.shape
+        r0, r1 = max(int(rows.min()) - k, 0), min(int(rows.max()) + k + 1, h)
+        c0, c1 = max(int(cols.min()) - k, 0), min(int(cols.max()) + k + 1, w)
+        if r0 >= r1 or c0 >= c1:
+            return False
+        occ = np.asarray(self.grid.data)[r0:r1, c0:c1] >= self.occupied_value
+        return bool(any_within(occ, rows - r0, cols - c0, k, rad * rad))
 
     # ----------------------------------------------------------------- crop
     def crop(
