@@ -68,10 +68,13 @@ def test_clearance_known_answers() -> None:
 
 
 def test_any_within() -> None:
-    occ = np.zeros((20, 20), bool)
-    occ[10, 14] = True
-    rows, cols = np.array([3, 10]), np.array([3, 10])
-    assert any_within(occ, rows, cols, 4, 16.01)  # 4 cells from (10, 10)
-    assert not any_within(occ, rows, cols, 4, 16.0)  # strictly closer only
-    assert not any_within(occ, rows[:1], cols[:1], 4, 100.0)
-    assert not any_within(occ, np.array([-50]), np.array([-50]), 4, 100.0)  # outside the map
+    data = np.zeros((20, 20), np.int8)
+    data[10, 14] = 100
+    data[2, 2] = 50  # below the threshold
+    pts = np.array([[3.5, 3.5], [10.5, 10.5]])  # world x, y [m] of cells (3, 3), (10, 10)
+    assert any_within(data, 65, pts, 0.0, 0.0, 1.0, 4, 16.01)  # 4 cells from (10, 10)
+    assert not any_within(data, 65, pts, 0.0, 0.0, 1.0, 4, 16.0)  # strictly closer only
+    assert not any_within(data, 65, pts[:1], 0.0, 0.0, 1.0, 4, 100.0)
+    assert any_within(data, 40, pts[:1], 0.0, 0.0, 1.0, 4, 100.0)
+    far = np.array([[-50.0, -50.0]])  # outside the map
+    assert not any_within(data, 65, far, 0.0, 0.0, 1.0, 4, 100.0)

@@ -16,8 +16,11 @@ Each gives the same values, bit for bit, as the numpy formulation its docstring 
 - :func:`run_clearances` and :func:`probe_clearances` are the nearest-obstacle distances of
   :func:`tb_explore.core.footprint.point_clearance` (``sqrt`` of the least ``dr*dr + dc*dc``)
   and of the footprint's probes (the least ``hypot(dr, dc)``, libm's, as numpy's).
+- :func:`flood_behind` is the level-by-level 4-connected growth (and the ring around it) of
+  :func:`tb_explore.core.interior.unknown_behind`.
 - :func:`any_within` is the occupied-cell test of
-  :meth:`tb_explore.control.nav.costmap.Costmap.path_blocked` (integer offsets).
+  :meth:`tb_explore.control.nav.costmap.Costmap.path_blocked` (the cells as ``cell()``
+  finds them, integer offsets).
 """
 
 from __future__ import annotations
@@ -291,16 +294,93 @@ def probe_clearances(obs: np.ndarray, r: int, c: int, cand: np.ndarray, k: int) 
 
 
 @njit(cache=True)
-def any_within(occ: np.ndarray, rows: np.ndarray, cols: np.ndarray, k: int, rad2: float) -> bool:  # type: ignore[no-untyped-def]
-    """True if some ``occ`` cell within ``k`` rows and columns of one of the cells
-    (rows[i], cols[i]) lies at a squared distance below ``rad2`` [cells^2] from it."""
-    h, w = occ.shape
-    for i in range(rows.shape[0]):
-        r = rows[i]
-        c = cols[i]
+def any_within(  # type: ignore[no-untyped-def]
+    data, threshold, pts, ox, oy, res, k, rad2
+) -> bool:
+    """True if a ``data`` cell of value >= ``threshold`` lies within ``k`` rows and columns
+    of the cell of one of the world points (N, 2) [m] and at a squared distance [cells^2]
+    below ``rad2`` from it; a point's cell is ``(floor((y - oy) / res), floor((x - ox) /
+    res))``."""
+    h, w = data.shape
+    for i in range(pts.shape[0]):
+        r = int(math.floor((pts[i, 1] - oy) / res))
+        c = int(math.floor((pts[i, 0] - ox) / res))
         r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
         for rr in range(r0, r1):
             for cc in range(c0, c1):
-                if occ[rr, cc] and float((rr - r) ** 2 + (cc - c) ** 2) < rad2:
+                if data[rr, cc] >= threshold and float((rr - r) ** 2 + (cc - c) ** 2) < rad2:
                     return True
     return False
+
+
+_N4R = (1, -1, 0, 0)
+_N4C = (0, 0, 1, -1)
+
+
+@njit(cache=True)
+def flood_behind(  # type: ignore[no-untyped-def]
+    space, roomy, obstacles, known_free, cells, r0, r1, c0, c1, steps
+) -> tuple[bool, int, int]:
+    """Grow the ``space`` cells among ``cells`` (K, 2) by 4-neighbours within the window
+    rows r0..r1, cols c0..c1, one level per step, for at most ``steps`` levels, stopping
+    once a ``roomy`` cell is reached or nothing grows. Returns (a roomy cell was reached,
+    then 0, 0; else the ``obstacles`` and ``known_free`` cells counted on the ring: the
+    grown cells and ``cells`` grown by one 4-neighbour, less the grown cells)."""
+    hh = r1 - r0
+    ww = c1 - c0
+    grown = np.zeros((hh, ww), np.bool_)
+    seed = np.zeros((hh, ww), np.bool_)
+    cur = np.empty(hh * ww, np.int64)
+    nxt = np.empty(hh * ww, np.int64)
+    n = 0
+    found = False
+    for i in range(cells.shape[0]):
+        r = cells[i, 0] - r0
+        c = cells[i, 1] - c0
+        seed[r, c] = True
+        if space[r + r0, c + c0] and not grown[r, c]:
+            grown[r, c] = True
+            cur[n] = r * ww + c
+            n += 1
+            if roomy[r + r0, c + c0]:
+                found = True
+    for _ in range(steps):
+        if found:
+            break
+        m = 0
+        for i in range(n):
+            r = cur[i] // ww
+            c = cur[i] - r * ww
+            for d in range(4):
+                rr = r + _N4R[d]
+                cc = c + _N4C[d]
+                inside = 0 <= rr < hh and 0 <= cc < ww
+                if inside and not grown[rr, cc] and space[rr + r0, cc + c0]:
+                    grown[rr, cc] = True
+                    nxt[m] = rr * ww + cc
+                    m += 1
+                    if roomy[rr + r0, cc + c0]:
+                        found = True
+        if m == 0:
+            break
+        cur, nxt = nxt, cur
+        n = m
+    if found:
+        return True, 0, 0
+    ring = np.zeros((hh, ww), np.bool_)
+    n_obst = 0
+    n_free = 0
+    for r in range(hh):
+        for c in range(ww):
+            if not (grown[r, c] or seed[r, c]):
+                continue
+            for d in range(5):
+                rr = r + (_N4R[d] if d < 4 else 0)
+                cc = c + (_N4C[d] if d < 4 else 0)
+                if 0 <= rr < hh and 0 <= cc < ww and not grown[rr, cc] and not ring[rr, cc]:
+                    ring[rr, cc] = True
+                    if obstacles[rr + r0, cc + c0]:
+                        n_obst += 1
+                    if known_free[rr + r0, cc + c0]:
+                        n_free += 1
+    return False, n_obst, n_free

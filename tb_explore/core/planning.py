@@ -16,6 +16,7 @@ import numpy as np
 from tb_explore.core._astar_kernel import astar_search
 from tb_explore.core._grid_kernels import (
     any_within,
+    flood_behind,
     label_rowmajor,
     probe_clearances,
     run_clearances,
@@ -371,4 +372,5 @@ def load_compiled_kernels() -> None:
     pts = np.zeros((1, 2))
     run_clearances(tiny, pts, 1.0, 32)
     probe_clearances(tiny, 0, 0, pts, 1)
-    any_within(tiny, np.zeros(1, np.int64), np.zeros(1, np.int64), 1, 1.0)
+    any_within(tiny.astype(np.int8), 1, pts, 0.0, 0.0, 1.0, 1, 1.0)
+    flood_behind(tiny, tiny, tiny, tiny, np.ones((1, 2), np.int64), 0, 3, 0, 3, 1)

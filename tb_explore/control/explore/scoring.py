@@ -15,7 +15,7 @@ from tb_explore.config import FrontierConfig
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.frontier import Frontier
 from tb_explore.core.geometry import angle_diff
-from tb_explore.core.planning import grow4
+from tb_explore.core.interior import unknown_behind
 from tb_explore.msgs import Pose2D
 
 
@@ -98,27 +98,11 @@ def interior_flags(view: CostmapView, frontiers: list[Frontier], cfg: FrontierCo
         r1 = min(int(cells[:, 0].max()) + steps + 3, h)
         c0 = max(int(cells[:, 1].min()) - steps - 2, 0)
         c1 = min(int(cells[:, 1].max()) + steps + 3, w)
-        sp = space[r0:r1, c0:c1]
-        ro = roomy[r0:r1, c0:c1]
-        reach = np.zeros_like(sp)
-        reach[cells[:, 0] - r0, cells[:, 1] - c0] = True
-        reach &= sp
-        found = bool((reach & ro).any())
-        for _ in range(steps):
-            if found:
-                break
-            grow = grow4(reach) & sp
-            if np.array_equal(grow, reach):
-                break
-            reach = grow
-            found = bool((reach & ro).any())
+        found, n_obst, n_free = unknown_behind(
+            space, roomy, view.obstacles, known_free, cells, (r0, r1, c0, c1), steps
+        )
         if found:
             flags.append(False)
             continue
-        mask = np.zeros(sp.shape, bool)
-        mask[cells[:, 0] - r0, cells[:, 1] - c0] = True
-        ring = grow4(reach | mask) & ~reach
-        n_obst = int((ring & view.obstacles[r0:r1, c0:c1]).sum())
-        n_free = int((ring & known_free[r0:r1, c0:c1]).sum())
         flags.append(n_obst >= cfg.interior_share * max(n_obst + n_free, 1))
     return flags

@@ -254,18 +254,13 @@ class Costmap:
         if self.grid is None or len(points) == 0:
             return False
         rad = robot_radius / self.resolution
-        pts = np.asarray(points, np.float64).reshape(-1, 2)
-        # the cells of the points, as cell() computes them
-        rows = np.floor((pts[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
-        cols = np.floor((pts[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        pts = np.ascontiguousarray(points, np.float64).reshape(-1, 2)
+        data = np.asarray(self.grid.data)
+        ox, oy = self.origin
         k = int(math.ceil(rad))
-        h, w = self.grid.data.shape
-        r0, r1 = max(int(rows.min()) - k, 0), min(int(rows.max()) + k + 1, h)
-        c0, c1 = max(int(cols.min()) - k, 0), min(int(cols.max()) + k + 1, w)
-        if r0 >= r1 or c0 >= c1:
-            return False
-        occ = np.asarray(self.grid.data)[r0:r1, c0:c1] >= self.occupied_value
-        return bool(any_within(occ, rows - r0, cols - c0, k, rad * rad))
+        return bool(
+            any_within(data, self.occupied_value, pts, ox, oy, self.resolution, k, rad * rad)
+        )
 
     # ----------------------------------------------------------------- crop
     def crop(
