@@ -33,9 +33,9 @@ import numpy as np
 
 from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.control.nav.view import Cell, CostmapView
-from tb_explore.core._grid_kernels import any_within
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
+from tb_explore.core.proximity import value_near_points
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
 ESCAPE_COST = 40.0  # cost of lethal cells around the robot, so it can plan its way out
@@ -253,13 +253,8 @@ class Costmap:
         world points (N, 2) [m] (cell-centre distances)."""
         if self.grid is None or len(points) == 0:
             return False
-        rad = robot_radius / self.resolution
-        pts = np.ascontiguousarray(points, np.float64).reshape(-1, 2)
-        data = np.asarray(self.grid.data)
-        ox, oy = self.origin
-        k = int(math.ceil(rad))
-        return bool(
-            any_within(data, self.occupied_value, pts, ox, oy, self.resolution, k, rad * rad)
+        return value_near_points(
+            self.grid.data, self.occupied_value, points, self.origin, self.resolution, robot_radius
         )
 
     # ----------------------------------------------------------------- crop
