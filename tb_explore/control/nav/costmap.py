@@ -35,6 +35,7 @@ from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
+from tb_explore.core.layers import remember_obstacles
 from tb_explore.core.proximity import value_near_points
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
@@ -127,13 +128,7 @@ class Costmap:
             self.memory = np.zeros(data.shape, bool)
             self.bump_marks = np.zeros(data.shape, bool)
         forget = 100.0 / (1.0 + math.exp(self.obstacle_memory))  # p at -obstacle_memory
-        self.memory |= data >= self.occupied_value
-        if data.dtype == np.int8 and 0.0 < forget <= 127.0:
-            # known and below ``forget`` <=> 0 <= value < ceil(forget): one unsigned compare
-            # (-1 and every other negative value read >= 128 as uint8)
-            self.memory &= data.view(np.uint8) >= math.ceil(forget)
-        else:
-            self.memory &= ~((data >= 0) & (data < forget))
+        self._known = remember_obstacles(self.memory, data, self.occupied_value, forget)
 
     @property
     def ready(self) -> bool:
@@ -201,7 +196,7 @@ class Costmap:
         if self.grid is None:
             return 0
         if self._known is None:
-            self._known = int((np.asarray(self.grid.data) >= 0).sum())
+            self._known = int(np.count_nonzero(np.asarray(self.grid.data) >= 0))
         return self._known
 
     def signature(self, x: float, y: float) -> tuple[int, int, int]:
