@@ -78,22 +78,3 @@ def test_any_within() -> None:
     assert any_within(data, 40, pts[:1], 0.0, 0.0, 1.0, 4, 100.0)
     far = np.array([[-50.0, -50.0]])  # outside the map
     assert not any_within(data, 65, far, 0.0, 0.0, 1.0, 4, 100.0)
-
-
-def test_remember_obstacles_equals_numpy() -> None:
-    from tb_explore.core.layers import remember_obstacles
-
-    rng = np.random.default_rng(5)
-    for forget in (26.89, 1.0, 50.0, 127.0):
-        data = rng.integers(-1, 101, (30, 40)).astype(np.int8)
-        memory = rng.random((30, 40)) < 0.3
-        want = memory.copy()
-        want |= data >= 65
-        want &= data.view(np.uint8) >= math.ceil(forget)
-        known = remember_obstacles(memory, data, 65, forget)
-        assert np.array_equal(memory, want)
-        assert known == int((data >= 0).sum())
-    data = rng.integers(-1, 101, (30, 40)).astype(np.int16)  # not int8: the numpy pass
-    memory = np.zeros((30, 40), bool)
-    assert remember_obstacles(memory, data, 65, 26.89) is None
-    assert np.array_equal(memory, data >= 65)

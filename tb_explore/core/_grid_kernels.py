@@ -18,8 +18,6 @@ Each gives the same values, bit for bit, as the numpy formulation its docstring 
   and of the footprint's probes (the least ``hypot(dr, dc)``, libm's, as numpy's).
 - :func:`flood_behind` is the level-by-level 4-connected growth (and the ring around it) of
   :func:`tb_explore.core.interior.unknown_behind`.
-- :func:`remember_cells` is the obstacle-memory update of
-  :func:`tb_explore.core.layers.remember_obstacles` (one pass, same booleans).
 - :func:`any_within` is the occupied-cell test of
   :meth:`tb_explore.control.nav.costmap.Costmap.path_blocked` (the cells as ``cell()``
   finds them, integer offsets).
@@ -386,17 +384,3 @@ def flood_behind(  # type: ignore[no-untyped-def]
                     if known_free[rr + r0, cc + c0]:
                         n_free += 1
     return False, n_obst, n_free
-
-
-@njit(cache=True)
-def remember_cells(memory: np.ndarray, data: np.ndarray, occupied: int, keep_from: int) -> int:  # type: ignore[no-untyped-def]
-    """``memory |= data >= occupied``, then ``memory &= data.view(uint8) >= keep_from``,
-    in place over flat arrays; returns how many ``data`` values are >= 0."""
-    known = 0
-    for i in range(data.shape[0]):
-        v = int(data[i])
-        if v >= 0:
-            known += 1
-        u = v if v >= 0 else v + 256  # the value read as uint8
-        memory[i] = (memory[i] or v >= occupied) and u >= keep_from
-    return known

@@ -19,7 +19,6 @@ from tb_explore.core._grid_kernels import (
     flood_behind,
     label_rowmajor,
     probe_clearances,
-    remember_cells,
     run_clearances,
     segment_clear,
     squared_distances,
@@ -375,4 +374,3 @@ def load_compiled_kernels() -> None:
     probe_clearances(tiny, 0, 0, pts, 1)
     any_within(tiny.astype(np.int8), 1, pts, 0.0, 0.0, 1.0, 1, 1.0)
     flood_behind(tiny, tiny, tiny, tiny, np.ones((1, 2), np.int64), 0, 3, 0, 3, 1)
-    remember_cells(tiny.ravel(), tiny.astype(np.int8).ravel(), 1, 1)

@@ -35,7 +35,6 @@ from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
-from tb_explore.core.layers import remember_obstacles
 from tb_explore.core.proximity import value_near_points
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
@@ -128,7 +127,13 @@ class Costmap:
             self.memory = np.zeros(data.shape, bool)
             self.bump_marks = np.zeros(data.shape, bool)
         forget = 100.0 / (1.0 + math.exp(self.obstacle_memory))  # p at -obstacle_memory
-        self._known = remember_obstacles(self.memory, data, self.occupied_value, forget)
+        self.memory |= data >= self.occupied_value
+        if data.dtype == np.int8 and 0.0 < forget <= 127.0:
+            # known and below ``forget`` <=> 0 <= value < ceil(forget): one unsigned compare
+            # (-1 and every other negative value read >= 128 as uint8)
+            self.memory &= data.view(np.uint8) >= math.ceil(forget)
+        else:
+            self.memory &= ~((data >= 0) & (data < forget))
 
     @property
     def ready(self) -> bool:
