@@ -78,3 +78,31 @@ def test_any_within() -> None:
     assert any_within(data, 40, pts[:1], 0.0, 0.0, 1.0, 4, 100.0)
     far = np.array([[-50.0, -50.0]])  # outside the map
     assert not any_within(data, 65, far, 0.0, 0.0, 1.0, 4, 100.0)
+
+
+def test_probe_moves_equals_the_python_loop() -> None:
+    from tb_explore.core._grid_kernels import probe_moves
+
+    rng = np.random.default_rng(2)
+    s = np.linspace(-1.0, 1.0, 41)
+    s = s[np.argsort(np.abs(s), kind="stable")]
+    for _ in range(40):
+        obs = rng.random((30, 30)) < 0.05
+        pts = rng.uniform(3.0, 27.0, (12, 2))
+        normals = rng.normal(size=(12, 2))
+        normals /= np.hypot(normals[:, :1], normals[:, 1:])
+        clear = rng.uniform(0.0, 3.0, 12)
+        for only_better in (True, False):
+            want_p, want_c = pts.copy(), clear.copy()
+            for i in range(12):
+                offsets = s[:, None] * normals[i][None, :]
+                r, c = int(round(want_p[i, 0])), int(round(want_p[i, 1]))
+                d = _numpy_probe(obs, r, c, want_p[i][None, :] + offsets, 6)
+                j = int(np.argmax(d))
+                if not only_better or d[j] > want_c[i] + 1e-9:
+                    want_p[i] = want_p[i] + offsets[j]
+                    if only_better:
+                        want_c[i] = d[j]
+            got_p, got_c = pts.copy(), clear.copy()
+            probe_moves(obs, got_p, np.arange(12), normals, s, 6, got_c, only_better)
+            assert np.array_equal(got_p, want_p) and np.array_equal(got_c, want_c)

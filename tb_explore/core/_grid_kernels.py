@@ -16,6 +16,9 @@ Each gives the same values, bit for bit, as the numpy formulation its docstring 
 - :func:`run_clearances` and :func:`probe_clearances` are the nearest-obstacle distances of
   :func:`tb_explore.core.footprint.point_clearance` (``sqrt`` of the least ``dr*dr + dc*dc``)
   and of the footprint's probes (the least ``hypot(dr, dc)``, libm's, as numpy's).
+- :func:`probe_moves` moves points to their clearest probe as
+  :func:`tb_explore.core.footprint.refine_path` and the passage centring do (rounding a
+  point to its cell half to even, as Python's ``round``; the first largest clearance).
 - :func:`flood_behind` is the level-by-level 4-connected growth (and the ring around it) of
   :func:`tb_explore.core.interior.unknown_behind`.
 - :func:`any_within` is the occupied-cell test of
@@ -291,6 +294,37 @@ def probe_clearances(obs: np.ndarray, r: int, c: int, cand: np.ndarray, k: int) 
         for q in range(m):
             out[q] = min(best[q], float(k))
     return out
+
+
+@njit(cache=True)
+def probe_moves(  # type: ignore[no-untyped-def]
+    obs, pts, rows, normals, s, k, clear, only_better
+) -> None:
+    """For each point ``pts[rows[i]]`` in turn: probe ``pts[rows[i]] + s[q] * normals[i]``
+    (:func:`probe_clearances` around the point's cell, reach ``k``) and move the point to
+    the first probe of the largest clearance. With ``only_better`` the point moves only if
+    that clearance exceeds ``clear[rows[i]]`` by more than 1e-9 (and ``clear`` takes it)."""
+    m = s.shape[0]
+    cand = np.empty((m, 2))
+    offsets = np.empty((m, 2))
+    for i in range(rows.shape[0]):
+        p = rows[i]
+        for q in range(m):
+            offsets[q, 0] = s[q] * normals[i, 0]
+            offsets[q, 1] = s[q] * normals[i, 1]
+            cand[q, 0] = pts[p, 0] + offsets[q, 0]
+            cand[q, 1] = pts[p, 1] + offsets[q, 1]
+        d = probe_clearances(obs, int(np.rint(pts[p, 0])), int(np.rint(pts[p, 1])), cand, k)
+        j = 0
+        for q in range(1, m):
+            if d[q] > d[j]:
+                j = q
+        if only_better and not d[j] > clear[p] + 1e-9:
+            continue
+        pts[p, 0] = pts[p, 0] + offsets[j, 0]
+        pts[p, 1] = pts[p, 1] + offsets[j, 1]
+        if only_better:
+            clear[p] = d[j]
 
 
 @njit(cache=True)

@@ -27,7 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.core._grid_kernels import probe_clearances, run_clearances, squared_distances
+from tb_explore.core._grid_kernels import (
+    probe_moves,
+    run_clearances,
+    squared_distances,
+)
 from tb_explore.core.planning import costmap, distance_transform
 
 CLEARANCE_RUN = 32  # points measured against one window of obstacle cells
@@ -162,16 +166,6 @@ class RefinedPath:
         return bool((self.gap >= -1e-9).all())
 
 
-def _clearances_around(
-    obs: np.ndarray, point: np.ndarray, offsets: np.ndarray, k: int
-) -> np.ndarray:
-    """Distances [cells] from ``point + offsets`` (M, 2) to the nearest obstacle centre
-    within ``k`` cells of ``point`` (``k`` where there is none)."""
-    cand = np.ascontiguousarray(point[None, :] + offsets, np.float64)
-    obs = np.ascontiguousarray(obs, bool)
-    return probe_clearances(obs, int(round(point[0])), int(round(point[1])), cand, int(k))
-
-
 def refine_path(
     obstacles: np.ndarray,
     path: list[tuple[int, int]] | np.ndarray,
@@ -206,20 +200,19 @@ def refine_path(
     order = np.argsort(np.abs(s), kind="stable")  # ties go to the smallest move
     s = s[order]
     given = pts.copy()  # normals come from the path as given, not from moved neighbours
-    for i in range(1, n):
-        if gap[i] >= margin:
+    rows: list[int] = []
+    normals: list[tuple[float, float]] = []
+    for i in np.flatnonzero(gap < margin).tolist():
+        if i == 0:
             continue
-        a, b = given[max(i - 1, 0)], given[min(i + 1, n - 1)]
-        t = b - a
+        t = given[min(i + 1, n - 1)] - given[max(i - 1, 0)]
         norm = math.hypot(t[0], t[1])
         if norm < 1e-9:
             continue
-        normal = np.array([-t[1], t[0]]) / norm
-        d = _clearances_around(obs, pts[i], s[:, None] * normal[None, :], k)
-        j = int(np.argmax(d))  # first maximum: the smallest move among equals
-        if d[j] > clear[i] + 1e-9:
-            pts[i] = pts[i] + s[j] * normal
-            clear[i] = d[j]
+        rows.append(i)
+        normals.append((float(-t[1] / norm), float(t[0] / norm)))
+    if rows:
+        probe_moves(obs, pts, np.array(rows, np.int64), np.array(normals), s, k, clear, True)
     gap = (clear - reach) * res
     return RefinedPath(pts, gap, gap < float(margin))
 
@@ -277,7 +270,9 @@ def _center_line(
     the line's normal (up to ``probe_cells`` either way) to where the clearance is largest
     (the mid-point between the faces on either side), refit; ``rounds`` times. Returns
     what :func:`_fit_line` returns for the moved points (directed along ``heading``)."""
-    pts = seg.copy()
+    pts = np.ascontiguousarray(seg, np.float64).copy()
+    obstacles = np.ascontiguousarray(obstacles, bool)
+    no_clear = np.zeros(len(pts))
     steps = np.linspace(-probe_cells, probe_cells, int(round(40 * probe_cells)) + 1)
     steps = steps[np.argsort(np.abs(steps), kind="stable")]  # ties: the smallest move
     k = int(math.ceil(probe_cells)) + 8
@@ -288,10 +283,8 @@ def _center_line(
         if length < 1e-9:
             break
         normal = np.array([-ab[1], ab[0]]) / length
-        offsets = steps[:, None] * normal[None, :]
-        for i in range(len(pts)):
-            d = _clearances_around(obstacles, pts[i], offsets, k)
-            pts[i] = pts[i] + offsets[int(np.argmax(d))]
+        normals = np.repeat(normal[None, :], len(pts), axis=0)
+        probe_moves(obstacles, pts, np.arange(len(pts)), normals, steps, k, no_clear, False)
         a, b, dev = _fit_line(pts, heading)
     return a, b, dev
 

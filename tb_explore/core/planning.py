@@ -18,7 +18,7 @@ from tb_explore.core._grid_kernels import (
     any_within,
     flood_behind,
     label_rowmajor,
-    probe_clearances,
+    probe_moves,
     run_clearances,
     segment_clear,
     squared_distances,
@@ -371,6 +371,6 @@ def load_compiled_kernels() -> None:
     label_rowmajor(tiny, True)
     pts = np.zeros((1, 2))
     run_clearances(tiny, pts, 1.0, 32)
-    probe_clearances(tiny, 0, 0, pts, 1)
+    probe_moves(tiny, pts, np.zeros(1, np.int64), pts, np.zeros(1), 1, np.zeros(1), True)
     any_within(tiny.astype(np.int8), 1, pts, 0.0, 0.0, 1.0, 1, 1.0)
     flood_behind(tiny, tiny, tiny, tiny, np.ones((1, 2), np.int64), 0, 3, 0, 3, 1)
