@@ -13,9 +13,22 @@ Each gives the same values, bit for bit, as the numpy formulation its docstring 
 - :func:`squared_distances` is the distance transform of
   :func:`tb_explore.core.planning.distance_transform` (exact integers in float64).
 - :func:`segment_clear` is the line-of-sight test of :func:`tb_explore.core.planning.line_of_sight`.
+- :func:`run_clearances` and :func:`probe_clearances` are the nearest-obstacle distances of
+  :func:`tb_explore.core.footprint.point_clearance` (``sqrt`` of the least ``dr*dr + dc*dc``)
+  and of the footprint's probes (the least ``hypot(dr, dc)``, libm's, as numpy's).
+- :func:`probe_moves` moves points to their clearest probe as
+  :func:`tb_explore.core.footprint.refine_path` and the passage centring do (rounding a
+  point to its cell half to even, as Python's ``round``; the first largest clearance).
+- :func:`flood_behind` is the level-by-level 4-connected growth (and the ring around it) of
+  :func:`tb_explore.core.interior.unknown_behind`.
+- :func:`any_within` is the occupied-cell test of
+  :meth:`tb_explore.control.nav.costmap.Costmap.path_blocked` (the cells as ``cell()``
+  finds them, integer offsets).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -207,3 +220,201 @@ def segment_clear(cost: np.ndarray, r0: int, c0: int, r1: int, c1: int, max_cost
         if not cost[r, c] <= max_cost:
             return False
     return True
+
+
+@njit(cache=True)
+def run_clearances(obs: np.ndarray, pts: np.ndarray, cap: float, run: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Distance [cells] from each point (N, 2) to the nearest obstacle cell centre, taking
+    the points in runs of ``run``, each against the obstacle cells of its bounding box
+    grown by ``ceil(cap) + 1``; ``cap`` where there is none (or farther)."""
+    h, w = obs.shape
+    n = pts.shape[0]
+    out = np.full(n, cap)
+    k = int(np.ceil(cap)) + 1
+    for i in range(0, n, run):
+        j = min(i + run, n)
+        pr_lo = pts[i, 0]
+        pr_hi = pts[i, 0]
+        pc_lo = pts[i, 1]
+        pc_hi = pts[i, 1]
+        for q in range(i + 1, j):
+            pr_lo = min(pr_lo, pts[q, 0])
+            pr_hi = max(pr_hi, pts[q, 0])
+            pc_lo = min(pc_lo, pts[q, 1])
+            pc_hi = max(pc_hi, pts[q, 1])
+        r0 = max(int(np.floor(pr_lo)) - k, 0)
+        r1 = min(int(np.ceil(pr_hi)) + k + 1, h)
+        c0 = max(int(np.floor(pc_lo)) - k, 0)
+        c1 = min(int(np.ceil(pc_hi)) + k + 1, w)
+        if r0 >= r1 or c0 >= c1:
+            continue
+        best = np.full(j - i, np.inf)
+        found = False
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                if not obs[r, c]:
+                    continue
+                found = True
+                fr = float(r)
+                fc = float(c)
+                for q in range(i, j):
+                    dr = pts[q, 0] - fr
+                    dc = pts[q, 1] - fc
+                    d2 = dr * dr + dc * dc
+                    if d2 < best[q - i]:
+                        best[q - i] = d2
+        if found:
+            for q in range(i, j):
+                out[q] = min(np.sqrt(best[q - i]), cap)
+    return out
+
+
+@njit(cache=True)
+def probe_clearances(obs: np.ndarray, r: int, c: int, cand: np.ndarray, k: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Distance [cells] from each point of ``cand`` (M, 2) to the nearest obstacle cell
+    centre within ``k`` rows and columns of cell (r, c); ``k`` where there is none."""
+    h, w = obs.shape
+    m = cand.shape[0]
+    out = np.full(m, float(k))
+    r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+    if r0 >= r1 or c0 >= c1:
+        return out
+    best = np.full(m, np.inf)
+    found = False
+    for rr in range(r0, r1):
+        for cc in range(c0, c1):
+            if not obs[rr, cc]:
+                continue
+            found = True
+            for q in range(m):
+                d = math.hypot(cand[q, 0] - float(rr), cand[q, 1] - float(cc))
+                if d < best[q]:
+                    best[q] = d
+    if found:
+        for q in range(m):
+            out[q] = min(best[q], float(k))
+    return out
+
+
+@njit(cache=True)
+def probe_moves(  # type: ignore[no-untyped-def]
+    obs, pts, rows, normals, s, k, clear, only_better
+) -> None:
+    """For each point ``pts[rows[i]]`` in turn: probe ``pts[rows[i]] + s[q] * normals[i]``
+    (:func:`probe_clearances` around the point's cell, reach ``k``) and move the point to
+    the first probe of the largest clearance. With ``only_better`` the point moves only if
+    that clearance exceeds ``clear[rows[i]]`` by more than 1e-9 (and ``clear`` takes it)."""
+    m = s.shape[0]
+    cand = np.empty((m, 2))
+    offsets = np.empty((m, 2))
+    for i in range(rows.shape[0]):
+        p = rows[i]
+        for q in range(m):
+            offsets[q, 0] = s[q] * normals[i, 0]
+            offsets[q, 1] = s[q] * normals[i, 1]
+            cand[q, 0] = pts[p, 0] + offsets[q, 0]
+            cand[q, 1] = pts[p, 1] + offsets[q, 1]
+        d = probe_clearances(obs, int(np.rint(pts[p, 0])), int(np.rint(pts[p, 1])), cand, k)
+        j = 0
+        for q in range(1, m):
+            if d[q] > d[j]:
+                j = q
+        if only_better and not d[j] > clear[p] + 1e-9:
+            continue
+        pts[p, 0] = pts[p, 0] + offsets[j, 0]
+        pts[p, 1] = pts[p, 1] + offsets[j, 1]
+        if only_better:
+            clear[p] = d[j]
+
+
+@njit(cache=True)
+def any_within(  # type: ignore[no-untyped-def]
+    data, threshold, pts, ox, oy, res, k, rad2
+) -> bool:
+    """True if a ``data`` cell of value >= ``threshold`` lies within ``k`` rows and columns
+    of the cell of one of the world points (N, 2) [m] and at a squared distance [cells^2]
+    below ``rad2`` from it; a point's cell is ``(floor((y - oy) / res), floor((x - ox) /
+    res))``."""
+    h, w = data.shape
+    for i in range(pts.shape[0]):
+        r = int(math.floor((pts[i, 1] - oy) / res))
+        c = int(math.floor((pts[i, 0] - ox) / res))
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+        for rr in range(r0, r1):
+            for cc in range(c0, c1):
+                if data[rr, cc] >= threshold and float((rr - r) ** 2 + (cc - c) ** 2) < rad2:
+                    return True
+    return False
+
+
+_N4R = (1, -1, 0, 0)
+_N4C = (0, 0, 1, -1)
+
+
+@njit(cache=True)
+def flood_behind(  # type: ignore[no-untyped-def]
+    space, roomy, obstacles, known_free, cells, r0, r1, c0, c1, steps
+) -> tuple[bool, int, int]:
+    """Grow the ``space`` cells among ``cells`` (K, 2) by 4-neighbours within the window
+    rows r0..r1, cols c0..c1, one level per step, for at most ``steps`` levels, stopping
+    once a ``roomy`` cell is reached or nothing grows. Returns (a roomy cell was reached,
+    then 0, 0; else the ``obstacles`` and ``known_free`` cells counted on the ring: the
+    grown cells and ``cells`` grown by one 4-neighbour, less the grown cells)."""
+    hh = r1 - r0
+    ww = c1 - c0
+    grown = np.zeros((hh, ww), np.bool_)
+    seed = np.zeros((hh, ww), np.bool_)
+    cur = np.empty(hh * ww, np.int64)
+    nxt = np.empty(hh * ww, np.int64)
+    n = 0
+    found = False
+    for i in range(cells.shape[0]):
+        r = cells[i, 0] - r0
+        c = cells[i, 1] - c0
+        seed[r, c] = True
+        if space[r + r0, c + c0] and not grown[r, c]:
+            grown[r, c] = True
+            cur[n] = r * ww + c
+            n += 1
+            if roomy[r + r0, c + c0]:
+                found = True
+    for _ in range(steps):
+        if found:
+            break
+        m = 0
+        for i in range(n):
+            r = cur[i] // ww
+            c = cur[i] - r * ww
+            for d in range(4):
+                rr = r + _N4R[d]
+                cc = c + _N4C[d]
+                inside = 0 <= rr < hh and 0 <= cc < ww
+                if inside and not grown[rr, cc] and space[rr + r0, cc + c0]:
+                    grown[rr, cc] = True
+                    nxt[m] = rr * ww + cc
+                    m += 1
+                    if roomy[rr + r0, cc + c0]:
+                        found = True
+        if m == 0:
+            break
+        cur, nxt = nxt, cur
+        n = m
+    if found:
+        return True, 0, 0
+    ring = np.zeros((hh, ww), np.bool_)
+    n_obst = 0
+    n_free = 0
+    for r in range(hh):
+        for c in range(ww):
+            if not (grown[r, c] or seed[r, c]):
+                continue
+            for d in range(5):
+                rr = r + (_N4R[d] if d < 4 else 0)
+                cc = c + (_N4C[d] if d < 4 else 0)
+                if 0 <= rr < hh and 0 <= cc < ww and not grown[rr, cc] and not ring[rr, cc]:
+                    ring[rr, cc] = True
+                    if obstacles[rr + r0, cc + c0]:
+                        n_obst += 1
+                    if known_free[rr + r0, cc + c0]:
+                        n_free += 1
+    return False, n_obst, n_free

@@ -27,7 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.core._grid_kernels import squared_distances
+from tb_explore.core._grid_kernels import (
+    probe_moves,
+    run_clearances,
+    squared_distances,
+)
 from tb_explore.core.planning import costmap, distance_transform
 
 CLEARANCE_RUN = 32  # points measured against one window of obstacle cells
@@ -38,6 +42,7 @@ __all__ = [
     "face_reach",
     "find_passages",
     "footprint_costmap",
+    "footprint_reach",
     "half_cell_clearance",
     "passable_cells",
     "point_clearance",
@@ -126,32 +131,25 @@ def footprint_costmap(
     return cost
 
 
+def footprint_reach(resolution: float, robot_radius: float, margin: float, falloff: float) -> int:
+    """How far [cells] the obstacle cells that decide :func:`footprint_costmap`'s cost of a
+    cell (without unknown cells) lie from it, at most, in rows and in columns: the cost
+    at a cell is a function of the obstacles within this many cells of it alone."""
+    res = float(resolution)
+    reach = face_reach(robot_radius, res) / res  # [cells] passability: points <= 1/2 cell off
+    graded = (face_reach(robot_radius, res) + float(margin) + float(falloff)) / res + 1.0
+    return int(math.ceil(max(reach + 0.5, graded))) + 1
+
+
 def point_clearance(obstacles: np.ndarray, points: np.ndarray, max_cells: float) -> np.ndarray:
     """Exact distance [cells] from each point (N, 2) (row, col) to the nearest obstacle
     cell centre, looking ``max_cells`` around it (farther obstacles: ``max_cells``).
 
     Points are taken in runs of consecutive ones (a path's points lie close together),
     each run against the obstacle cells around its own bounding box."""
-    obs = np.asarray(obstacles, bool)
-    pts = np.asarray(points, np.float64).reshape(-1, 2)
-    cap = float(max_cells)
-    out = np.full(len(pts), cap)
-    h, w = obs.shape
-    k = int(math.ceil(cap)) + 1
-    for i in range(0, len(pts), CLEARANCE_RUN):
-        p = pts[i : i + CLEARANCE_RUN]
-        r0 = max(int(math.floor(p[:, 0].min())) - k, 0)
-        r1 = min(int(math.ceil(p[:, 0].max())) + k + 1, h)
-        c0 = max(int(math.floor(p[:, 1].min())) - k, 0)
-        c1 = min(int(math.ceil(p[:, 1].max())) + k + 1, w)
-        if r0 >= r1 or c0 >= c1:
-            continue
-        rr, cc = np.nonzero(obs[r0:r1, c0:c1])
-        if rr.size == 0:
-            continue
-        d2 = (p[:, :1] - (rr + r0)[None, :]) ** 2 + (p[:, 1:] - (cc + c0)[None, :]) ** 2
-        out[i : i + CLEARANCE_RUN] = np.minimum(np.sqrt(d2.min(axis=1)), cap)
-    return out
+    obs = np.ascontiguousarray(obstacles, bool)
+    pts = np.ascontiguousarray(points, np.float64).reshape(-1, 2)
+    return run_clearances(obs, pts, float(max_cells), CLEARANCE_RUN)
 
 
 @dataclass(frozen=True)
@@ -166,24 +164,6 @@ class RefinedPath:
     def feasible(self) -> bool:
         """True when every point keeps the base off the faces."""
         return bool((self.gap >= -1e-9).all())
-
-
-def _clearances_around(
-    obs: np.ndarray, point: np.ndarray, offsets: np.ndarray, k: int
-) -> np.ndarray:
-    """Distances [cells] from ``point + offsets`` (M, 2) to the nearest obstacle centre
-    within ``k`` cells of ``point`` (``k`` where there is none)."""
-    h, w = obs.shape
-    r, c = int(round(point[0])), int(round(point[1]))
-    r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-    cand = point[None, :] + offsets
-    if r0 >= r1 or c0 >= c1:
-        return np.full(len(cand), float(k))
-    rr, cc = np.nonzero(obs[r0:r1, c0:c1])
-    if rr.size == 0:
-        return np.full(len(cand), float(k))
-    d = np.hypot(cand[:, :1] - (rr + r0)[None, :], cand[:, 1:] - (cc + c0)[None, :])
-    return np.minimum(d.min(axis=1), float(k))
 
 
 def refine_path(
@@ -220,20 +200,19 @@ def refine_path(
     order = np.argsort(np.abs(s), kind="stable")  # ties go to the smallest move
     s = s[order]
     given = pts.copy()  # normals come from the path as given, not from moved neighbours
-    for i in range(1, n):
-        if gap[i] >= margin:
+    rows: list[int] = []
+    normals: list[tuple[float, float]] = []
+    for i in np.flatnonzero(gap < margin).tolist():
+        if i == 0:
             continue
-        a, b = given[max(i - 1, 0)], given[min(i + 1, n - 1)]
-        t = b - a
+        t = given[min(i + 1, n - 1)] - given[max(i - 1, 0)]
         norm = math.hypot(t[0], t[1])
         if norm < 1e-9:
             continue
-        normal = np.array([-t[1], t[0]]) / norm
-        d = _clearances_around(obs, pts[i], s[:, None] * normal[None, :], k)
-        j = int(np.argmax(d))  # first maximum: the smallest move among equals
-        if d[j] > clear[i] + 1e-9:
-            pts[i] = pts[i] + s[j] * normal
-            clear[i] = d[j]
+        rows.append(i)
+        normals.append((float(-t[1] / norm), float(t[0] / norm)))
+    if rows:
+        probe_moves(obs, pts, np.array(rows, np.int64), np.array(normals), s, k, clear, True)
     gap = (clear - reach) * res
     return RefinedPath(pts, gap, gap < float(margin))
 
@@ -291,7 +270,9 @@ def _center_line(
     the line's normal (up to ``probe_cells`` either way) to where the clearance is largest
     (the mid-point between the faces on either side), refit; ``rounds`` times. Returns
     what :func:`_fit_line` returns for the moved points (directed along ``heading``)."""
-    pts = seg.copy()
+    pts = np.ascontiguousarray(seg, np.float64).copy()
+    obstacles = np.ascontiguousarray(obstacles, bool)
+    no_clear = np.zeros(len(pts))
     steps = np.linspace(-probe_cells, probe_cells, int(round(40 * probe_cells)) + 1)
     steps = steps[np.argsort(np.abs(steps), kind="stable")]  # ties: the smallest move
     k = int(math.ceil(probe_cells)) + 8
@@ -302,10 +283,8 @@ def _center_line(
         if length < 1e-9:
             break
         normal = np.array([-ab[1], ab[0]]) / length
-        offsets = steps[:, None] * normal[None, :]
-        for i in range(len(pts)):
-            d = _clearances_around(obstacles, pts[i], offsets, k)
-            pts[i] = pts[i] + offsets[int(np.argmax(d))]
+        normals = np.repeat(normal[None, :], len(pts), axis=0)
+        probe_moves(obstacles, pts, np.arange(len(pts)), normals, steps, k, no_clear, False)
         a, b, dev = _fit_line(pts, heading)
     return a, b, dev
 
