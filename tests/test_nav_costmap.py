@@ -138,7 +138,8 @@ def test_bump_mark_is_a_short_wall_ahead_and_is_cleared_under_the_base() -> None
 
 def test_a_hit_on_a_mapped_obstacle_is_explained() -> None:
     """``explains``: an occupied cell within 1.5 cells of the hit point shows what the bumper
-    met (a door's jamb); a hit in free space (a low obstacle) is not explained."""
+    met (a door's jamb), the first time only; a hit in free space (a low obstacle) is not
+    explained."""
     cm = Costmap()
     data = room(60)
     data[30, 25] = 100  # a jamb's cell, centre (1.275, 1.525)
@@ -146,8 +147,11 @@ def test_a_hit_on_a_mapped_obstacle_is_explained() -> None:
     hit = BumperEvent(Bumper.CENTER, BumperState.PRESSED, 0.0, contact=(0.178, 0.0))
     facing = Pose2D(1.275 - 0.178 - 0.03, 1.525, 0.0)  # contact 3 cm before the centre
     assert cm.explains(facing, hit, 0.178)
-    assert not cm.explains(Pose2D(facing.x, facing.y + 0.1, 0.0), hit, 0.178)
+    assert not cm.explains(facing, hit, 0.178)  # hit again there: the map's face is off
     assert not cm.explains(Pose2D(1.0, 2.0, math.pi / 2), hit, 0.178)
+    fresh = Costmap()
+    fresh.update(grid_of(data))
+    assert not fresh.explains(Pose2D(facing.x, facing.y + 0.1, 0.0), hit, 0.178)
 
 
 def test_crop_escapes_when_the_robot_stands_in_the_lethal_zone() -> None:

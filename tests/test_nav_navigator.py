@@ -266,9 +266,9 @@ def test_from_context_shares_the_run_config_and_rng() -> None:
 
 
 def test_a_bump_the_map_shows_adds_no_virtual_wall() -> None:
-    """A hit on a wall the map already holds backs off but adds no bump mark (a mark a
-    bumper wide at a door's jamb would close the door); a hit where the map shows nothing
-    (a low obstacle) adds one."""
+    """A first hit on a wall the map already holds backs off but adds no bump mark (a mark
+    a bumper wide at a door's jamb would close the door), a second one there does; a hit
+    where the map shows nothing (a low obstacle) adds one."""
     data = room()
     data[20, 30] = 100  # a post the camera mapped, centre (1.525, 1.025)
     grid = grid_of(data)
@@ -279,6 +279,11 @@ def test_a_bump_the_map_shows_adds_no_virtual_wall() -> None:
     nav.step(obs_at(0.0, pose, grid))
     nav.step(obs_at(0.1, pose, grid, hit))
     assert nav.event == "bump" and not nav.costmap.bump_marks.any()
+    released = [BumperEvent(Bumper.CENTER, BumperState.RELEASED, 0.2, contact=(0.178, 0.0))]
+    nav.step(obs_at(0.2, pose, grid, released))
+    nav.cancel()
+    nav.step(obs_at(0.3, pose, grid, hit))  # the same place again: now it gets its wall
+    assert nav.costmap.bump_marks.any()
     low = Navigator()
     low.go_to(3.0, 1.0)
     free_pose = Pose2D(1.0, 2.0, 0.0)

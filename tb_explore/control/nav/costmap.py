@@ -110,6 +110,7 @@ class Costmap:
         self.grid: OccupancyGrid | None = None
         self.memory: np.ndarray | None = None  # remembered obstacles (map shape)
         self.bump_marks: np.ndarray | None = None  # virtual obstacles where bumpers hit
+        self.explained_hits: list[tuple[float, float]] = []  # [m] hits the map explained
         self.resolution = 0.0  # [m/cell] (the grid's, once one arrived)
         self.origin = (0.0, 0.0)  # [m]
         self._known: int | None = None
@@ -160,12 +161,14 @@ class Costmap:
                 self.bump_marks[r, c] = True
 
     def explains(self, pose: Pose2D, event: BumperEvent, robot_radius: float) -> bool:
-        """Whether the map already shows what a bumper hit: an occupied cell whose centre
-        lies within one and a half cells of the hit point (the centre of the cell holding a
-        face, or of a diagonal neighbour). Ask before ``update`` takes the tick's map, which
-        holds the mapper's own mark of this hit. A hit the map explains needs no virtual
-        wall: the costmap already keeps the base off that obstacle, and a wall a bumper wide
-        at a door's jamb would close the door."""
+        """Whether the map already shows what a bumper hit, the first time: an occupied
+        cell whose centre lies within one and a half cells of the hit point (the centre of
+        the cell holding a face, or of a diagonal neighbour), and no hit explained before
+        within ``bump_halfwidth`` (a second hit there means the map's faces are off, and it
+        gets its virtual wall). Ask before ``update`` takes the tick's map, which holds the
+        mapper's own mark of this hit. A hit the map explains needs no virtual wall: the
+        costmap already keeps the base off that obstacle, and a wall a bumper wide at a
+        door's jamb would close the door. An explained hit is remembered."""
         if self.grid is None:
             return False
         bx, by = bump_point(event.contact, event.bumper, robot_radius)
@@ -182,7 +185,13 @@ class Costmap:
         rr, cc = np.nonzero(data[r0:r1, c0:c1] >= self.occupied_value)
         ex = self.origin[0] + (cc + c0 + 0.5) * res - x
         ey = self.origin[1] + (rr + r0 + 0.5) * res - y
-        return bool((ex * ex + ey * ey <= reach * reach).any())
+        if not (ex * ex + ey * ey <= reach * reach).any():
+            return False
+        near = self.bump_halfwidth
+        if any(math.hypot(hx - x, hy - y) <= near for hx, hy in self.explained_hits):
+            return False
+        self.explained_hits.append((x, y))
+        return True
 
     def clear_under(self, pose: Pose2D, robot_radius: float) -> None:
         """Forget bump marks whose cell centres lie inside the base (radius less one cell):

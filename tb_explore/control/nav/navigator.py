@@ -219,10 +219,7 @@ class Navigator:
 
     def cancel(self) -> None:
         """Drop the task and any recovery: status ``idle``, commands stop."""
-        self._task = ""
-        self._status = "idle"
-        self._reason = None
-        self.follower.clear()
+        self._end("idle")
         self.recovery.cancel()
 
     def recover(self, why: str = "requested") -> None:
