@@ -116,6 +116,7 @@ def _numeric_keys() -> list[str]:
 
 # Every key whose range is not the default (positive), and its range.
 EXPECTED_BOUNDS = {
+    "sim.wheel_ramp": NON_NEGATIVE,
     "limits.linear_deadband": NON_NEGATIVE,
     "limits.angular_deadband": NON_NEGATIVE,
     "mapper.l_free": NEGATIVE,

@@ -163,3 +163,23 @@ def test_blacklist_radius_refresh_and_retry() -> None:
     assert [b.x for b in lifted] == [5.0] and len(bl) == 2
     assert bl.retry_oldest().x == 1.0  # the exhausted one (older) is not retried
     assert bl.retry_oldest() is None
+
+
+def test_a_goal_chosen_again_keeps_its_bumps() -> None:
+    """A forced re-choice (after a bump) of the same frontier keeps the goal's bump count,
+    so ``max_bumps_per_goal`` can end a bump, back off, retry loop; another frontier starts
+    from zero."""
+    data = room()
+    gap(data, slice(35, 45), 69)
+    goals, cm = chooser(data)
+    pose = Pose2D(1.5, 2.0, 0.0)
+    assert choose(goals, cm, pose) == OK
+    assert goals.goal is not None
+    goals.goal.bumps = 1
+    assert choose(goals, cm, pose, stamp=1.0, force=True) == OK
+    assert goals.goal is not None and goals.goal.bumps == 1
+    other = room()
+    gap(other, slice(35, 45), 10)  # the left wall instead
+    cm.update(OccupancyGrid(Header(), MapMetaData(RES, *other.shape[::-1], Pose2D()), other))
+    assert choose(goals, cm, pose, stamp=2.0, force=True) == OK
+    assert goals.goal is not None and goals.goal.target[0] < 1.0 and goals.goal.bumps == 0

@@ -189,3 +189,19 @@ def test_signature_and_known_cells() -> None:
     assert cm.known_cells() == 31 * 60
     free, occ, unknown = cm.signature(1.5, 1.525)  # row 30, the wall row
     assert (free, occ, unknown) == (41 * 20, 41, 41 * 20)
+
+
+def test_the_escape_leads_away_from_the_obstacle_never_further_in() -> None:
+    """``open_escape``: around a robot 3 cells from a wall (lethal), the cells between it and
+    the wall stay lethal; those as far from the wall or farther get the escape cost."""
+    from tb_explore.control.nav.escape import open_escape
+
+    obstacles = np.zeros((21, 21), bool)
+    obstacles[:, 5] = True  # a wall along column 5
+    cost = np.full((21, 21), np.inf)
+    robot = (10, 8)  # 3 cells east of the wall
+    open_escape(cost, obstacles, robot, 5, 40.0)
+    assert cost[robot] == 40.0
+    assert np.isinf(cost[10, 6]) and np.isinf(cost[10, 7])  # towards the wall
+    assert cost[10, 12] == 40.0 and cost[6, 8] == 40.0  # away, and along it
+    assert np.isinf(cost[10, 5]) and np.isinf(cost[10, 14])  # the wall; beyond the reach

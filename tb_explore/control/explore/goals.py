@@ -338,6 +338,8 @@ class FrontierGoals:
             bumps = old.bumps
         else:
             since, best_remaining, known_at, bumps = stamp, remaining, known, 0
+            if old is not None and math.dist(old.target, target) <= self.cfg.blacklist_radius:
+                bumps = old.bumps  # chosen again after a bump: the same way, the same hits
             log.debug(
                 "goal (%.2f, %.2f) frontier %d cells%s, cost %.2f",
                 target[0],

@@ -32,6 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tb_explore.control.nav.cropcache import CropCaches
+from tb_explore.control.nav.escape import open_escape
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point
@@ -356,13 +357,9 @@ class Costmap:
         robot = (rr - r0, cc - c0)
         escaped = not math.isfinite(cost[robot])
         if escaped:
-            # Escape: the robot stands too close to an obstacle; let it plan out.
             p = self.inflation
-            n = int(math.ceil((p.robot_radius + p.lethal_padding) / res)) + 1
-            a0, a1 = max(robot[0] - n, 0), min(robot[0] + n + 1, cost.shape[0])
-            b0, b1 = max(robot[1] - n, 0), min(robot[1] + n + 1, cost.shape[1])
-            sub = cost[a0:a1, b0:b1]
-            sub[np.isinf(sub) & ~obstacles[a0:a1, b0:b1]] = ESCAPE_COST
+            reach = int(math.ceil((p.robot_radius + p.lethal_padding) / res)) + 1
+            open_escape(cost, obstacles, robot, reach, ESCAPE_COST)
         passable = np.isfinite(cost) & free
         return CostmapView(
             r0,
