@@ -345,7 +345,7 @@ class Costmap:
             margin=params.inflation_margin,
             tight=tight,
             escaped=escaped,
-            distances=lambda max_dist: self._caches.distance(obstacles, max_dist, place),
+            distances=lambda obs, max_dist: self._caches.distance(obs, max_dist, place),
         )
 
     def obstacle_window(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:

@@ -45,8 +45,9 @@ class CostmapView:
     tight: bool = False
     escaped: bool = False
     _astar: AStarGrid | None = field(default=None, repr=False)
-    # max_dist -> distance_transform(obstacles, max_dist) (a crop passes its costmap's cache)
-    distances: Callable[[float], np.ndarray] | None = field(default=None, repr=False)
+    # (obstacles, max_dist) -> distance_transform(obstacles, max_dist): a crop passes its
+    # costmap's cache
+    distances: Callable[[np.ndarray, float], np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -85,5 +86,5 @@ class CostmapView:
         up to ``max_dist`` [cells] (:func:`~tb_explore.core.planning.distance_transform`);
         read-only when it comes from the costmap's cache."""
         if self.distances is not None:
-            return self.distances(float(max_dist))
+            return self.distances(self.obstacles, float(max_dist))
         return distance_transform(self.obstacles, max_dist=max_dist)
