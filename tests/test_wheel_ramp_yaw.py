@@ -50,6 +50,8 @@ def test_braking_into_a_turn_overshoots_only_without_the_wheel_ramp(
 ) -> None:
     """With the default 0.1 s ramp the largest true yaw rate away from contacts stays
     within pi/6 + 2 %; with the wheels stepped at once the base rocks and overshoots."""
+    # linear_decel 1.5 m/s^2 brakes 0.178 m/s over two ticks (0.028 m/s, then 0), as the
+    # follower's brake did where a run first overshot
     cfg = {"sim": {"wheel_ramp": ramp}, "limits": {"linear_decel": 1.5}}
     result = tb_explore.run(empty_arena(tmp_path), BrakeIntoTurn, time_limit=60, config=cfg)
     peak = result.summary["max_true_angular_speed_free"]

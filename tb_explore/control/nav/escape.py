@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tb_explore.control.nav.view import Cell
 from tb_explore.core.planning import distance_transform
-
-Cell = tuple[int, int]
 
 
 def open_escape(
