@@ -35,6 +35,7 @@ from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.control.nav.escape import open_escape
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import footprint_costmap
+from tb_explore.core.geometry import to_world
 from tb_explore.core.grid import bump_patch, bump_point
 from tb_explore.core.proximity import value_near_points
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
@@ -172,9 +173,7 @@ class Costmap:
         door's jamb would close the door. An explained hit is remembered."""
         if self.grid is None:
             return False
-        bx, by = bump_point(event.contact, event.bumper, robot_radius)
-        c, s = math.cos(pose.theta), math.sin(pose.theta)
-        x, y = pose.x + c * bx - s * by, pose.y + s * bx + c * by
+        x, y = to_world(pose, *bump_point(event.contact, event.bumper, robot_radius))
         res = self.resolution
         reach = 1.5 * res  # [m]
         r, col = self.cell(x, y)
