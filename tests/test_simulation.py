@@ -433,3 +433,40 @@ def test_wheels_ramp_to_a_new_speed_over_wheel_ramp(make_sim) -> None:
     assert at_once.true_twist()[0] > 0.15
     ramped.advance(0.15)
     assert ramped.true_twist()[0] == pytest.approx(0.2, abs=0.005)
+
+
+def test_wheel_ramp_sends_each_step_its_target_and_restarts_from_the_sent_one(
+    make_sim, monkeypatch
+) -> None:
+    """Every physics step of a ramp gets ``a + (b - a) * (i / 24)`` (the last one ``b``
+    exactly); a new command mid-ramp starts its ramp from the last target sent."""
+    import tb_explore.sim.simulation as simulation
+
+    sim = make_sim(arena_world(), start=Pose2D(-1.0, 0.0, 0.0))
+    sent: list[tuple[float, float]] = []
+    events: list[str] = []  # "t": targets sent, "s": a physics step
+    pb = simulation.pybullet
+    control, step = pb.setJointMotorControlArray, pb.stepSimulation
+
+    def record(*args: object, **kw: object) -> None:
+        sent.append(tuple(kw["targetVelocities"]))  # type: ignore[arg-type]
+        events.append("t")
+        control(*args, **kw)
+
+    def stepped(*args: object, **kw: object) -> None:
+        events.append("s")
+        step(*args, **kw)
+
+    monkeypatch.setattr(pb, "setJointMotorControlArray", record)
+    monkeypatch.setattr(pb, "stepSimulation", stepped)
+    radius = sim.robot.wheel_radius
+    sim.apply(Twist.from_vw(0.2, 0.0))
+    sim.advance(10 / 240)
+    b = 0.2 / radius
+    assert sent == [(b * (i / 24), b * (i / 24)) for i in range(1, 11)]
+    sim.apply(Twist.from_vw(0.0, 0.0))  # from the 10th target back to 0 over 24 steps
+    sim.advance(30 / 240)
+    a = sent[9][0]
+    assert sent[10:] == [(a + (0.0 - a) * (i / 24),) * 2 for i in range(1, 24)] + [(0.0, 0.0)]
+    # one target before each physics step of a ramp, none after it
+    assert "".join(events) == "ts" * 34 + "s" * 6

@@ -25,13 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tb_explore.core._frontier_kernel import frontier_groups
 from tb_explore.core._grid_kernels import label_rowmajor
 from tb_explore.core.planning import wavefront_distance
 
 Cell = tuple[int, int]
-
-# 4-neighbour shifts (dr, dc)
-_N4 = ((1, 0), (-1, 0), (0, 1), (0, -1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,18 +67,6 @@ def label_components(mask: np.ndarray, connectivity: int = 8) -> tuple[np.ndarra
     return labels, int(n)
 
 
-def _shift(a: np.ndarray, dr: int, dc: int, fill: float) -> np.ndarray:
-    """out[r, c] = a[r + dr, c + dc] (fill outside)."""
-    h, w = a.shape
-    out = np.full_like(a, fill)
-    rs = slice(max(0, -dr), h - max(0, dr))
-    cs = slice(max(0, -dc), w - max(0, dc))
-    rd = slice(max(0, dr), h - max(0, -dr))
-    cd = slice(max(0, dc), w - max(0, -dc))
-    out[rs, cs] = a[rd, cd]
-    return out
-
-
 def nearest_passable(passable: np.ndarray, cell: Cell, radius: int) -> Cell | None:
     """The passable cell nearest (Euclidean) to ``cell`` within ``radius`` cells, or None."""
     h, w = passable.shape
@@ -98,12 +84,6 @@ def nearest_passable(passable: np.ndarray, cell: Cell, radius: int) -> Cell | No
     if d2[k] > radius * radius:
         return None
     return int(rr[k] + r0), int(cc[k] + c0)
-
-
-def _disc_offsets(radius: int) -> np.ndarray:
-    rr, cc = np.mgrid[-radius : radius + 1, -radius : radius + 1]
-    keep = rr * rr + cc * cc <= radius * radius
-    return np.stack([rr[keep], cc[keep]], axis=1)
 
 
 def frontier_search(
@@ -137,61 +117,34 @@ def frontier_search(
     if start is None:
         return FrontierSearch([], np.full((h, w), np.inf), None)
     dist = wavefront_distance(pas, start, tolerance=tolerance)
-    reached = np.isfinite(dist)
-    # The free region: free components (8-connected) that contain reached cells.
-    free_labels, _ = label_components(free, 8)
-    ids = np.unique(free_labels[reached])
-    region = np.isin(free_labels, ids[ids >= 0])
-    near = np.zeros_like(region)
-    for dr, dc in _N4:
-        near |= _shift(region, dr, dc, False)
-    fmask = unknown & near
-    labels, n = label_components(fmask, 8)
-    if n == 0:
-        return FrontierSearch([], dist, start)
-    fr, fc = np.nonzero(fmask)
-    lab = labels[fr, fc]
-    order = np.argsort(lab, kind="stable")
-    bounds = np.searchsorted(lab[order], np.arange(n + 1))
-    disc = _disc_offsets(int(goal_radius))
-    frontiers = []
-    for k in range(n):
-        sel = order[bounds[k] : bounds[k + 1]]
-        size = int(sel.size)
-        if size < min_size_cells:
-            continue
-        cells = np.stack([fr[sel], fc[sel]], axis=1)
-        # reached cells within goal_radius of the group (window around its bounding box)
-        r0 = max(int(cells[:, 0].min()) - goal_radius, 0)
-        r1 = min(int(cells[:, 0].max()) + goal_radius + 1, h)
-        c0 = max(int(cells[:, 1].min()) - goal_radius, 0)
-        c1 = min(int(cells[:, 1].max()) + goal_radius + 1, w)
-        win = np.zeros((r1 - r0, c1 - c0), bool)
-        pr = cells[:, 0][:, None] + disc[None, :, 0] - r0
-        pc = cells[:, 1][:, None] + disc[None, :, 1] - c0
-        ok = (pr >= 0) & (pr < win.shape[0]) & (pc >= 0) & (pc < win.shape[1])
-        win[pr[ok], pc[ok]] = True
-        win &= reached[r0:r1, c0:c1]
-        if not win.any():
-            continue
-        cr, cc = np.nonzero(win)
-        cr += r0
-        cc += c0
-        cd = dist[cr, cc]
-        cen = cells.mean(axis=0)
-        best = int(np.argmin(cd))
-        mid = int(np.argmin((cr - cen[0]) ** 2 + (cc - cen[1]) ** 2))
-        frontiers.append(
-            Frontier(
-                cells=cells,
-                size=size,
-                centroid=(float(cen[0]), float(cen[1])),
-                goal_cell=(int(cr[best]), int(cc[best])),
-                distance=float(cd[best]),
-                middle_cell=(int(cr[mid]), int(cc[mid])),
-                middle_distance=float(cd[mid]),
-            )
+    cells, bounds, cen, goal, mid, goal_d, mid_d = frontier_groups(
+        np.ascontiguousarray(free),
+        np.ascontiguousarray(unknown),
+        dist,
+        int(min_size_cells),
+        int(goal_radius),
+    )
+    frontiers = [
+        Frontier(
+            cells=cells[a:b],
+            size=b - a,
+            centroid=(cr, cc),
+            goal_cell=(gr, gc),
+            distance=gd,
+            middle_cell=(mr, mc),
+            middle_distance=md,
         )
+        for a, b, (cr, cc), (gr, gc), gd, (mr, mc), md in zip(
+            bounds[:-1].tolist(),
+            bounds[1:].tolist(),
+            cen.tolist(),
+            goal.tolist(),
+            goal_d.tolist(),
+            mid.tolist(),
+            mid_d.tolist(),
+            strict=True,
+        )
+    ]
     frontiers.sort(key=lambda f: (f.distance, f.goal_cell))
     return FrontierSearch(frontiers, dist, start)
 

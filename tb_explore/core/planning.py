@@ -14,6 +14,7 @@ from itertools import pairwise
 import numpy as np
 
 from tb_explore.core._astar_kernel import astar_search
+from tb_explore.core._frontier_kernel import frontier_groups
 from tb_explore.core._grid_kernels import (
     any_within,
     flood_behind,
@@ -364,7 +365,7 @@ def load_compiled_kernels() -> None:
     """
     tiny = np.zeros((3, 3), bool)
     tiny[1, 1] = True
-    wavefront_distance(~tiny, (0, 0))
+    frontier_groups(~tiny, tiny, wavefront_distance(~tiny, (0, 0)), 1, 1)
     cost = costmap(tiny, tiny, robot_radius_cells=0.5, margin_cells=0.5)
     AStarGrid(cost).path((0, 0), (2, 2))
     line_of_sight(cost, (0, 0), (2, 2), 10.0)

@@ -314,15 +314,34 @@ class Simulation:
             self._ramp_from = self._wheel_sent
             self._ramp_left = self._ramp_steps
 
-    def _ramp_step(self) -> None:
-        """Send the ramp's next wheel targets (one physics step further along it)."""
-        k = (self._ramp_steps - self._ramp_left + 1) / self._ramp_steps
+    def _run_ramp(self, n: int) -> int:
+        """Take up to ``n`` physics steps along the ramp, each after sending the ramp's next
+        wheel targets (step ``i`` of ``s``: ``a + (b - a) * (i / s)``, ``b`` at the last);
+        return how many of the ``n`` steps are left. The targets go to the motors as
+        :meth:`send_wheels` sends them."""
+        steps = self._ramp_steps
+        left = self._ramp_left
         (a0, a1), (b0, b1) = self._ramp_from, self._wheel_cmd
-        self._ramp_left -= 1
-        if self._ramp_left == 0:
-            self.send_wheels((b0, b1))
-        else:
-            self.send_wheels((a0 + (b0 - a0) * k, a1 + (b1 - a1) * k))
+        d0, d1 = b0 - a0, b1 - a1
+        f = self.config.sim.wheel_max_force
+        forces = [f, f]
+        control = pybullet.setJointMotorControlArray
+        step = pybullet.stepSimulation
+        body, wheels, mode, c = self.body, self._wheels, pybullet.VELOCITY_CONTROL, self._client
+        t0, t1 = self._wheel_sent
+        while left > 0 and n > 0:
+            left -= 1
+            if left == 0:
+                t0, t1 = b0, b1
+            else:
+                k = (steps - left) / steps
+                t0, t1 = a0 + d0 * k, a1 + d1 * k
+            control(body, wheels, mode, targetVelocities=[t0, t1], forces=forces, physicsClientId=c)
+            step(c)
+            n -= 1
+        self._ramp_left = left
+        self._wheel_sent = (float(t0), float(t1))
+        return n
 
     def send_wheels(self, target: tuple[float, float]) -> None:
         """Set the wheel motors' target speeds (left, right) [rad/s] as they are."""
@@ -359,10 +378,8 @@ class Simulation:
                     stop = timeout
                 t0 = clock()
                 n = stop - self._step
-                while self._ramp_left > 0 and n > 0:
-                    self._ramp_step()
-                    step(c)
-                    n -= 1
+                if self._ramp_left > 0 and n > 0:
+                    n = self._run_ramp(n)
                 for _ in range(n):
                     step(c)
                 physics += clock() - t0
