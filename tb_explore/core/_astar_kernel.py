@@ -4,7 +4,9 @@ One A* search on a padded, flattened costmap, compiled by numba. It reproduces t
 pure-Python search exactly, including its tie-breaks: the open list is a binary heap of
 (f, g, cell) triples ordered lexicographically and maintained by the same sift-up and
 sift-down steps as Python's ``heapq`` (so equal-cost paths come out the same), and every
-cost is summed in the same order with the same IEEE operations (no fast-math).
+cost is summed in the same order with the same IEEE operations (no fast-math). Each
+triple is one row of a float64 array (a cell index is exact in float64) and the heap
+steps are written out in the search loop.
 
 Kept apart from planning.py so the compiled code is small and its cache (written next to
 this file, or in numba's user cache when that is not writable) covers only this module.
@@ -20,47 +22,14 @@ from numba import njit
 SQRT2 = math.sqrt(2.0)
 
 
-@njit(cache=True)
-def _less(fa: float, ga: float, na: int, fb: float, gb: float, nb: int) -> bool:
+@njit(cache=True, inline="always")
+def _less(fa: float, ga: float, na: float, fb: float, gb: float, nb: float) -> bool:
     """(fa, ga, na) < (fb, gb, nb) as Python compares tuples."""
     if fa != fb:
         return fa < fb
     if ga != gb:
         return ga < gb
     return na < nb
-
-
-@njit(cache=True)
-def _sift_down(hf, hg, hn, start, pos):  # type: ignore[no-untyped-def]
-    """heapq._siftdown: move the item at ``pos`` up towards ``start`` while smaller."""
-    f, g, n = hf[pos], hg[pos], hn[pos]
-    while pos > start:
-        parent = (pos - 1) >> 1
-        if _less(f, g, n, hf[parent], hg[parent], hn[parent]):
-            hf[pos], hg[pos], hn[pos] = hf[parent], hg[parent], hn[parent]
-            pos = parent
-            continue
-        break
-    hf[pos], hg[pos], hn[pos] = f, g, n
-
-
-@njit(cache=True)
-def _sift_up(hf, hg, hn, pos, end):  # type: ignore[no-untyped-def]
-    """heapq._siftup: bubble the smaller child up to a leaf, then sift the item down."""
-    start = pos
-    f, g, n = hf[pos], hg[pos], hn[pos]
-    child = 2 * pos + 1
-    while child < end:
-        right = child + 1
-        if right < end and not _less(
-            hf[child], hg[child], hn[child], hf[right], hg[right], hn[right]
-        ):
-            child = right
-        hf[pos], hg[pos], hn[pos] = hf[child], hg[child], hn[child]
-        pos = child
-        child = 2 * pos + 1
-    hf[pos], hg[pos], hn[pos] = f, g, n
-    _sift_down(hf, hg, hn, start, pos)
 
 
 @njit(cache=True)
@@ -82,20 +51,48 @@ def astar_search(  # type: ignore[no-untyped-def]
     goal_c = g - goal_r * wp
     k = SQRT2 - 2.0
     cap = 1024
-    hf = np.empty(cap)
-    hg = np.empty(cap)
-    hn = np.empty(cap, np.int64)
-    hf[0], hg[0], hn[0] = 0.0, 0.0, s
+    hk = np.empty((cap, 3))  # (f, g, node) of each heap item
+    hk[0, 0] = 0.0
+    hk[0, 1] = 0.0
+    hk[0, 2] = s
     size = 1
     expansions = 0
     found = False
     while size > 0:
-        # pop
-        gcost, node = hg[0], hn[0]
+        gcost = hk[0, 1]
+        node = int(hk[0, 2])
         size -= 1
         if size > 0:
-            hf[0], hg[0], hn[0] = hf[size], hg[size], hn[size]
-            _sift_up(hf, hg, hn, 0, size)
+            # heapq.heappop: the last item to the root, then _siftup(0)
+            f0 = hk[size, 0]
+            g0 = hk[size, 1]
+            n0 = hk[size, 2]
+            pos = 0
+            child = 1
+            while child < size:
+                right = child + 1
+                if right < size:
+                    fc, gc, nc_ = hk[child, 0], hk[child, 1], hk[child, 2]
+                    if not _less(fc, gc, nc_, hk[right, 0], hk[right, 1], hk[right, 2]):
+                        child = right
+                hk[pos, 0] = hk[child, 0]
+                hk[pos, 1] = hk[child, 1]
+                hk[pos, 2] = hk[child, 2]
+                pos = child
+                child = 2 * pos + 1
+            # _siftdown(0, pos)
+            while pos > 0:
+                par = (pos - 1) >> 1
+                if _less(f0, g0, n0, hk[par, 0], hk[par, 1], hk[par, 2]):
+                    hk[pos, 0] = hk[par, 0]
+                    hk[pos, 1] = hk[par, 1]
+                    hk[pos, 2] = hk[par, 2]
+                    pos = par
+                    continue
+                break
+            hk[pos, 0] = f0
+            hk[pos, 1] = g0
+            hk[pos, 2] = n0
         if node == g:
             found = True
             break
@@ -104,9 +101,18 @@ def astar_search(  # type: ignore[no-untyped-def]
         expansions += 1
         if expansions > max_expansions:
             return np.empty(0, np.int64)
+        nr = node // wp  # the node's row and column; a neighbour's are nr + dr0, nc + dc0
+        nc = node - nr * wp
         for i in range(8):
             if i < 4:
-                off = 1 if i == 0 else (-1 if i == 1 else (wp if i == 2 else -wp))
+                if i == 0:
+                    off, dr0, dc0 = 1, 0, 1
+                elif i == 1:
+                    off, dr0, dc0 = -1, 0, -1
+                elif i == 2:
+                    off, dr0, dc0 = wp, 1, 0
+                else:
+                    off, dr0, dc0 = -wp, -1, 0
                 nb = node + off
                 cn = cl[nb]
                 if cn == inf:
@@ -115,6 +121,8 @@ def astar_search(  # type: ignore[no-untyped-def]
             else:
                 o1 = 1 if (i == 4 or i == 6) else -1
                 o2 = wp if i < 6 else -wp
+                dc0 = o1
+                dr0 = 1 if i < 6 else -1
                 nb = node + o1 + o2
                 cn = cl[nb]
                 if cn == inf or cl[node + o1] == inf or cl[node + o2] == inf:
@@ -123,25 +131,32 @@ def astar_search(  # type: ignore[no-untyped-def]
             if ng < best[nb]:
                 best[nb] = ng
                 parent[nb] = node
-                r = nb // wp
-                cc = nb - r * wp
+                r = nr + dr0
+                cc = nc + dc0
                 dr = r - goal_r if r > goal_r else goal_r - r
                 dc = cc - goal_c if cc > goal_c else goal_c - cc
                 m = dr if dr < dc else dc
                 if size == cap:
                     cap *= 2
-                    hf2 = np.empty(cap)
-                    hg2 = np.empty(cap)
-                    hn2 = np.empty(cap, np.int64)
-                    hf2[:size] = hf[:size]
-                    hg2[:size] = hg[:size]
-                    hn2[:size] = hn[:size]
-                    hf, hg, hn = hf2, hg2, hn2
-                hf[size] = ng + dr + dc + k * m
-                hg[size] = ng
-                hn[size] = nb
+                    hk2 = np.empty((cap, 3))
+                    hk2[:size] = hk[:size]
+                    hk = hk2
+                fn = ng + dr + dc + k * m
+                # heapq.heappush: append, then _siftdown(0, size)
+                pos = size
                 size += 1
-                _sift_down(hf, hg, hn, 0, size - 1)
+                while pos > 0:
+                    par = (pos - 1) >> 1
+                    if _less(fn, ng, float(nb), hk[par, 0], hk[par, 1], hk[par, 2]):
+                        hk[pos, 0] = hk[par, 0]
+                        hk[pos, 1] = hk[par, 1]
+                        hk[pos, 2] = hk[par, 2]
+                        pos = par
+                        continue
+                    break
+                hk[pos, 0] = fn
+                hk[pos, 1] = ng
+                hk[pos, 2] = nb
     if not found or parent[g] < 0:
         return np.empty(0, np.int64)
     count = 1
