@@ -35,42 +35,55 @@ from numba import njit
 
 
 @njit(cache=True)
-def _relax_family(  # type: ignore[no-untyped-def]
-    d, passable, link, idx, step, big, sentinel, fwd, off_r
+def _family_offsets(  # type: ignore[no-untyped-def]
+    passable, link, idx, step, big, sentinel, off, off_r
 ) -> None:
-    """One family of a wavefront round: every line ``idx[line, :]`` relaxed both ways.
+    """The offsets of one family's lines (the same every round), into ``off`` and ``off_r``.
 
-    Offsets as the numpy formulation builds them: ``off = step*pos + run*big`` with
-    ``run`` the blocked cells up to and including ``pos``, ``off_r = off - big`` on
-    blocked cells (``off`` elsewhere). ``link[k]`` False: the move from the line's previous
-    cell into cell ``k`` is closed (a diagonal past a blocked corner), which splits the run
-    there like a blocked cell would, without blocking ``k`` itself.
+    As the numpy formulation builds them: ``off = step*pos + run*big`` with ``run`` the
+    blocked cells up to and including ``pos``, ``off_r = off - big`` on blocked cells
+    (``off`` elsewhere). ``link[k]`` False: the move from the line's previous cell into
+    cell ``k`` is closed (a diagonal past a blocked corner), which splits the run there
+    like a blocked cell would, without blocking ``k`` itself.
     """
     nlines, npos = idx.shape
-    inf = np.inf
     for li in range(nlines):
-        m = inf
         run = 0.0
         for p in range(npos):
             k = idx[li, p]
             blocked = k == sentinel or not passable[k]
             if blocked or (p > 0 and not link[k]):
                 run += 1.0
-            off = step * p + run * big
-            off_r[p] = off - big if blocked else off
+            o = step * p + run * big
+            off[li, p] = o
+            off_r[li, p] = o - big if blocked else o
+
+
+@njit(cache=True)
+def _relax_family(d, idx, sentinel, off, off_r, fwd) -> None:  # type: ignore[no-untyped-def]
+    """One family of a wavefront round: every line ``idx[line, :]`` relaxed both ways
+    with the offsets of :func:`_family_offsets`."""
+    nlines, npos = idx.shape
+    inf = np.inf
+    for li in range(nlines):
+        m = inf
+        for p in range(npos):
+            k = idx[li, p]
             v = inf if k == sentinel else d[k]
-            x = v - off
+            o = off[li, p]
+            x = v - o
             if x < m:
                 m = x
-            fwd[p] = m + off
+            fwd[p] = m + o
         m = inf
         for p in range(npos - 1, -1, -1):
-            x = fwd[p] + off_r[p]
+            o = off_r[li, p]
+            x = fwd[p] + o
             if x < m:
                 m = x
             k = idx[li, p]
             if k != sentinel:
-                d[k] = m - off_r[p]
+                d[k] = m - o
 
 
 @njit(cache=True)
@@ -91,12 +104,18 @@ def wavefront_rounds(  # type: ignore[no-untyped-def]
     for idx in families:
         longest = max(longest, idx.shape[1])
     fwd = np.empty(longest)
-    off_r = np.empty(longest)
+    offsets = []
+    for f in range(len(families)):
+        off = np.empty(families[f].shape)
+        off_r = np.empty(families[f].shape)
+        _family_offsets(passable, links[f], families[f], steps[f], big, sentinel, off, off_r)
+        offsets.append((off, off_r))
     before = np.empty(n)
     for _ in range(max_rounds):
         before[:] = d
         for f in range(len(families)):
-            _relax_family(d, passable, links[f], families[f], steps[f], big, sentinel, fwd, off_r)
+            off, off_r = offsets[f]
+            _relax_family(d, families[f], sentinel, off, off_r, fwd)
         newly = False
         gain = -np.inf
         any_real = False
