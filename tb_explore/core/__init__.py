@@ -23,9 +23,15 @@ COMPILE_NOTICE = "compiling the numba kernels once, 10-20 s (the first run after
 
 def core_kernel_modules() -> list[ModuleType]:
     """The core's modules of compiled kernels (importing them compiles nothing)."""
-    from tb_explore.core import _astar_kernel, _endpoint_kernel, _grid_kernels, _scanmatch_kernel
+    from tb_explore.core import (
+        _astar_kernel,
+        _endpoint_kernel,
+        _frontier_kernel,
+        _grid_kernels,
+        _scanmatch_kernel,
+    )
 
-    return [_astar_kernel, _endpoint_kernel, _grid_kernels, _scanmatch_kernel]
+    return [_astar_kernel, _endpoint_kernel, _frontier_kernel, _grid_kernels, _scanmatch_kernel]
 
 
 def cached_kernel_counts(modules: Iterable[ModuleType]) -> tuple[int, int] | None:
