@@ -102,7 +102,7 @@ def test_bumper_stop_halts_the_wheels_at_the_press(make_sim, stop: bool) -> None
         before = frame.odom.pose2d.x - (sim.true_pose().x + 0.6)  # [m] odometry error
     else:
         pytest.fail("no bumper press")
-    assert (sim._wheel_cmd == (0.0, 0.0)) is stop
+    assert (sim.wheel_targets == (0.0, 0.0)) is stop
     sim.apply(Twist.from_vw(-0.08, 0.0))  # back off, as a controller would
     sim.advance(0.3)
     slip = sim.sense().odom.pose2d.x - (sim.true_pose().x + 0.6) - before  # [m]

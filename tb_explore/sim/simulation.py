@@ -47,6 +47,7 @@ from tb_explore.msgs import (
 from tb_explore.sim.bodies import BuiltWorld, build_world
 from tb_explore.sim.camera import DepthCamera, mount_rotation
 from tb_explore.sim.culling import BandCuller, CullStats, Shortcuts
+from tb_explore.sim.drive import WheelDrive
 from tb_explore.sim.pybullet_gateway import captured, pybullet
 from tb_explore.sim.robot_model import (
     LeanRobot,
@@ -205,12 +206,16 @@ class Simulation:
             self._culler.check_robot(*self._camera_pose())
         # State on the simulated clock.
         self._step = 0
-        self._wheel_cmd = (0.0, 0.0)
-        self._ramp_steps = int(round(cfg.sim.wheel_ramp * self._hz))  # [steps]
-        self._ramp_from = (0.0, 0.0)  # [rad/s] wheel targets at the ramp's start
-        self._ramp_left = 0  # [steps] of the ramp still to send
-        self._wheel_sent = (0.0, 0.0)  # [rad/s] the targets the motors have now
-        self._set_wheels(0.0, 0.0, force=True)
+        self._drive = WheelDrive(
+            c,
+            self.body,
+            self._wheels,
+            self.robot.wheel_radius,
+            self.robot.wheel_separation,
+            cfg.sim.wheel_max_force,
+            int(round(cfg.sim.wheel_ramp * self._hz)),
+        )
+        self._drive.command(0.0, 0.0, force=True)
         self._cmd_step = 0
         self._cmd_active = False
         self._bumper_n = 0
@@ -297,64 +302,17 @@ class Simulation:
             raise ValueError(f"velocity command must be finite, got v={v}, w={w}")
         self._cmd_step = self._step
         self._cmd_active = True
-        self._set_wheels(v, w)
+        self._drive.command(v, w)
 
-    def _set_wheels(self, v: float, w: float, force: bool = False) -> None:
-        """New wheel targets for (v [m/s], w [rad/s]): ramped over ``wheel_ramp`` from the
-        motors' present targets, or at once with ``force``."""
-        half = w * self.robot.wheel_separation / 2.0
-        target = ((v - half) / self.robot.wheel_radius, (v + half) / self.robot.wheel_radius)
-        if target == self._wheel_cmd and not force:
-            return
-        self._wheel_cmd = target
-        if force or self._ramp_steps <= 1:
-            self._ramp_left = 0
-            self.send_wheels(target)
-        else:
-            self._ramp_from = self._wheel_sent
-            self._ramp_left = self._ramp_steps
-
-    def _run_ramp(self, n: int) -> int:
-        """Take up to ``n`` physics steps along the ramp, each after sending the ramp's next
-        wheel targets (step ``i`` of ``s``: ``a + (b - a) * (i / s)``, ``b`` at the last);
-        return how many of the ``n`` steps are left. The targets go to the motors as
-        :meth:`send_wheels` sends them."""
-        steps = self._ramp_steps
-        left = self._ramp_left
-        (a0, a1), (b0, b1) = self._ramp_from, self._wheel_cmd
-        d0, d1 = b0 - a0, b1 - a1
-        f = self.config.sim.wheel_max_force
-        forces = [f, f]
-        control = pybullet.setJointMotorControlArray
-        step = pybullet.stepSimulation
-        body, wheels, mode, c = self.body, self._wheels, pybullet.VELOCITY_CONTROL, self._client
-        t0, t1 = self._wheel_sent
-        while left > 0 and n > 0:
-            left -= 1
-            if left == 0:
-                t0, t1 = b0, b1
-            else:
-                k = (steps - left) / steps
-                t0, t1 = a0 + d0 * k, a1 + d1 * k
-            control(body, wheels, mode, targetVelocities=[t0, t1], forces=forces, physicsClientId=c)
-            step(c)
-            n -= 1
-        self._ramp_left = left
-        self._wheel_sent = (float(t0), float(t1))
-        return n
+    @property
+    def wheel_targets(self) -> tuple[float, float]:
+        """The wheel speeds (left, right) [rad/s] the drive is commanded to (the end of a
+        ramp in progress)."""
+        return self._drive.target
 
     def send_wheels(self, target: tuple[float, float]) -> None:
         """Set the wheel motors' target speeds (left, right) [rad/s] as they are."""
-        f = self.config.sim.wheel_max_force
-        self._wheel_sent = (float(target[0]), float(target[1]))
-        pybullet.setJointMotorControlArray(
-            self.body,
-            self._wheels,
-            pybullet.VELOCITY_CONTROL,
-            targetVelocities=list(target),
-            forces=[f, f],
-            physicsClientId=self._client,
-        )
+        self._drive.send(target)
 
     # ------------------------------------------------------------------ stepping
     def advance(self, duration: float) -> None:
@@ -378,15 +336,15 @@ class Simulation:
                     stop = timeout
                 t0 = clock()
                 n = stop - self._step
-                if self._ramp_left > 0 and n > 0:
-                    n = self._run_ramp(n)
+                if self._drive.ramping and n > 0:
+                    n = self._drive.run_ramp(n)
                 for _ in range(n):
                     step(c)
                 physics += clock() - t0
                 self._step = stop
                 if stop == timeout:
                     self._cmd_active = False
-                    self._set_wheels(0.0, 0.0)
+                    self._drive.command(0.0, 0.0)
                 if stop == next_bumper:
                     t0 = clock()
                     self._bumper_n += 1
@@ -396,7 +354,7 @@ class Simulation:
                     if self._new_press:
                         self._new_press = False
                         if self.config.sim.bumper_stop:
-                            self._set_wheels(0.0, 0.0, force=True)  # until the next command
+                            self._drive.command(0.0, 0.0, force=True)  # until the next command
                     sensors += clock() - t0
                 if stop == next_scan:
                     self._scan_n += 1
