@@ -30,7 +30,6 @@ from tb_explore.core.depth import depth_to_scan
 from tb_explore.core.geometry import wrap_angle_lower
 from tb_explore.errors import StartPoseError
 from tb_explore.msgs import (
-    Bumper,
     BumperEvent,
     BumperState,
     DepthImage,
@@ -45,6 +44,7 @@ from tb_explore.msgs import (
     Vector3,
 )
 from tb_explore.sim.bodies import BuiltWorld, build_world
+from tb_explore.sim.bumpers import BumperSensor
 from tb_explore.sim.camera import DepthCamera, mount_rotation
 from tb_explore.sim.culling import BandCuller, CullStats, Shortcuts
 from tb_explore.sim.drive import WheelDrive
@@ -220,7 +220,7 @@ class Simulation:
         self._cmd_active = False
         self._bumper_n = 0
         self._scan_n = 0
-        self._pressed = [False, False, False]
+        self._bumpers = BumperSensor(c, self.body, self.built.floor, self.robot, cfg.bumper)
         self._events: list[BumperEvent] = []
         self._new_press = False  # a PRESSED event since the last bumper sample
         self._touched = False  # the base touched an obstacle since take_touched()
@@ -458,84 +458,14 @@ class Simulation:
 
     # ------------------------------------------------------------------ bumpers
     def _sample_bumpers(self) -> None:
-        """Read contacts on the base; emit an event per bumper whose state changed.
-
-        A contact counts when it is on the robot base (not the floor), penetrating
-        (distance <= 0; a pressed bumper stays pressed up to ``release_gap`` so solver
-        jitter does not chatter), in front of the robot, and in the bumper's height band
-        (``z_min .. z_max`` above base_link).
-
-        Two Bullet habits are worked around. Its side contacts between the base cylinder
-        and an obstacle sit at one end of their vertical contact line (usually the bottom
-        rim, 5 mm above base_link, as the robot leans on a caster), so the height tested is
-        the part of that line (the obstacle's and the base's height overlap) nearest the
-        band. And its contact points spread a few degrees around the true one (perturbed
-        manifold points), so the bearing is taken from the contact normal, which on a
-        cylinder points exactly at the contact; the event's ``contact`` is that point on
-        the base edge, in the base frame.
-        """
-        p = pybullet
-        bcfg = self.config.bumper
-        pts = p.getContactPoints(bodyA=self.body, linkIndexA=-1, physicsClientId=self._client)
-        floor = self.built.floor
-        gap = bcfg.release_gap
-        pts = [pt for pt in pts if pt[8] <= gap and pt[2] not in floor]
-        if pts:
+        """Sample the bumpers now (:class:`BumperSensor`) and keep their events."""
+        events, touched = self._bumpers.sample(self.time, self._footprint)
+        if touched:
             self._touched = True
-        if not pts and not (self._pressed[0] or self._pressed[1] or self._pressed[2]):
-            return  # nothing touches and nothing was pressed: no event (the usual case)
-        hits: list[tuple[float, float] | None] = [None, None, None]  # (bearing, distance)
-        if pts:
-            pos, orn = self._footprint()
-            _, inv_orn = p.invertTransform((0.0, 0.0, 0.0), orn)
-            center = math.radians(bcfg.center_half_angle_deg)
-            side = math.radians(bcfg.side_max_angle_deg)
-            base_z = pos[2] + self.robot.base_link_height  # [m] world z of base_link
-            band_lo, band_hi = base_z + bcfg.z_min, base_z + bcfg.z_max
-            body_lo = pos[2] + self.robot.base_z_min
-            body_hi = pos[2] + self.robot.base_z_max
-            for pt in pts:
-                # normal on B points from the obstacle to the robot: flip it, into base frame
-                n = pt[7]
-                d, _ = p.multiplyTransforms(
-                    (0.0, 0.0, 0.0), inv_orn, (-n[0], -n[1], -n[2]), (0.0, 0.0, 0.0, 1.0)
-                )
-                if math.hypot(d[0], d[1]) < 0.5:
-                    continue  # pushed from above or below: not a bumper
-                angle = wrap_angle_lower(math.atan2(d[1], d[0]))
-                if -center <= angle <= center:
-                    which = Bumper.CENTER
-                elif center < angle <= side:
-                    which = Bumper.LEFT
-                elif -side <= angle < -center:
-                    which = Bumper.RIGHT
-                else:
-                    continue  # behind the robot: no bumper there
-                if pt[8] > 0.0 and not self._pressed[which]:
-                    continue
-                z = pt[5][2]
-                if not band_lo <= z <= band_hi:
-                    (_, _, lo), (_, _, hi) = p.getAABB(pt[2], pt[4], physicsClientId=self._client)
-                    lo, hi = max(lo, body_lo), min(hi, body_hi)
-                    if lo > band_hi or hi < band_lo or lo > hi:
-                        continue
-                best = hits[which]
-                if best is None or pt[8] < best[1]:
-                    hits[which] = (angle, float(pt[8]))
-        stamp = self.time
-        radius = self.robot.base_radius
-        for which in Bumper:
-            hit = hits[which]
-            pressed = hit is not None
-            if pressed != self._pressed[which]:
-                self._pressed[which] = pressed
-                contact = None
-                if hit is not None:
-                    contact = (radius * math.cos(hit[0]), radius * math.sin(hit[0]))
-                state = BumperState.PRESSED if pressed else BumperState.RELEASED
-                self._events.append(BumperEvent(which, state, stamp, contact))
-                if pressed:
-                    self._new_press = True
+        for event in events:
+            self._events.append(event)
+            if event.state == BumperState.PRESSED:
+                self._new_press = True
 
     # ------------------------------------------------------------------ camera
     def camera_offset(self) -> Pose2D:
