@@ -55,3 +55,31 @@ def test_warm_up_skips_a_run_that_cannot_start(tmp_path: Path) -> None:
     """The warm-up simulates the first run that starts (a missing world is skipped)."""
     sweep = _sweep(tmp_path, worlds="[no_such_world, maze]", seeds="[0]")
     assert warm_up_kernels(sweep.runs) == sweep.runs[1].run_id
+
+
+MARKER = """
+from pathlib import Path
+
+from tb_explore import Twist
+
+
+class Marker:
+    def __init__(self, ctx):
+        Path(__file__).with_name("built").write_text("in this process")
+
+    def step(self, obs):
+        return Twist.from_vw(0.0, 0.0)
+"""
+
+
+def test_warm_up_never_runs_the_sweeps_own_strategy(tmp_path: Path) -> None:
+    """The warm-up drives the built-in frontier strategy on the first run's world: a user's
+    strategy (which may crash its process) is never built in the sweep's process; and once it
+    has run, numba's cache holds every core kernel (else every sweep would warm up again)."""
+    (tmp_path / "marker.py").write_text(MARKER)
+    path = tmp_path / "sweep.yaml"
+    path.write_text("worlds: [maze]\nstrategies: [marker.py:Marker]\ntime_limit: 5\n")
+    sweep = load_sweep(path, tmp_path / "out")
+    assert warm_up_kernels(sweep.runs) == sweep.runs[0].run_id
+    assert not (tmp_path / "built").exists()
+    assert kernels_cached()

@@ -36,8 +36,12 @@ def core_kernel_modules() -> list[ModuleType]:
 
 def cached_kernel_counts(modules: Iterable[ModuleType]) -> tuple[int, int] | None:
     """(kernels with an entry in numba's cache for their current source, all cached kernels)
-    over the ``@njit(cache=True)`` functions defined in ``modules``; None when numba's cache
-    cannot be inspected (another numba version: then nothing is announced)."""
+    over the public ``@njit(cache=True)`` functions defined in ``modules``; None when numba's
+    cache cannot be inspected (another numba version: then nothing is announced).
+
+    A private kernel (``_name``) is a helper of the others: numba compiles it into its
+    callers, and gives it a cache entry of its own only when it compiles it through its own
+    dispatcher, so whether it has one says nothing about whether its callers are cached."""
     try:
         from numba.core.dispatcher import Dispatcher
 
@@ -45,6 +49,8 @@ def cached_kernel_counts(modules: Iterable[ModuleType]) -> tuple[int, int] | Non
         for module in modules:
             for obj in vars(module).values():
                 if not isinstance(obj, Dispatcher) or obj.py_func.__module__ != module.__name__:
+                    continue
+                if obj.py_func.__name__.startswith("_"):
                     continue
                 index = getattr(getattr(obj, "_cache", None), "_cache_file", None)
                 if index is None:  # cache=False
