@@ -32,6 +32,25 @@ def _less(fa: float, ga: float, na: float, fb: float, gb: float, nb: float) -> b
     return na < nb
 
 
+@njit(cache=True, inline="always")
+def _sift_down(hk, pos, f, g, n) -> None:  # type: ignore[no-untyped-def]
+    """heapq's ``_siftdown(heap, 0, pos)`` for the item (f, g, n) on the heap rows ``hk``:
+    parents greater than the item move down into the hole at ``pos``; the item takes the
+    place left."""
+    while pos > 0:
+        par = (pos - 1) >> 1
+        if _less(f, g, n, hk[par, 0], hk[par, 1], hk[par, 2]):
+            hk[pos, 0] = hk[par, 0]
+            hk[pos, 1] = hk[par, 1]
+            hk[pos, 2] = hk[par, 2]
+            pos = par
+            continue
+        break
+    hk[pos, 0] = f
+    hk[pos, 1] = g
+    hk[pos, 2] = n
+
+
 @njit(cache=True)
 def astar_search(  # type: ignore[no-untyped-def]
     cl: np.ndarray, wp: int, s: int, g: int, max_expansions: int
@@ -80,19 +99,7 @@ def astar_search(  # type: ignore[no-untyped-def]
                 hk[pos, 2] = hk[child, 2]
                 pos = child
                 child = 2 * pos + 1
-            # _siftdown(0, pos)
-            while pos > 0:
-                par = (pos - 1) >> 1
-                if _less(f0, g0, n0, hk[par, 0], hk[par, 1], hk[par, 2]):
-                    hk[pos, 0] = hk[par, 0]
-                    hk[pos, 1] = hk[par, 1]
-                    hk[pos, 2] = hk[par, 2]
-                    pos = par
-                    continue
-                break
-            hk[pos, 0] = f0
-            hk[pos, 1] = g0
-            hk[pos, 2] = n0
+            _sift_down(hk, pos, f0, g0, n0)
         if node == g:
             found = True
             break
@@ -143,20 +150,8 @@ def astar_search(  # type: ignore[no-untyped-def]
                     hk = hk2
                 fn = ng + dr + dc + k * m
                 # heapq.heappush: append, then _siftdown(0, size)
-                pos = size
+                _sift_down(hk, size, fn, ng, float(nb))
                 size += 1
-                while pos > 0:
-                    par = (pos - 1) >> 1
-                    if _less(fn, ng, float(nb), hk[par, 0], hk[par, 1], hk[par, 2]):
-                        hk[pos, 0] = hk[par, 0]
-                        hk[pos, 1] = hk[par, 1]
-                        hk[pos, 2] = hk[par, 2]
-                        pos = par
-                        continue
-                    break
-                hk[pos, 0] = fn
-                hk[pos, 1] = ng
-                hk[pos, 2] = nb
     if not found or parent[g] < 0:
         return np.empty(0, np.int64)
     count = 1

@@ -183,8 +183,8 @@ class Costmap:
         if r0 >= r1 or c0 >= c1:
             return False
         rr, cc = np.nonzero(data[r0:r1, c0:c1] >= self.occupied_value)
-        ex = self.origin[0] + (cc + c0 + 0.5) * res - x
-        ey = self.origin[1] + (rr + r0 + 0.5) * res - y
+        cx, cy = self.world(rr + r0, cc + c0)  # [m] the occupied cells' centres
+        ex, ey = cx - x, cy - y
         if not (ex * ex + ey * ey <= reach * reach).any():
             return False
         near = self.bump_halfwidth
