@@ -66,6 +66,32 @@ def test_unreachable_frontier_behind_wall_not_reported() -> None:
     assert len(fs.frontiers) >= 1
 
 
+def test_frontier_seen_through_a_door_gets_its_goal_on_its_own_side() -> None:
+    """A room seen through a far door: its frontier lies just behind a thin wall from the
+    robot's room, but its goal is a cell of the room, reached through the door, never a
+    cell on the near side of the wall (where the robot would only look at the wall)."""
+    rows = [
+        "??????........",
+        "??????........",
+        "..............",
+        "..............",
+        "##########...#",
+        "..............",
+        "..............",
+        "..............",
+    ]
+    free, occ, unk = parse(rows)
+    fs = frontier_search(free, unk, (1, 2), min_size_cells=1, goal_radius=4)
+    assert len(fs.frontiers) == 1
+    f = fs.frontiers[0]
+    for cell in (f.goal_cell, f.middle_cell):
+        assert cell[0] > 3  # above the wall (row 3), in the frontier's room
+        assert np.isfinite(fs.distance[cell])
+    # the same frontier without the door: nothing on the robot's side may stand for it
+    free[3, 10:13] = False
+    assert frontier_search(free, unk, (1, 2), min_size_cells=1, goal_radius=4).frontiers == []
+
+
 def test_passable_restriction_keeps_doorway_size() -> None:
     """A doorway counts at its full width although only its middle is passable."""
     rows = [

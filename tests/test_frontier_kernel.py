@@ -50,7 +50,20 @@ def reference_frontiers(
         pc = (cells[:, 1][:, None] + disc[None, :, 1]).ravel()
         ok = (pr >= 0) & (pr < h) & (pc >= 0) & (pc < w)
         win[pr[ok], pc[ok]] = True
-        win &= reached
+        opened = region | unknown
+        local = win & opened
+        side = np.zeros_like(local)
+        side[cells[:, 0], cells[:, 1]] = True
+        for _ in range(g):  # one move more each round, corners not cut
+            grown = side.copy()
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    step = _shift(side, -dr, -dc)
+                    if dr and dc:
+                        step &= _shift(opened, 0, -dc) & _shift(opened, -dr, 0)
+                    grown |= step
+            side = grown & local
+        win = side & reached
         if not win.any():
             continue
         cr, ccs = np.nonzero(win)

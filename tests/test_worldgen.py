@@ -103,6 +103,19 @@ def test_door_width_option_sets_every_door(kind, tmp_path):
     assert "door_width=0.42" in world.text
 
 
+@pytest.mark.parametrize("seed", [4242, *range(8)])
+def test_rooms_doors_are_never_cut_by_a_crossing_wall(seed, tmp_path):
+    """A rooms world's walls across each half never meet the middle wall's doorway, so
+    every door is as wide as recorded (seed 4242 once drew one across it: 0.34 m clear of
+    0.41)."""
+    for index in range(3):
+        world = generate("rooms", seed, index, door_width=0.41)
+        path = tmp_path / f"w{index}.sdf"
+        path.write_text(world.text)
+        truth = ground_truth(load_world(str(path)))
+        assert all(_gap_is(truth, d, 0.41) for d in world.doors), world.name
+
+
 def _run(capsys, *argv):
     try:
         code = cli_main(["worlds", "generate", *argv])

@@ -8,9 +8,14 @@ numpy formulation below computes (the same IEEE operations on the same operands)
   labelled 8-connected in row-major order of each group's first cell;
 - each group's cells in row-major order, its size, its centroid ``cells.mean(axis=0)``
   (integer sums, exact in float64, divided by the size);
-- the reached cells within ``goal_radius`` cells (Euclidean, integer test) of a cell of
-  the group, in row-major order; among them the first of least distance (``np.argmin``)
-  and the first of least ``(r - cen_r) ** 2 + (c - cen_c) ** 2`` in float64.
+- the group's *side*: the cells within ``goal_radius`` cells (Euclidean, integer test)
+  of a cell of the group that are also at most ``goal_radius`` moves from its cells
+  through *open* such cells (of the free region, or unknown): 8-connected moves,
+  diagonals only past two open cells (so never across a wall, nor round a wall's end
+  from another part of the group);
+- the reached cells of its side in row-major order; among them the first of least
+  distance (``np.argmin``) and the first of least ``(r - cen_r) ** 2 + (c - cen_c) ** 2``
+  in float64.
 
 Kept apart from frontier.py so the compiled code and its numba cache stay small.
 """
@@ -34,7 +39,8 @@ def frontier_groups(  # type: ignore[no-untyped-def]
     int64, group ``k`` being ``cells[bounds[k]:bounds[k + 1]]``; ``centroid`` (K, 2)
     float64; ``goal`` and ``middle`` (K, 2) int64 cells; ``goal_dist`` and
     ``middle_dist`` (K) float64. Groups smaller than ``min_size`` cells or with no
-    reached cell within ``goal_radius`` are left out; the others keep label order.
+    reached cell on their side (module docstring) are left out; the others keep label
+    order.
     """
     h, w = free.shape
     free_labels, n_free = label_rowmajor(free, True)
@@ -90,7 +96,15 @@ def frontier_groups(  # type: ignore[no-untyped-def]
                 disc[nd, 0] = dr
                 disc[nd, 1] = dc
                 nd += 1
+    open_ = np.empty((h, w), np.bool_)  # what the camera sees through: region or unknown
+    for r in range(h):
+        for c in range(w):
+            open_[r, c] = region[r, c] or unknown[r, c]
     mark = np.zeros((h, w), np.int64)  # the group number + 1 that marked a cell last
+    side = np.zeros((h, w), np.int64)  # ... that flooded it from its cells last
+    moves = np.zeros((h, w), np.int64)  # moves from the group flooding it to the cell
+    queue = np.empty((h * w, 2), np.int64)  # the flood's cells, breadth first
+    step = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]])
     keep_bounds = np.zeros(n + 1, np.int64)
     centroid = np.empty((n, 2))
     goal = np.empty((n, 2), np.int64)
@@ -134,6 +148,37 @@ def frontier_groups(  # type: ignore[no-untyped-def]
                 pc = ci + disc[j, 1]
                 if r0 <= pr < r1 and c0 <= pc < c1:
                     mark[pr, pc] = stamp
+        # the group's side: marked cells at most goal_radius moves from its cells through
+        # open cells (the free region or unknown; 8-connected, diagonals only past two open
+        # cells)
+        head = 0
+        tail = 0
+        for i in range(a, b):
+            side[allc[i, 0], allc[i, 1]] = stamp
+            moves[allc[i, 0], allc[i, 1]] = 0
+            queue[tail, 0] = allc[i, 0]
+            queue[tail, 1] = allc[i, 1]
+            tail += 1
+        while head < tail:
+            qr = queue[head, 0]
+            qc = queue[head, 1]
+            head += 1
+            if moves[qr, qc] >= g:
+                continue
+            for q in range(8):
+                pr = qr + step[q, 0]
+                pc = qc + step[q, 1]
+                if not (r0 <= pr < r1 and c0 <= pc < c1):
+                    continue
+                if mark[pr, pc] != stamp or not open_[pr, pc] or side[pr, pc] == stamp:
+                    continue
+                if q >= 4 and not (open_[pr, qc] and open_[qr, pc]):
+                    continue
+                side[pr, pc] = stamp
+                moves[pr, pc] = moves[qr, qc] + 1
+                queue[tail, 0] = pr
+                queue[tail, 1] = pc
+                tail += 1
         cen_r = float(sr) / float(size)
         cen_c = float(sc) / float(size)
         best = -1
@@ -141,7 +186,7 @@ def frontier_groups(  # type: ignore[no-untyped-def]
         mid_d2 = 0.0
         for r in range(r0, r1):
             for c in range(c0, c1):
-                if mark[r, c] != stamp or not dist[r, c] < np.inf:
+                if side[r, c] != stamp or not dist[r, c] < np.inf:
                     continue
                 d = dist[r, c]
                 er = float(r) - cen_r

@@ -11,9 +11,13 @@ grid indexed ``[row, col]``:
 - a *frontier cell* is an UNKNOWN cell with a 4-neighbour in the free region;
 - frontier cells are grouped 8-connected; groups smaller than ``min_size_cells`` are
   dropped (explore_lite keeps size * resolution >= min_frontier_size);
-- a frontier counts only if some reached cell lies within ``goal_radius`` cells of it:
-  its ``goal_cell`` is the one with the shortest path from the robot (``distance``
-  [cells]), ``middle_cell`` the one nearest the frontier's centroid (``middle_distance``).
+- a frontier counts only if some reached cell lies within ``goal_radius`` cells of it
+  *on its side*: at most ``goal_radius`` moves from it through cells the camera sees
+  through (free region or unknown), so never across a wall (a frontier seen through a
+  door beyond a wall is not a goal on the wall's near side, where the robot would look at
+  the wall); its ``goal_cell`` is the one with the shortest path from the robot
+  (``distance`` [cells]), ``middle_cell`` the one nearest the frontier's centroid
+  (``middle_distance``).
 Measuring the frontier on the whole free region keeps a 0.5 m doorway a frontier of
 0.5 m although the robot's centre can only use its middle 0.15 m. Unknown space behind
 a wall, or next to free space the robot cannot get near, is never reported.

@@ -187,13 +187,26 @@ def _door(
     return s, s + width
 
 
+def _clear_of_door(y: float, door: tuple[float, float]) -> float:
+    """A crossing wall's centreline ``y`` [m], moved past the nearer jamb of ``door`` (s, e)
+    (as :func:`_door` returns it) when the wall would otherwise cut into the doorway."""
+    s, e = door
+    if not s - WALL_T < y < e + WALL_T:
+        return y
+    below, above = s - WALL_T, e + WALL_T
+    if above > HALF - 0.3 or (below >= -HALF + 0.3 and y - below <= above - y):
+        return below
+    return above
+
+
 def _rooms(rng: np.random.Generator, door_width: float | None, doors: list[Door]) -> list[BoxSpec]:
     xs = float(rng.uniform(-0.8, 0.8))
     door = _door(rng, -HALF, HALF, door_width)
     walls = _split_wall("room_x", xs, -HALF, HALF, door, vertical=True, doors=doors)
+    x_door = door
     for side, (a, b) in (("w", (-HALF, xs)), ("e", (xs, HALF))):
         if rng.random() < 0.8:
-            ys = float(rng.uniform(-1.0, 1.0))
+            ys = _clear_of_door(float(rng.uniform(-1.0, 1.0)), x_door)
             door = _door(rng, a, b, door_width)
             walls += _split_wall(f"room_{side}", ys, a, b, door, vertical=False, doors=doors)
     return walls
