@@ -1,8 +1,8 @@
 """The robot's geometry, read from the URDF (the one place its numbers live).
 
 Everything the simulator and the sensors need (wheel radius and separation, the camera's
-mounting, the base cylinder the bumpers sit on) comes out of ``urdf/turtlebot2.urdf`` via
-yourdfpy, so editing the URDF changes the simulation consistently.
+mounting, the base cylinder the bumpers sit on) comes out of ``urdf/turtlebot2.urdf`` (read by
+:mod:`tb_explore.sim.urdf_tree`), so editing the URDF changes the simulation consistently.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from tb_explore.errors import TbExploreError
+from tb_explore.sim.urdf_tree import Collision, UrdfError, UrdfTree
 
 log = logging.getLogger(__name__)
 
@@ -63,53 +64,49 @@ def _yaw_pitch(rot: np.ndarray) -> tuple[float, float]:
     return yaw, pitch
 
 
-def _only_shape(urdf, link_name: str, attr: str):
-    link = urdf.link_map.get(link_name)
+def _only_shape(urdf: UrdfTree, link_name: str, kind: str) -> Collision:
+    link = urdf.links.get(link_name)
     if link is None:
         raise TbExploreError(f"URDF has no link '{link_name}'")
     for col in link.collisions:
-        geom = getattr(col.geometry, attr)
-        if geom is not None:
-            origin = col.origin if col.origin is not None else np.eye(4)
-            return geom, origin
-    raise TbExploreError(f"URDF link '{link_name}' has no {attr} collision shape")
+        if col.kind == kind:
+            return col
+    raise TbExploreError(f"URDF link '{link_name}' has no {kind} collision shape")
+
+
+def _load(path: str) -> UrdfTree:
+    try:
+        return UrdfTree.load(path)
+    except (UrdfError, OSError) as exc:
+        raise TbExploreError(f"cannot read URDF '{path}': {exc}") from None
 
 
 @lru_cache(maxsize=4)
 def _read(path: str) -> RobotGeometry:
-    import yourdfpy  # local: only needed here, slowish to import
-
-    try:
-        urdf = yourdfpy.URDF.load(
-            path,
-            load_meshes=False,
-            build_scene_graph=True,
-            build_collision_scene_graph=False,
-            load_collision_meshes=False,
-        )
-    except Exception as exc:  # yourdfpy raises many kinds
-        raise TbExploreError(f"cannot read URDF '{path}': {exc}") from None
-    if urdf.base_link != ROOT_LINK:
-        raise TbExploreError(f"URDF root link is '{urdf.base_link}', expected '{ROOT_LINK}'")
+    urdf = _load(path)
+    if urdf.root != ROOT_LINK:
+        raise TbExploreError(f"URDF root link is '{urdf.root}', expected '{ROOT_LINK}'")
 
     def tf(frame: str) -> np.ndarray:
-        return np.asarray(urdf.get_transform(frame, ROOT_LINK), dtype=float)
+        if frame not in urdf.links:
+            raise TbExploreError(f"URDF has no link '{frame}'")
+        return urdf.transform(frame)
 
     wheel_links = []
     for joint_name in WHEEL_JOINTS:
-        joint = urdf.joint_map.get(joint_name)
+        joint = urdf.joints.get(joint_name)
         if joint is None or joint.type != "continuous":
             raise TbExploreError(f"URDF needs a continuous joint '{joint_name}'")
         wheel_links.append(joint.child)
     left = tf(wheel_links[0])[:3, 3]
     right = tf(wheel_links[1])[:3, 3]
-    sphere, _ = _only_shape(urdf, wheel_links[0], "sphere")
-    cyl, cyl_origin = _only_shape(urdf, BASE_LINK, "cylinder")
+    sphere = _only_shape(urdf, wheel_links[0], "sphere")
+    cyl = _only_shape(urdf, BASE_LINK, "cylinder")
     base_tf = tf(BASE_LINK)
-    cyl_center_z = float((base_tf @ cyl_origin)[2, 3])
+    cyl_center_z = float((base_tf @ cyl.origin)[2, 3])
     cam = tf(CAMERA_FRAME)
     yaw, pitch = _yaw_pitch(cam[:3, :3])
-    mass = sum(link.inertial.mass for link in urdf.robot.links if link.inertial is not None)
+    mass = sum(link.mass for link in urdf.links.values() if link.mass is not None)
     return RobotGeometry(
         urdf_path=path,
         root_link=ROOT_LINK,
@@ -158,21 +155,21 @@ class LeanRobot:
     z_max: float  # [m] highest point
 
 
-def _shape_extent(geom, tf: np.ndarray) -> tuple[float, float, float] | None:
+def _shape_extent(col: Collision, tf: np.ndarray) -> tuple[float, float, float] | None:
     """(largest horizontal distance from the base axis, lowest z, highest z) [m] of a
     collision shape placed by ``tf`` in base_footprint; None for shapes not handled."""
     axis = tf[:3, 2]
     center = tf[:3, 3]
-    if geom.cylinder is not None and abs(float(axis[2])) > 1.0 - 1e-9:  # upright cylinder
-        r, half = float(geom.cylinder.radius), float(geom.cylinder.length) / 2.0
+    if col.kind == "cylinder" and abs(float(axis[2])) > 1.0 - 1e-9:  # upright cylinder
+        r, half = float(col.radius), float(col.length) / 2.0
         return float(np.hypot(center[0], center[1])) + r, center[2] - half, center[2] + half
-    if geom.box is not None:
-        half = np.asarray(geom.box.size, dtype=float) / 2.0
-    elif geom.cylinder is not None:
-        r = float(geom.cylinder.radius)
-        half = np.array([r, r, float(geom.cylinder.length) / 2.0])
-    elif geom.sphere is not None:
-        half = np.full(3, float(geom.sphere.radius))
+    if col.kind == "box":
+        half = np.asarray(col.size, dtype=float) / 2.0
+    elif col.kind == "cylinder":
+        r = float(col.radius)
+        half = np.array([r, r, float(col.length) / 2.0])
+    elif col.kind == "sphere":
+        half = np.full(3, float(col.radius))
     else:
         return None
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
@@ -192,29 +189,21 @@ def lean_robot(urdf_path: str | None = None) -> LeanRobot | None:
     import xml.etree.ElementTree as ET
 
     import defusedxml.ElementTree as SafeET
-    import yourdfpy
 
     geo = read_robot_geometry(urdf_path)
-    urdf = yourdfpy.URDF.load(
-        geo.urdf_path,
-        load_meshes=False,
-        build_scene_graph=True,
-        build_collision_scene_graph=False,
-        load_collision_meshes=False,
-    )
+    urdf = _load(geo.urdf_path)
     drop: list[str] = []
     z_lo, z_hi = math.inf, -math.inf
-    for link in urdf.robot.links:
+    for link in urdf.links.values():
         if not link.collisions or link.name in (BASE_LINK, ROOT_LINK):
             continue
-        joint = next((j for j in urdf.robot.joints if j.child == link.name), None)
+        joint = urdf.parent_joint(link.name)
         if joint is None or joint.type != "fixed":
             continue  # wheels and anything that moves keep their shapes
-        tf = np.asarray(urdf.get_transform(link.name, ROOT_LINK), dtype=float)
+        tf = urdf.transform(link.name)
         extents = []
         for col in link.collisions:
-            origin = col.origin if col.origin is not None else np.eye(4)
-            ext = _shape_extent(col.geometry, tf @ origin)
+            ext = _shape_extent(col, tf @ col.origin)
             if ext is None:
                 break
             extents.append(ext)
