@@ -133,9 +133,7 @@ class LimitsConfig:
     slow_down_distance: float = 0.3  # [m] from the robot's edge to a scan return, an
     # occupied or an unknown map cell: nearer than this is the slow zone
     robot_radius: float = 0.178  # [m] Kobuki base radius (the edge used above)
-    # [m/s] linear cap while a bumper is pressed or was moments ago: the impact's push adds
-    # up to 0.024 m/s to a reversal (measured), so slow_linear minus that, rounded down
-    contact_linear: float = 0.07
+    contact_linear: float = 0.08  # [m/s] linear cap while a bumper is pressed
     contact_angular: float = 0.42  # [rad/s] yaw-rate cap while a bumper is pressed
     contact_hold: float = 1.0  # [s] the contact caps last this long after the last press
     linear_accel: float = 0.5  # [m/s^2] largest rise of |v| per second

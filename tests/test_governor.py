@@ -191,7 +191,7 @@ def test_contact_zone_caps_both_axes():
     [
         ("free", 0.99 * 0.25, 0.99 * math.pi / 6),
         ("near", 0.99 * 0.1, 0.99 * math.pi / 6),
-        ("contact", 0.99 * 0.07, 0.99 * 0.42),
+        ("contact", 0.99 * 0.08, 0.99 * 0.42),
     ],
 )
 def test_zone_caps_table(zone, v, w):
