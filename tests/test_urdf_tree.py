@@ -9,7 +9,8 @@ import pytest
 
 from tb_explore.errors import TbExploreError
 from tb_explore.sim.robot_model import read_robot_geometry
-from tb_explore.sim.urdf_tree import UrdfError, UrdfTree, origin_matrix
+from tb_explore.sim.urdf_tree import UrdfError, UrdfTree
+from tb_explore.world.transforms import pose_matrix
 
 ARM = """<robot name="arm">
   <link name="base"><inertial><mass value="2.0"/></inertial></link>
@@ -38,13 +39,13 @@ def _write(tmp_path, text: str) -> str:
     return str(path)
 
 
-def test_origin_matrix_rotates_then_translates() -> None:
-    m = origin_matrix((1.0, 2.0, 3.0), (0.0, 0.0, math.pi / 2))  # yaw a quarter turn
+def test_urdf_origins_use_the_sdf_pose_convention() -> None:
+    m = pose_matrix(1.0, 2.0, 3.0, 0.0, 0.0, math.pi / 2)  # yaw a quarter turn
     assert m[:3, :3] @ np.array([1.0, 0.0, 0.0]) == pytest.approx([0.0, 1.0, 0.0], abs=1e-12)
     assert m[:3, 3].tolist() == [1.0, 2.0, 3.0]
-    pitch = origin_matrix((0.0, 0.0, 0.0), (0.0, math.pi / 2, 0.0))  # pitch: x -> -z
+    pitch = pose_matrix(0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0)  # pitch: x -> -z
     assert pitch[:3, :3] @ np.array([1.0, 0.0, 0.0]) == pytest.approx([0, 0, -1], abs=1e-12)
-    roll = origin_matrix((0.0, 0.0, 0.0), (math.pi / 2, 0.0, 0.0))  # roll: y -> z
+    roll = pose_matrix(0.0, 0.0, 0.0, math.pi / 2, 0.0, 0.0)  # roll: y -> z
     assert roll[:3, :3] @ np.array([0.0, 1.0, 0.0]) == pytest.approx([0, 0, 1], abs=1e-12)
 
 

@@ -74,6 +74,7 @@ def _only_shape(urdf: UrdfTree, link_name: str, kind: str) -> Collision:
     raise TbExploreError(f"URDF link '{link_name}' has no {kind} collision shape")
 
 
+@lru_cache(maxsize=4)
 def _load(path: str) -> UrdfTree:
     try:
         return UrdfTree.load(path)

@@ -3,7 +3,8 @@
 Only what :mod:`tb_explore.sim.robot_model` needs, read with the standard library's XML
 parser behind defusedxml, so a run does not pay for importing a mesh library (about 1 s).
 Frames follow URDF: a joint's ``origin`` places its child link in its parent's frame
-(``xyz`` [m], then ``rpy`` [rad] as fixed-axis roll, pitch, yaw); transforms are taken
+(``xyz`` [m], then ``rpy`` [rad] as fixed-axis roll, pitch, yaw, the same convention as an
+SDF pose: :func:`tb_explore.world.transforms.pose_matrix`); transforms are taken
 with every joint at position 0.
 """
 
@@ -15,6 +16,8 @@ from functools import reduce
 
 import defusedxml.ElementTree as SafeET
 import numpy as np
+
+from tb_explore.world.transforms import pose_matrix
 
 SHAPES = ("box", "cylinder", "sphere", "mesh")  # a collision without one of these: "none"
 
@@ -55,20 +58,6 @@ class Joint:
     axis: tuple[float, float, float] = (1.0, 0.0, 0.0)  # in the child's frame (URDF default)
 
 
-def origin_matrix(xyz: tuple[float, float, float], rpy: tuple[float, float, float]) -> np.ndarray:
-    """The 4 x 4 transform of a URDF origin: rotation Rz(yaw) Ry(pitch) Rx(roll), then the
-    translation ``xyz`` [m]."""
-    roll, pitch, yaw = rpy
-    sr, sp, sy = math.sin(roll), math.sin(pitch), math.sin(yaw)
-    cr, cp, cy = math.cos(roll), math.cos(pitch), math.cos(yaw)
-    m = np.eye(4)
-    m[0, :3] = (cp * cy, sp * sr * cy - cr * sy, sp * cr * cy + sr * sy)
-    m[1, :3] = (cp * sy, sp * sr * sy + cr * cy, sp * cr * sy - sr * cy)
-    m[2, :3] = (-sp, cp * sr, cp * cr)
-    m[:3, 3] = xyz
-    return m
-
-
 def _floats(text: str | None, n: int, default: str, where: str) -> tuple[float, ...]:
     parts = (text if text is not None else default).split()
     try:
@@ -85,7 +74,7 @@ def _origin(elem, where: str) -> np.ndarray:
         return np.eye(4)
     xyz = _floats(elem.get("xyz"), 3, "0 0 0", f"{where} origin xyz")
     rpy = _floats(elem.get("rpy"), 3, "0 0 0", f"{where} origin rpy")
-    return origin_matrix(xyz, rpy)  # type: ignore[arg-type]
+    return pose_matrix(*xyz, *rpy)
 
 
 def _axis(elem, where: str) -> tuple[float, float, float]:
