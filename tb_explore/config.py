@@ -74,11 +74,11 @@ class SimConfig:
     cmd_timeout: float = 0.6  # [s] commands older than this are zeroed, as on the Kobuki
     wheel_max_force: float = 5.0  # [N*m] motor torque limit for velocity control
     # [s] the wheel motors reach a new target speed linearly over this time (the drive's
-    # own acceleration; 0: in one physics step); a bumper stop is always at once
+    # own acceleration; 0: in one physics step), a bumper stop included
     wheel_ramp: float = bounded(0.1, NON_NEGATIVE)
-    bumper_stop: bool = True  # a new bumper press stops the wheels at once (at the 50 Hz
-    # bumper sample), until the next command, as kobuki_safety_controller does on a real
-    # TurtleBot; without it the wheels push on for up to a control tick and slip
+    bumper_stop: bool = True  # a new bumper press sets the wheels ramping to rest (at the
+    # 50 Hz bumper sample), until the next command, as kobuki_safety_controller does on a
+    # real TurtleBot; without it the wheels push on for up to a control tick and slip
     solver_iterations: int = 50  # PyBullet constraint solver iterations
     solver_residual: float = 1e-7  # solver stops early below this residual (PyBullet default)
 
@@ -137,7 +137,7 @@ class LimitsConfig:
     contact_angular: float = 0.42  # [rad/s] yaw-rate cap while a bumper is pressed
     contact_hold: float = 1.0  # [s] the contact caps last this long after the last press
     linear_accel: float = 0.5  # [m/s^2] largest rise of |v| per second
-    linear_decel: float = 2.5  # [m/s^2] largest fall of |v| per second the smoother imposes
+    linear_decel: float = 1.5  # [m/s^2] largest fall of |v| per second the smoother imposes
     angular_accel: float = 1.0  # [rad/s^2] largest rise of |w| per second
     angular_decel: float = 3.2  # [rad/s^2] largest fall of |w| per second the smoother imposes
     linear_deadband: float = bounded(0.001, NON_NEGATIVE)  # [m/s] smaller |v| is sent as 0

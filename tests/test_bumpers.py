@@ -83,11 +83,9 @@ def test_low_box_bumps_but_never_shows_in_the_scan(make_sim) -> None:
     assert nearest > 2.0
 
 
-@pytest.mark.parametrize("stop", [True, False])
-def test_bumper_stop_halts_the_wheels_at_the_press(make_sim, stop: bool) -> None:
-    """With ``sim.bumper_stop`` a new press zeroes the wheels at the 50 Hz bumper sample
-    (until the next command): a head-on hit at 0.25 m/s then costs the odometry a few
-    millimetres of wheel slip; without it the wheels push on for the rest of the tick."""
+def _head_on_slip(make_sim, stop: bool) -> tuple[float, tuple[float, float]]:
+    """A head-on hit at 0.25 m/s, then 0.3 s backing off at 0.08 m/s: the odometry's slip
+    [m] over it and the wheel targets at the press."""
     from tb_explore.config import Config, with_overrides
 
     cfg = with_overrides(Config(), {"sim.bumper_stop": stop})
@@ -102,14 +100,22 @@ def test_bumper_stop_halts_the_wheels_at_the_press(make_sim, stop: bool) -> None
         before = frame.odom.pose2d.x - (sim.true_pose().x + 0.6)  # [m] odometry error
     else:
         pytest.fail("no bumper press")
-    assert (sim.wheel_targets == (0.0, 0.0)) is stop
+    targets = sim.wheel_targets
     sim.apply(Twist.from_vw(-0.08, 0.0))  # back off, as a controller would
     sim.advance(0.3)
     slip = sim.sense().odom.pose2d.x - (sim.true_pose().x + 0.6) - before  # [m]
-    if stop:
-        assert abs(slip) < 0.008
-    else:
-        assert slip > 0.012
+    return slip, targets
+
+
+def test_bumper_stop_ramps_the_wheels_down_from_the_press(make_sim) -> None:
+    """With ``sim.bumper_stop`` a new press sets the wheels ramping to rest at the 50 Hz
+    bumper sample (until the next command), so they push on the wall for less time: the
+    odometry slips about 1.8 cm in a 0.25 m/s head-on hit, against 2.4 cm when the wheels
+    keep their speed for the rest of the tick."""
+    slip_stop, targets_stop = _head_on_slip(make_sim, True)
+    slip_free, targets_free = _head_on_slip(make_sim, False)
+    assert targets_stop == (0.0, 0.0) and targets_free != (0.0, 0.0)
+    assert 0.0 < slip_stop < slip_free - 0.004
 
 
 def test_touched_reports_any_contact_once_per_call(make_sim) -> None:

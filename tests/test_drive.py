@@ -56,17 +56,20 @@ def test_a_ramp_sends_one_increment_before_each_step(calls) -> None:
     assert not d.ramping and d.sent == (b, b)
 
 
-def test_force_stops_at_once_and_a_new_ramp_starts_from_what_was_sent(calls) -> None:
-    """A forced stop mid-ramp sends zero at once and ends the ramp; a command mid-ramp
-    ramps from the last targets sent."""
+def test_send_sets_targets_at_once_and_a_new_ramp_starts_from_what_was_sent(calls) -> None:
+    """``send`` sets targets at once and ends a ramp in progress; a command mid-ramp (a
+    stop included) ramps from the last targets sent, never from the old goal."""
     d = _drive(4)
     d.command(0.1, 0.0)
     d.run_ramp(2)
-    half_way = d.sent
-    d.command(0.0, 0.0, force=True)
+    d.send((0.0, 0.0))
     assert calls["targets"][-1] == (0.0, 0.0) and not d.ramping
+    assert d.target == d.sent == (0.0, 0.0)
     d.command(0.1, 0.0)
     d.run_ramp(2)
-    d.command(0.0, 0.0)
+    half_way = d.sent
+    d.command(0.0, 0.0)  # a stop ramps down from half way
+    assert d.ramping
     d.run_ramp(1)
     assert calls["targets"][-1] == pytest.approx((0.75 * half_way[0], 0.75 * half_way[1]))
+    assert d.run_ramp(5) == 2 and d.sent == (0.0, 0.0)

@@ -223,23 +223,75 @@ def test_speed_ups_are_ramped_in_the_run_loop_setting():
     step = LIM.linear_accel * 0.1
     assert seen[:4] == pytest.approx([step, 2 * step, 3 * step, 4 * step])
     assert seen[-1] == pytest.approx(V_FAST)
-    assert gov.limit(Twist.from_vw(0.02, 0.0), None, None, ORIGIN, CAM).v == pytest.approx(0.02)
+    brake = LIM.linear_decel * 0.1  # [m/s] the largest fall per call
+    slower = [gov.limit(Twist.from_vw(0.02, 0.0), None, None, ORIGIN, CAM).v for _ in range(2)]
+    assert slower == pytest.approx([max(V_FAST - brake, 0.02), 0.02])
     out = SpeedGovernor(LIM).limit(Twist.from_vw(0.25, 0.0), None, None, ORIGIN, CAM)
     assert out.v == pytest.approx(V_FAST)
 
 
 def test_hard_brake_into_a_turn_ramps_the_turn():
-    """Stopping from 0.2 m/s into a full-rate turn in place: v stops at once, the yaw rate
-    rises by angular_accel x period per tick instead of jumping to the cap."""
+    """Stopping from 0.2 m/s into a full-rate turn in place: v falls by linear_decel x
+    period per tick, the yaw rate rises by angular_accel x period per tick instead of
+    jumping to the cap."""
     lim = LimitsConfig(angular_accel=1.0)  # [rad/s^2] a ramp of several ticks to the cap
     gov = SpeedGovernor(lim, control_period=0.1)
     for _ in range(10):
         gov.limit(Twist.from_vw(0.2, -0.09), None, None, ORIGIN, CAM)
     rates = []
-    for _ in range(8):
+    for k in range(8):
         out = gov.limit(Twist.from_vw(0.0, -0.5), None, None, ORIGIN, CAM)
-        assert out.v == 0.0
+        assert out.v == pytest.approx(max(0.2 - (k + 1) * lim.linear_decel * 0.1, 0.0))
         rates.append(out.w)
     step = lim.angular_accel * 0.1
     assert rates[:3] == pytest.approx([-0.09 - step, -0.09 - 2 * step, -0.09 - 3 * step])
     assert rates[-1] == pytest.approx(-0.5)
+
+
+def wall_cells(col: int, value: int = 100) -> list[tuple[int, int, int]]:
+    """A wall one cell thick along grid column ``col`` (x = -2 + 0.05 col .. + 0.05 m)."""
+    return [(r, col, value) for r in range(80)]
+
+
+def wall_behind(face_x: float, value: int = 100) -> OccupancyGrid:
+    """A wall one cell thick along a grid column whose face towards +x is at ``face_x`` [m]
+    (a multiple of the 5 cm cell)."""
+    col = int(round((face_x + 2.0) / 0.05)) - 1
+    return make_grid([(r, col, value) for r in range(80)])
+
+
+@pytest.mark.parametrize("gap", [0.008, 0.02])
+def test_reversing_speed_closes_at_most_the_gap_to_a_mapped_wall_behind(gap: float) -> None:
+    """A wall straight behind, ``gap`` [m] from the rear edge: reversing may close the gap
+    within one control period, no more (cells a little off straight back close slower,
+    hence the 1 %); a wall the fastest reversal cannot reach in a period leaves it free."""
+    gov = SpeedGovernor(LIM, control_period=0.1)
+    pose = Pose2D(-0.2 + LIM.robot_radius + gap, 0.0, 0.0)
+    assert gov.reverse_speed(wall_behind(-0.2), pose) == pytest.approx(gap / 0.1, rel=0.01)
+    far = wall_behind(-0.5)
+    assert gov.reverse_speed(far, ORIGIN) == math.inf
+
+
+def test_a_reversal_into_a_touching_wall_behind_is_stopped_and_driving_off_is_not() -> None:
+    """The rear edge on a mapped wall (no bumper there): a reversal is cut to zero at once;
+    driving forward or turning in place is left as asked."""
+    gov = SpeedGovernor(LIM, control_period=0.1)
+    grid = wall_behind(-0.15)
+    pose = Pose2D(-0.15 + LIM.robot_radius - 0.01, 0.0, 0.0)  # the edge 1 cm into the wall
+    assert gov.reverse_speed(grid, pose) == 0.0
+    out = gov.limit(Twist.from_vw(-0.05, 0.2), None, grid, pose, CAM)
+    assert out.v == 0.0 and out.w > 0.0
+    gov = SpeedGovernor(LIM, control_period=0.1)
+    assert gov.limit(Twist.from_vw(0.05, 0.0), None, grid, pose, CAM).v == pytest.approx(0.05)
+
+
+def test_reversing_past_a_wall_beside_or_into_unknown_is_not_limited() -> None:
+    """Cells beside the base (a door's jambs) are not closed on by a reversal, and unknown
+    cells behind are not obstacles to it."""
+    gov = SpeedGovernor(LIM, control_period=0.1)
+    row = int(round((2.0 + LIM.robot_radius + 0.01) / 0.05))  # y = +0.2 .. 0.25: beside
+    beside = make_grid([(row, c, 100) for c in range(30, 50)])
+    assert gov.reverse_speed(beside, ORIGIN) > LIM.max_linear
+    unknown = wall_behind(-0.2, value=-1)
+    assert gov.reverse_speed(unknown, ORIGIN) == math.inf
+    assert SpeedGovernor(LIM).reverse_speed(beside, ORIGIN) == math.inf  # no period: no limit

@@ -13,7 +13,9 @@ things, in this order:
    map, is within ``slow_down_distance`` of the robot's edge. The map covers the camera's
    dead zone (nothing closer than 0.45 m to the camera returns a range) and the sides outside
    its 60 deg view; an obstacle never seen there can only lie in unknown cells. A zone's caps
-   are hard: entering a slower zone slows the command at once.
+   are hard: entering a slower zone slows the command at once. Behind the base, where it has
+   no bumper, a reversal may not close on an occupied cell of the map faster than the gap
+   allows in one period (:meth:`SpeedGovernor.reverse_speed`); the turn is kept.
 2. **A velocity smoother** (:class:`VelocitySmoother`, per axis as nav2_velocity_smoother):
    per control period each axis may speed up by at most its acceleration limit times the
    period and slow down by at most its deceleration limit, a commanded stop included (a
@@ -158,6 +160,7 @@ class SpeedGovernor:
     ) -> None:
         self.limits = limits
         self.margin = float(margin)  # share of each zone's speed actually commanded
+        self.control_period = control_period  # [s] between two limit() calls (None: unknown)
         self.smoother = VelocitySmoother.from_limits(limits, control_period)
         self.zone = "free"  # last call: "free", "near" or "contact"
         self.near_obstacle = False  # last call: an obstacle within slow_down_distance
@@ -186,29 +189,42 @@ class SpeedGovernor:
         Only a window of cells around the robot, of half-size robot_radius +
         slow_down_distance, is inspected; inf if no such cell is in it.
         """
-        if grid is None:
-            return math.inf
-        info = grid.info
-        res = info.resolution
         reach = self.limits.robot_radius + self.limits.slow_down_distance  # [m]
-        # Robot position in the grid frame (the origin may be rotated).
-        c, s = math.cos(info.origin.theta), math.sin(info.origin.theta)
-        dx, dy = pose.x - info.origin.x, pose.y - info.origin.y
-        gx, gy = c * dx + s * dy, -s * dx + c * dy  # [m] from cell (0, 0)'s corner
-        c0 = max(0, int(math.floor((gx - reach) / res)))
-        c1 = min(info.width, int(math.floor((gx + reach) / res)) + 1)
-        r0 = max(0, int(math.floor((gy - reach) / res)))
-        r1 = min(info.height, int(math.floor((gy + reach) / res)) + 1)
-        if c0 >= c1 or r0 >= r1:
+        cells = _cells_around(grid, pose, reach, unknown_blocks=True)
+        if cells is None:
             return math.inf
-        window = np.asarray(grid.data[r0:r1, c0:c1])
-        rows, cols = np.nonzero((window >= OCCUPIED) | (window < 0))
-        if len(rows) == 0:
+        _, _, near = cells
+        return float(near.min()) - self.limits.robot_radius
+
+    def reverse_speed(self, grid: OccupancyGrid | None, pose: Pose2D) -> float:
+        """The fastest reversing speed [m/s] (>= 0; inf when nothing limits it) that keeps
+        the robot's edge, over one control period, from reaching the square of an occupied
+        cell of its map behind it.
+
+        The base has no bumper behind: a reversal into an obstacle there is never felt,
+        and the wheels would push the base along it. Reversing at speed s closes on a cell
+        whose centre lies behind the robot (bearing beyond +/-90 deg) at s x cos(angle
+        between the cell and straight back), so that rate times the period must stay
+        within the gap from the edge to the cell's square; an edge already on or in the
+        square allows no reversal towards it. Cells beside the base are not closed on, and
+        turning never moves a round base towards anything.
+        """
+        if self.control_period is None:
             return math.inf
-        # Nearest point of each blocking cell square to the robot centre.
-        ex = np.maximum(np.abs((c0 + cols + 0.5) * res - gx) - 0.5 * res, 0.0)
-        ey = np.maximum(np.abs((r0 + rows + 0.5) * res - gy) - 0.5 * res, 0.0)
-        return float(np.sqrt(ex * ex + ey * ey).min()) - self.limits.robot_radius
+        lim = self.limits
+        reach = lim.robot_radius + lim.max_linear * self.control_period  # [m] beyond: no limit
+        cells = _cells_around(grid, pose, reach, unknown_blocks=False)
+        if cells is None:
+            return math.inf
+        dx, dy, near = cells
+        heading = pose.theta - grid.info.origin.theta  # type: ignore[union-attr]
+        dist = np.maximum(np.hypot(dx, dy), 1e-9)
+        closing = -(dx * math.cos(heading) + dy * math.sin(heading)) / dist  # cos to straight back
+        behind = closing > 0.0
+        if not behind.any():
+            return math.inf
+        gap = np.maximum(near[behind] - lim.robot_radius, 0.0)  # [m]
+        return float((gap / (closing[behind] * self.control_period)).min())
 
     # ------------------------------------------------------------------ zones
     def zone_caps(self, zone: str) -> tuple[float, float]:
@@ -245,5 +261,44 @@ class SpeedGovernor:
         self.near_obstacle = self.clearance <= self.limits.slow_down_distance
         self.zone = "contact" if in_contact else "near" if self.near_obstacle else "free"
         max_v, max_w = self.zone_caps(self.zone)
-        v, w = self.smoother.apply(float(cmd.v), float(cmd.w), max_v, max_w)
+        v_cmd = float(cmd.v)
+        if v_cmd < 0.0:  # a reversal held back by the map keeps its turn
+            v_cmd = max(v_cmd, -self.reverse_speed(grid, pose))
+        v, w = self.smoother.apply(v_cmd, float(cmd.w), max_v, max_w)
         return Twist.from_vw(v, w)
+
+
+def _cells_around(
+    grid: OccupancyGrid | None, pose: Pose2D, reach: float, unknown_blocks: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The occupied (and, with ``unknown_blocks``, unknown) cells of ``grid`` within a
+    window of half-size ``reach`` [m] around ``pose`` (in the grid's frame): their centres'
+    offsets (dx, dy) [m] from the robot along the grid's axes and the distance [m] from the
+    robot centre to the nearest point of each cell's square; None when there is none."""
+    if grid is None:
+        return None
+    info = grid.info
+    res = info.resolution
+    # Robot position in the grid frame (the origin may be rotated).
+    c, s = math.cos(info.origin.theta), math.sin(info.origin.theta)
+    dx, dy = pose.x - info.origin.x, pose.y - info.origin.y
+    gx, gy = c * dx + s * dy, -s * dx + c * dy  # [m] from cell (0, 0)'s corner
+    c0 = max(0, int(math.floor((gx - reach) / res)))
+    c1 = min(info.width, int(math.floor((gx + reach) / res)) + 1)
+    r0 = max(0, int(math.floor((gy - reach) / res)))
+    r1 = min(info.height, int(math.floor((gy + reach) / res)) + 1)
+    if c0 >= c1 or r0 >= r1:
+        return None
+    window = np.asarray(grid.data[r0:r1, c0:c1])
+    blocked = window >= OCCUPIED
+    if unknown_blocks:
+        blocked |= window < 0
+    rows, cols = np.nonzero(blocked)
+    if len(rows) == 0:
+        return None
+    cx = (c0 + cols + 0.5) * res - gx
+    cy = (r0 + rows + 0.5) * res - gy
+    # Nearest point of each cell square to the robot centre.
+    ex = np.maximum(np.abs(cx) - 0.5 * res, 0.0)
+    ey = np.maximum(np.abs(cy) - 0.5 * res, 0.0)
+    return cx, cy, np.sqrt(ex * ex + ey * ey)

@@ -4,7 +4,8 @@ A new command does not reach the motors in one physics step: the targets move in
 straight line from the ones the motors have now to the new ones over ``ramp_steps``
 physics steps (``sim.wheel_ramp`` seconds), one increment before each step. That models
 a drive whose wheels cannot change speed at once, whichever axis or caller asks for the
-change (a brake, a start, a new turn). ``force`` sends a target at once (the bumper stop).
+change (a brake, a start, a new turn, the bumper stop). :meth:`send` sets targets at once
+(the motors' state at the start).
 """
 
 from __future__ import annotations
@@ -47,15 +48,15 @@ class WheelDrive:
         """True while a ramp still has targets to send."""
         return self._left > 0
 
-    def command(self, v: float, w: float, force: bool = False) -> None:
-        """New wheel targets for (v [m/s], w [rad/s]): ramped from the motors' present
-        targets, or at once with ``force``. The same targets again change nothing."""
+    def command(self, v: float, w: float) -> None:
+        """New wheel targets for (v [m/s], w [rad/s]), ramped from the motors' present
+        targets. The same targets again change nothing."""
         half = w * self._separation / 2.0
         target = ((v - half) / self._radius, (v + half) / self._radius)
-        if target == self.target and not force:
+        if target == self.target:
             return
         self.target = target
-        if force or self._steps <= 1:
+        if self._steps <= 1:
             self._left = 0
             self.send(target)
         else:
@@ -91,8 +92,10 @@ class WheelDrive:
         return n
 
     def send(self, target: Targets) -> None:
-        """Set the motors' target speeds (left, right) [rad/s] as they are (no ramp)."""
-        self.sent = (float(target[0]), float(target[1]))
+        """Set the motors' target speeds (left, right) [rad/s] as they are (no ramp); a ramp
+        in progress ends."""
+        self.target = self.sent = (float(target[0]), float(target[1]))
+        self._left = 0
         pybullet.setJointMotorControlArray(
             self._body,
             self._wheels,

@@ -215,7 +215,7 @@ class Simulation:
             cfg.sim.wheel_max_force,
             int(round(cfg.sim.wheel_ramp * self._hz)),
         )
-        self._drive.command(0.0, 0.0, force=True)
+        self._drive.send((0.0, 0.0))
         self._cmd_step = 0
         self._cmd_active = False
         self._bumper_n = 0
@@ -354,7 +354,7 @@ class Simulation:
                     if self._new_press:
                         self._new_press = False
                         if self.config.sim.bumper_stop:
-                            self._drive.command(0.0, 0.0, force=True)  # until the next command
+                            self._drive.command(0.0, 0.0)  # ramped, until the next command
                     sensors += clock() - t0
                 if stop == next_scan:
                     self._scan_n += 1
