@@ -260,24 +260,26 @@ def wall_behind(face_x: float, value: int = 100) -> OccupancyGrid:
     return make_grid([(r, col, value) for r in range(80)])
 
 
-@pytest.mark.parametrize("gap", [0.008, 0.02])
+@pytest.mark.parametrize("gap", [0.0, 0.008, 0.02])
 def test_reversing_speed_closes_at_most_the_gap_to_a_mapped_wall_behind(gap: float) -> None:
-    """A wall straight behind, ``gap`` [m] from the rear edge: reversing may close the gap
-    within one control period, no more (cells a little off straight back close slower,
-    hence the 1 %); a wall the fastest reversal cannot reach in a period leaves it free."""
+    """A wall straight behind, ``gap`` [m] from the rear edge to its cells: reversing may
+    close the gap plus half a cell (where the face may lie) within one control period, no
+    more (cells a little off straight back close slower, hence the 1 %); a wall the fastest
+    reversal cannot reach in a period leaves it free."""
     gov = SpeedGovernor(LIM, control_period=0.1)
     pose = Pose2D(-0.2 + LIM.robot_radius + gap, 0.0, 0.0)
-    assert gov.reverse_speed(wall_behind(-0.2), pose) == pytest.approx(gap / 0.1, rel=0.01)
+    expected = (gap + 0.025) / 0.1  # [m/s]
+    assert gov.reverse_speed(wall_behind(-0.2), pose) == pytest.approx(expected, rel=0.01)
     far = wall_behind(-0.5)
     assert gov.reverse_speed(far, ORIGIN) == math.inf
 
 
 def test_a_reversal_into_a_touching_wall_behind_is_stopped_and_driving_off_is_not() -> None:
-    """The rear edge on a mapped wall (no bumper there): a reversal is cut to zero at once;
+    """The rear edge past a mapped wall's face (no bumper there): a reversal is cut to zero;
     driving forward or turning in place is left as asked."""
     gov = SpeedGovernor(LIM, control_period=0.1)
     grid = wall_behind(-0.15)
-    pose = Pose2D(-0.15 + LIM.robot_radius - 0.01, 0.0, 0.0)  # the edge 1 cm into the wall
+    pose = Pose2D(-0.15 + LIM.robot_radius - 0.03, 0.0, 0.0)  # the edge 3 cm into the cells
     assert gov.reverse_speed(grid, pose) == 0.0
     out = gov.limit(Twist.from_vw(-0.05, 0.2), None, grid, pose, CAM)
     assert out.v == 0.0 and out.w > 0.0

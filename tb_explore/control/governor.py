@@ -198,21 +198,25 @@ class SpeedGovernor:
 
     def reverse_speed(self, grid: OccupancyGrid | None, pose: Pose2D) -> float:
         """The fastest reversing speed [m/s] (>= 0; inf when nothing limits it) that keeps
-        the robot's edge, over one control period, from reaching the square of an occupied
-        cell of its map behind it.
+        the robot's edge, over one control period, from reaching an obstacle its map shows
+        behind it.
 
         The base has no bumper behind: a reversal into an obstacle there is never felt,
-        and the wheels would push the base along it. Reversing at speed s closes on a cell
-        whose centre lies behind the robot (bearing beyond +/-90 deg) at s x cos(angle
-        between the cell and straight back), so that rate times the period must stay
-        within the gap from the edge to the cell's square; an edge already on or in the
-        square allows no reversal towards it. Cells beside the base are not closed on, and
+        and the wheels would push the base along it. An occupied cell's centre lies inside
+        the obstacle, so the obstacle's face lies at most half a cell inside the cell's
+        square; the gap to the face is taken as the edge's distance to the square plus
+        half a cell. Reversing at speed s closes on a cell whose centre lies behind the
+        robot (bearing beyond +/-90 deg) at s x cos(angle between the cell and straight
+        back), so that rate times the period must stay within the gap; an edge past it
+        allows no reversal towards the cell. Cells beside the base are not closed on, and
         turning never moves a round base towards anything.
         """
         if self.control_period is None:
             return math.inf
         lim = self.limits
-        reach = lim.robot_radius + lim.max_linear * self.control_period  # [m] beyond: no limit
+        half_cell = 0.5 * grid.info.resolution if grid is not None else 0.0  # [m]
+        # [m] cells farther from the centre than this limit nothing
+        reach = lim.robot_radius + lim.max_linear * self.control_period
         cells = _cells_around(grid, pose, reach, unknown_blocks=False)
         if cells is None:
             return math.inf
@@ -223,7 +227,7 @@ class SpeedGovernor:
         behind = closing > 0.0
         if not behind.any():
             return math.inf
-        gap = np.maximum(near[behind] - lim.robot_radius, 0.0)  # [m]
+        gap = np.maximum(near[behind] - lim.robot_radius + half_cell, 0.0)  # [m] to the face
         return float((gap / (closing[behind] * self.control_period)).min())
 
     # ------------------------------------------------------------------ zones
