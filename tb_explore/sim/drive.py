@@ -57,7 +57,6 @@ class WheelDrive:
             return
         self.target = target
         if self._steps <= 1:
-            self._left = 0
             self.send(target)
         else:
             self._from = self.sent
