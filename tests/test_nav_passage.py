@@ -133,6 +133,32 @@ def test_a_door_the_map_shows_a_cell_too_narrow_is_tried_tight():
     assert goal is not None and goal.tight and goal.target[1] > 1.95  # in the door or beyond
 
 
+def test_a_near_frontier_behind_a_tight_door_beats_a_far_one_on_cost():
+    """With the door's own frontier given up on from this side and another frontier still
+    reachable 2 m away on the normal view, a fresh choice compares the two on cost and takes
+    the tight door's, which is nearer; the next replan keeps it (its commitment holds)."""
+    from tb_explore.control.explore import OK, FrontierGoals
+
+    data = _room((1.776, 2.174), beyond_unknown=True)
+    c = _centers()
+    data[np.ix_(c < 0.6, (c > 0.1) & (c < 0.6))] = -1  # an unknown corner, far away
+    cm = _costmap(data)
+    pose = Pose2D(2.0, 1.3, math.pi / 2)
+    view = cm.crop(pose)
+    assert view is not None
+    goals = FrontierGoals(FrontierConfig(), cm)
+    assert goals.choose(view, pose, 0.0, True) == OK
+    goal = goals.goal
+    assert goal is not None and not goal.tight and goal.target[1] > 1.5  # the door's
+    goals.blacklist_goal(0.0, "reached repeatedly, frontier stays", exhausted=True)
+    assert goals.choose(view, pose, 1.0, True) == OK
+    goal = goals.goal
+    assert goal is not None and goal.tight and goal.target[1] > 1.95
+    assert goals.choose(view, pose, 2.0, False) == OK
+    kept = goals.goal
+    assert kept is not None and kept.tight and kept.target == goal.target
+
+
 def test_follower_joins_a_passage_it_is_already_in_without_turning_back():
     """Handed a path whose passage starts behind it (a replan inside the approach), off the
     axis and heading along it: the robot joins the axis ahead and drives out of the

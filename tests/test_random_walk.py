@@ -512,6 +512,18 @@ def test_stall_watchdog_backs_off_when_odometry_stops_moving():
     assert rig.t <= 5.0 + 2 * DT
 
 
+def test_a_stalled_back_off_goes_on_to_the_turn():
+    """When the back-off itself makes no progress, the watchdog moves on to the turn instead
+    of backing off again (which would stall the same way until the time limit)."""
+    rw = walker(stall_timeout=5.0)
+    rig = WedgedRig(rw, constant(3.0))
+    rig.until(lambda: rw.stalls == 1, max_ticks=80)
+    assert rw.state == BUMPER and rig.log[-1][2].v < 0  # backing off
+    rig.until(lambda: rw.stalls == 2, max_ticks=80)
+    assert rw.state == BUMPER and rw.substate == 1
+    assert rig.log[-1][2].v == 0.0 and rig.log[-1][2].w != 0.0  # turning on the spot
+
+
 def test_stall_watchdog_stays_quiet_while_the_robot_moves():
     """A free-moving base never triggers the watchdog."""
     rw = walker(stall_timeout=5.0)

@@ -7,15 +7,17 @@ unless a new one is cheaper than ``commit_ratio`` of its recomputed cost and by
 ``switch_margin`` (no flip-flop). Goals that cannot be planned, make no progress or were
 reached repeatedly go on the :class:`~.blacklist.Blacklist`; when only blacklisted frontiers
 remain the oldest entry is retried (frontiers A* proved unreachable, or reached and looked at
-repeatedly, wait for the map to change instead). When no frontier can be reached, the
-choice is made again on a *tight* view of the costmap (the faces taken on the obstacle cells'
-centres, half a cell closer), so a door the map shows a cell too narrow is still tried (also
-when the only goal left leads inside obstacles or was given up on once, and the tight one
-does not); a
-goal chosen that way keeps its tight view while the robot stands where only it lets the base
-be. A tight choice considers only goals the normal view cannot reach, with a blacklist of
-its own (a frontier given up on from this side of a door is still tried through it). Points
-are world x, y [m].
+repeatedly, wait for the map to change instead). The choice is also made on a *tight* view of
+the costmap (the faces taken on the obstacle cells' centres, half a cell closer), so a door
+the map shows a cell too narrow is still tried: whenever a goal is chosen afresh, while a
+tight goal is held, and when the normal view has no goal or only a weak one (leading inside
+obstacles, or given up on once). A tight choice considers only goals the normal view cannot
+reach, with a blacklist of its own (a frontier given up on from this side of a door is still
+tried through it); its goal competes with the normal one on cost (a held tight goal keeps
+its commitment), wins over a weak one unless it is weak itself, and is the goal when the
+normal view has none. Blacklisted tight goals are retried only when the normal view has no
+sound goal. A goal chosen that way keeps its tight view while the robot stands where only it
+lets the base be. Points are world x, y [m].
 """
 
 from __future__ import annotations
@@ -150,27 +152,51 @@ class FrontierGoals:
         if self.goal is not None and self.goal.tight and view.escaped and not view.tight:
             view = self.costmap.crop(pose, tight=True) or view
         old = self.goal
+        kept = old if old is not None and old.tight else None  # a tight goal's commitment
         self._retried = False
         status = self._choose(view, pose, stamp, force)
         normal = self.goal
         # a goal only inside obstacles, or one given up on before, is worth less than a
-        # frontier behind a tight door
+        # frontier behind a tight door; a sound one competes with it on cost whenever the
+        # goal is chosen afresh or a tight goal is held
         weak = normal is not None and (normal.interior or self._retried)
-        if (status in (NONE, UNPLANNABLE) or (status == OK and weak)) and not view.tight:
+        compete = status == OK and (weak or force or kept is not None)
+        if (status in (NONE, UNPLANNABLE) or compete) and not view.tight:
             tight = self.costmap.crop(pose, tight=True)
-            self.goal = old if old is not None and old.tight else None  # its commitment
-            if tight is not None and self._choose(tight, pose, stamp, force) == OK:
+            frontiers = self.last_frontiers
+            self.goal = kept
+            # blacklisted tight goals are retried only when the normal view has no sound goal
+            retry = status != OK or weak
+            if tight is not None and self._choose(tight, pose, stamp, force, retry) == OK:
                 goal = self.goal
-                if status != OK or (goal is not None and not goal.interior):
+                assert goal is not None
+                wins = weak or self._beats(goal, normal, kept)
+                if status != OK or (not goal.interior and wins):
                     return OK
             self.goal = normal if status == OK else None
+            self.last_frontiers = frontiers
         return status
 
-    def _choose(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:
-        """:meth:`choose` on one view."""
+    def _beats(
+        self, tight: FrontierGoal, normal: FrontierGoal | None, kept: FrontierGoal | None
+    ) -> bool:
+        """Whether the tight view's goal wins over the normal view's: on cost, and a tight
+        goal already held keeps its commitment (the normal one must undercut it by the
+        switching margin)."""
+        if normal is None:
+            return True
+        if kept is not None and math.dist(kept.target, tight.target) <= self.cfg.blacklist_radius:
+            return not normal.cost < tight.cost - self._switch_margin(tight.cost)
+        return tight.cost < normal.cost
+
+    def _choose(
+        self, view: CostmapView, pose: Pose2D, stamp: float, force: bool, retry: bool = True
+    ) -> str:
+        """:meth:`choose` on one view; ``retry``: when only blacklisted frontiers remain,
+        retry the oldest."""
         self._tight = view.tight
         try:
-            return self._choose_on(view, pose, stamp, force)
+            return self._choose_on(view, pose, stamp, force, retry)
         finally:
             self._tight = False
 
@@ -178,7 +204,9 @@ class FrontierGoals:
     def _blacklist(self) -> Blacklist:
         return self.tight_blacklist if self._tight else self.blacklist
 
-    def _choose_on(self, view: CostmapView, pose: Pose2D, stamp: float, force: bool) -> str:
+    def _choose_on(
+        self, view: CostmapView, pose: Pose2D, stamp: float, force: bool, retry: bool
+    ) -> str:
         cfg = self.cfg
         self._blacklist.refresh(self.costmap.signature)
         res = view.resolution
@@ -201,7 +229,7 @@ class FrontierGoals:
         while not cands:
             # Only blacklisted frontiers remain: never give up on them, retry the oldest
             # (frontiers already reached and looked at repeatedly are not retried).
-            oldest = self._blacklist.retry_oldest() if skipped else None
+            oldest = self._blacklist.retry_oldest() if skipped and retry else None
             if oldest is None:
                 self.goal = None
                 return NONE
@@ -216,7 +244,7 @@ class FrontierGoals:
         # threshold even on a straight path is not planned: it could never be chosen.
         threshold = math.inf  # [cost] no current goal: plan every candidate
         if current is not None and can_prune(cfg):
-            threshold = current.cost - self._switch_margin(current)
+            threshold = current.cost - self._switch_margin(current.cost)
         evaluated: list[Candidate] = []
         planned = 0
         for k in cands:
@@ -244,7 +272,7 @@ class FrontierGoals:
             current is not None
             and current.path is not None
             and best is not current
-            and not best.cost < current.cost - self._switch_margin(current)
+            and not best.cost < current.cost - self._switch_margin(current.cost)
         ):
             choice = current
         self._commit(view, stamp, choice, keep=choice is current and self.goal is not None)
@@ -315,9 +343,9 @@ class FrontierGoals:
         )
         return True
 
-    def _switch_margin(self, current: Candidate) -> float:
-        """How much cheaper than the current goal a new one must be to take over."""
-        return (1.0 - self.cfg.commit_ratio) * abs(current.cost) + self.cfg.switch_margin
+    def _switch_margin(self, cost: float) -> float:
+        """How much cheaper than a current goal of ``cost`` a new one must be to take over."""
+        return (1.0 - self.cfg.commit_ratio) * abs(cost) + self.cfg.switch_margin
 
     def _commit(self, view: CostmapView, stamp: float, cand: Candidate, keep: bool) -> None:
         assert cand.path is not None

@@ -27,8 +27,9 @@ from the seed, each a fix of a behaviour the seed report complains about:
 - motions stop exactly on their amount (see ``control.motion``);
 - a stall watchdog: when a motion is commanded but odometry shows no progress for
   ``stall_timeout`` seconds (the robot is wedged where no bumper reaches), the current
-  motion is abandoned and the bumper move (back off, turn) runs as after a CENTER hit. The
-  seed would have waited for that motion forever.
+  motion is abandoned and the bumper move (back off, turn) runs as after a CENTER hit; when
+  the back-off itself stalls, the move goes on to its turn. The seed would have waited for
+  that motion forever.
 
 All randomness comes from the ``numpy.random.Generator`` passed in.
 """
@@ -176,9 +177,15 @@ class RandomWalk:
             cmd = self._explore(obs)
         if self._stalled(obs, cmd):
             self.stalls += 1
-            log.info("no progress for %.0f s: backing off", self.cfg.stall_timeout)
-            self._last_bumper = Bumper.CENTER
-            self._enter(BUMPER)
+            if self._state == BUMPER and self._sub == 0:
+                # the back-off itself is blocked (a wall or a mapped obstacle behind):
+                # doing it again would stall again, so turn on the spot instead
+                log.info("no progress backing off for %.0f s: turning", self.cfg.stall_timeout)
+                self._next(1)
+            else:
+                log.info("no progress for %.0f s: backing off", self.cfg.stall_timeout)
+                self._last_bumper = Bumper.CENTER
+                self._enter(BUMPER)
             cmd = self._bumper(obs)
         return cmd
 
