@@ -141,6 +141,19 @@ def test_slow_near_an_occupied_cell(row, col, value, near):
     assert out.v < 0 and out.w > 0
 
 
+def test_the_occupied_cut_off_is_the_mappers_threshold():
+    """A run mapping with occupied_threshold 0.8 slows for a cell of value 80, not 79; the
+    rear guard reads the same cut-off."""
+    gov = SpeedGovernor(LIM, occupied_threshold=0.8)
+    gov.limit(Twist.from_vw(0.2, 0.0), None, make_grid([(40, 48, 79)]), ORIGIN, CAM)
+    assert not gov.near_obstacle
+    gov.limit(Twist.from_vw(0.2, 0.0), None, make_grid([(40, 48, 80)]), ORIGIN, CAM)
+    assert gov.near_obstacle
+    gov = SpeedGovernor(LIM, control_period=0.1, occupied_threshold=0.8)
+    assert gov.reverse_speed(wall_behind(-0.2, value=79), ORIGIN) == math.inf
+    assert math.isfinite(gov.reverse_speed(wall_behind(-0.2, value=80), ORIGIN))
+
+
 def test_diagonal_cell_within_reach_slows():
     """A cell whose corner is 0.25 m away diagonally counts (nearest point, not centre)."""
     gov = SpeedGovernor(LIM)

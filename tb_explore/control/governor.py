@@ -37,10 +37,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.config import LimitsConfig
+from tb_explore.config import LimitsConfig, MapperConfig
+from tb_explore.core.grid import map_value
 from tb_explore.msgs import LaserScan, OccupancyGrid, Pose2D, Twist
-
-OCCUPIED = 65  # occupancy value at or above which a cell is an obstacle
 
 
 @dataclass(frozen=True)
@@ -157,8 +156,11 @@ class SpeedGovernor:
         limits: LimitsConfig,
         margin: float = 0.99,
         control_period: float | None = None,
+        occupied_threshold: float = MapperConfig.occupied_threshold,
     ) -> None:
         self.limits = limits
+        # map cells at or above this value are obstacles (the mapper's own threshold, 0..1)
+        self.occupied_value = map_value(occupied_threshold)
         self.margin = float(margin)  # share of each zone's speed actually commanded
         self.control_period = control_period  # [s] between two limit() calls (None: unknown)
         self.smoother = VelocitySmoother.from_limits(limits, control_period)
@@ -190,7 +192,7 @@ class SpeedGovernor:
         slow_down_distance, is inspected; inf if no such cell is in it.
         """
         reach = self.limits.robot_radius + self.limits.slow_down_distance  # [m]
-        cells = _cells_around(grid, pose, reach, unknown_blocks=True)
+        cells = _cells_around(grid, pose, reach, self.occupied_value, unknown_blocks=True)
         if cells is None:
             return math.inf
         _, _, near = cells
@@ -217,7 +219,7 @@ class SpeedGovernor:
         half_cell = 0.5 * grid.info.resolution if grid is not None else 0.0  # [m]
         # [m] cells farther from the centre than this limit nothing
         reach = lim.robot_radius + lim.max_linear * self.control_period
-        cells = _cells_around(grid, pose, reach, unknown_blocks=False)
+        cells = _cells_around(grid, pose, reach, self.occupied_value, unknown_blocks=False)
         if cells is None:
             return math.inf
         dx, dy, near = cells
@@ -273,12 +275,17 @@ class SpeedGovernor:
 
 
 def _cells_around(
-    grid: OccupancyGrid | None, pose: Pose2D, reach: float, unknown_blocks: bool
+    grid: OccupancyGrid | None,
+    pose: Pose2D,
+    reach: float,
+    occupied_value: int,
+    unknown_blocks: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The occupied (and, with ``unknown_blocks``, unknown) cells of ``grid`` within a
-    window of half-size ``reach`` [m] around ``pose`` (in the grid's frame): their centres'
-    offsets (dx, dy) [m] from the robot along the grid's axes and the distance [m] from the
-    robot centre to the nearest point of each cell's square; None when there is none."""
+    """The occupied (value >= ``occupied_value``; and, with ``unknown_blocks``, unknown)
+    cells of ``grid`` within a window of half-size ``reach`` [m] around ``pose`` (in the
+    grid's frame): their centres' offsets (dx, dy) [m] from the robot along the grid's axes
+    and the distance [m] from the robot centre to the nearest point of each cell's square;
+    None when there is none."""
     if grid is None:
         return None
     info = grid.info
@@ -294,7 +301,7 @@ def _cells_around(
     if c0 >= c1 or r0 >= r1:
         return None
     window = np.asarray(grid.data[r0:r1, c0:c1])
-    blocked = window >= OCCUPIED
+    blocked = window >= occupied_value
     if unknown_blocks:
         blocked |= window < 0
     rows, cols = np.nonzero(blocked)

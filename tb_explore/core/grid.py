@@ -534,6 +534,13 @@ def _grid_values(log_odds: np.ndarray) -> np.ndarray:
     return p.astype(np.int8)
 
 
+def map_value(probability: float) -> int:
+    """The least OccupancyGrid value (0..100) at or above which a cell's probability is at
+    or above ``probability`` (0..1): map values are integers, so ``value >= 100 p`` holds
+    exactly when ``value >= ceil(100 p)``."""
+    return int(math.ceil(100.0 * probability - 1e-9))
+
+
 def grid_masks(
     grid: OccupancyGrid, occupied_threshold: float = 65.0, free_threshold: float = 19.6
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

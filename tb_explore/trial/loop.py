@@ -158,7 +158,11 @@ class ContestSession:
         self.progress = progress
         self.realtime = realtime
         self.observers = list(observers)
-        self.governor = SpeedGovernor(cfg.limits, control_period=1.0 / cfg.sim.control_hz)
+        self.governor = SpeedGovernor(
+            cfg.limits,
+            control_period=1.0 / cfg.sim.control_hz,
+            occupied_threshold=cfg.mapper.occupied_threshold,
+        )
         self.mapper = OccupancyMapper(cfg.mapper, center=(start.x, start.y))
         mapper = self.mapper
         self.matcher = ScanMatcher(cfg.scan_match, mapper.origin, mapper.resolution, mapper.shape)

@@ -36,7 +36,7 @@ from tb_explore.control.nav.escape import open_escape
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.geometry import to_world
-from tb_explore.core.grid import bump_patch, bump_point
+from tb_explore.core.grid import bump_patch, bump_point, map_value
 from tb_explore.core.proximity import value_near_points
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
@@ -101,9 +101,8 @@ class Costmap:
         bump_depth: float = 0.1,
         inflation: InflationParams | None = None,
     ) -> None:
-        # map values are integers: ``value >= 100 p`` <=> ``value >= ceil(100 p)``
-        self.occupied_value = int(math.ceil(100.0 * occupied_threshold - 1e-9))
-        self.free_value = int(math.ceil(100.0 * free_threshold - 1e-9))  # free: value < this
+        self.occupied_value = map_value(occupied_threshold)
+        self.free_value = map_value(free_threshold)  # free: value < this
         self.obstacle_memory = float(obstacle_memory)
         self.bump_halfwidth = float(bump_halfwidth)  # [m]
         self.bump_depth = float(bump_depth)  # [m]
