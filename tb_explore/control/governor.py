@@ -216,14 +216,14 @@ class SpeedGovernor:
         if self.control_period is None:
             return math.inf
         lim = self.limits
-        half_cell = 0.5 * grid.info.resolution if grid is not None else 0.0  # [m]
         # [m] cells farther from the centre than this limit nothing
         reach = lim.robot_radius + lim.max_linear * self.control_period
         cells = _cells_around(grid, pose, reach, self.occupied_value, unknown_blocks=False)
-        if cells is None:
+        if grid is None or cells is None:
             return math.inf
         dx, dy, near = cells
-        heading = pose.theta - grid.info.origin.theta  # type: ignore[union-attr]
+        half_cell = 0.5 * grid.info.resolution  # [m]
+        heading = pose.theta - grid.info.origin.theta
         dist = np.maximum(np.hypot(dx, dy), 1e-9)
         closing = -(dx * math.cos(heading) + dy * math.sin(heading)) / dist  # cos to straight back
         behind = closing > 0.0
