@@ -452,7 +452,7 @@ def _wait_for(cond, timeout: float) -> bool:
 def test_ctrl_c_stops_the_sweep_and_keeps_no_cut_short_run(tmp_path, workers):
     """Ctrl-C: exit 130 at once, queued runs never start (not even after the command has
     exited), no run is kept, results.csv lists none; the next invocation runs them all."""
-    path = _write(tmp_path / "s.yaml", "worlds: [maze]\nseeds: [0, 1, 2]\ntime_limit: 60\n")
+    path = _write(tmp_path / "s.yaml", "worlds: [maze]\nseeds: [0, 1, 2]\ntime_limit: 600\n")
     out = tmp_path / "o"
     runs = out / "runs"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -469,7 +469,7 @@ def test_ctrl_c_stops_the_sweep_and_keeps_no_cut_short_run(tmp_path, workers):
     try:
         started = _wait_for(lambda: runs.is_dir() and any(runs.iterdir()), 120)
         assert started, "no run started"
-        time.sleep(4.0)  # well inside the runs (60 s each)
+        time.sleep(4.0)  # well inside the runs (maze explored at ~280 s: ~15 s of wall time)
         os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
         t0 = time.monotonic()
         _, err = proc.communicate(timeout=60)
@@ -600,7 +600,7 @@ def _process_titles() -> str:
 def test_ctrl_c_stops_a_ray_sweep_and_its_queued_tasks(tmp_path):
     """Ctrl-C of a Ray sweep: exit 130 soon, the running task and the queued ones cancelled,
     nothing kept, the private Ray instance gone."""
-    path = _write(tmp_path / "s.yaml", "worlds: [maze]\nseeds: [0, 1, 2]\ntime_limit: 60\n")
+    path = _write(tmp_path / "s.yaml", "worlds: [maze]\nseeds: [0, 1, 2]\ntime_limit: 600\n")
     out = tmp_path / "o"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env["RAY_AUTH_MODE"] = "disabled"
@@ -617,7 +617,7 @@ def test_ctrl_c_stops_a_ray_sweep_and_its_queued_tasks(tmp_path):
     try:
         started = _wait_for(lambda: "ray::execute_remote" in _process_titles(), 180)
         assert started, "no Ray task started"
-        time.sleep(4.0)
+        time.sleep(4.0)  # well inside the task (a 60 s run took about 4 s: it could end first)
         os.killpg(proc.pid, signal.SIGINT)
         t0 = time.monotonic()
         _, err = proc.communicate(timeout=90)
