@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -225,22 +226,73 @@ def test_runaway_and_nonfinite_state_models_are_dropped(tmp_path, caplog):
     assert w.warnings == ()
 
 
+_WHEELS = (
+    "<link name='wheel_left_link'/><joint name='wheel_left_joint' type='revolute'>"
+    "<parent>base_link</parent><child>wheel_left_link</child></joint>"
+)
+
+
 @pytest.mark.parametrize(
     "robot",
     [
-        "<model name='TurtleBot_2'><pose>1 2 0 0 0 0.5</pose><link name='base_link'/></model>",
-        "<model name='bot'><pose>1 2 0 0 0 0.5</pose><link name='base_footprint'/></model>",
-        "<model name='MOBILE_BASE'><pose>1 2 0 0 0 0.5</pose></model>",
+        f"<model name='bot'><pose>1 2 0 0 0 0.5</pose><link name='base_link'/>{_WHEELS}</model>",
+        "<model name='bot'><pose>1 2 0 0 0 0.5</pose><link name='base_footprint'/>"
+        "<link name='w'/><joint name='j' type='continuous'><parent>base_footprint</parent>"
+        "<child>right_wheel</child></joint></model>",
+        "<model name='MOBILE_BASE'><pose>1 2 0 0 0 0.5</pose>"
+        "<plugin name='kobuki_controller' filename='libgazebo_ros_kobuki.so'/></model>",
+        "<model name='x'><pose>1 2 0 0 0 0.5</pose>"
+        "<plugin filename='gz-sim-diff-drive-system' name='gz::sim::systems::DiffDrive'/></model>",
         "<include><uri>model://turtlebot</uri><pose>1 2 0 0 0 0.5</pose></include>",
+        "<include><uri>model://turtlebot3_burger</uri><pose>1 2 0 0 0 0.5</pose></include>",
     ],
 )
 def test_robot_models_are_removed_and_become_start(tmp_path, robot):
-    """turtlebot / mobile_base (any case) / base_footprint models -> World.start."""
+    """A model with a mobile base (wheel joints on base_link/base_footprint, a drive plugin)
+    or an include of a robot model that is not on the path -> World.start and World.robot."""
     w = load_world(str(write(tmp_path, box_model() + robot)), model_path=[])
     assert [m.name for m in w.models] == ["b"]
     assert w.start is not None
     assert (w.start.x, w.start.y, w.start.theta) == pytest.approx((1.0, 2.0, 0.5))
+    assert w.robot is not None
     assert w.warnings == ()
+
+
+@pytest.mark.parametrize(
+    "world_model",
+    [
+        # named like a robot, but no mobile base: it is world
+        "<model name='turtlebot3_world'><static>1</static><link name='l'><collision name='c'>"
+        "<geometry><box><size>1 1 1</size></box></geometry></collision></link></model>",
+        "<model name='TurtleBot_2'><link name='base_link'><collision name='c'>"
+        "<geometry><box><size>1 1 1</size></box></geometry></collision></link></model>",
+        # a static model is never the robot, wheels or not
+        f"<model name='bot'><static>1</static><link name='base_link'><collision name='c'>"
+        f"<geometry><box><size>1 1 1</size></box></geometry></collision></link>{_WHEELS}</model>",
+    ],
+)
+def test_models_named_like_robots_without_a_mobile_base_are_world(tmp_path, world_model):
+    w = load_world(str(write(tmp_path, box_model() + world_model)), model_path=[])
+    assert len(w.models) == 2
+    assert w.robot is None and w.start is None
+
+
+def test_an_included_world_named_after_the_robot_is_world(tmp_path):
+    """The TurtleBot3 worlds' own model is named turtlebot3_world: it is loaded, not removed."""
+    models = tmp_path / "models" / "turtlebot3_world"
+    models.mkdir(parents=True)
+    (models / "model.sdf").write_text(
+        "<sdf version='1.4'><model name='turtlebot3_world'><static>1</static><link name='l'>"
+        "<collision name='c'><geometry><box><size>1 1 1</size></box></geometry></collision>"
+        "</link></model></sdf>"
+    )
+    body = "<include><uri>model://turtlebot3_world</uri></include>"
+    w = load_world(str(write(tmp_path, body)), model_path=[str(tmp_path / "models")])
+    assert [m.name for m in w.models] == ["turtlebot3_world"]
+    assert w.robot is None
+    missing = load_world(str(write(tmp_path, body)), model_path=[])
+    assert missing.models == () and missing.robot is None
+    assert any("turtlebot3_world" in line and "not found" in line for line in missing.warnings)
 
 
 def test_material_link_mass_and_nested_models(tmp_path):
@@ -510,3 +562,56 @@ def test_absurd_inputs_are_refused(tmp_path):
     )
     with pytest.raises(WorldError, match="many.sdf.*10000 shapes"):
         load_world(str(many), model_path=[])
+
+
+def test_gz_sim_world_fuel_builtins_plugins_and_resource_path(tmp_path, monkeypatch):
+    """An SDF 1.8 gz-sim world: the Fuel Ground Plane and Sun are built in, <plugin> and
+    <physics> are ignored quietly, model:// resolves through GZ_SIM_RESOURCE_PATH."""
+    models = tmp_path / "res"
+    _make_model_dir(models)
+    monkeypatch.delenv("GAZEBO_MODEL_PATH", raising=False)
+    monkeypatch.delenv("IGN_GAZEBO_RESOURCE_PATH", raising=False)
+    monkeypatch.setenv("GZ_SIM_RESOURCE_PATH", str(models))
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))  # no Fuel cache, no ~/.gazebo
+    fuel = "https://fuel.gazebosim.org/1.0/OpenRobotics/models"
+    body = (
+        "<physics type='ode'><max_step_size>0.001</max_step_size></physics>"
+        "<plugin filename='gz-sim-physics-system' name='gz::sim::systems::Physics'/>"
+        f"<include><uri>{fuel}/Ground Plane</uri></include>"
+        f"<include><uri>{fuel}/Sun</uri></include>"
+        "<include><uri>model://crate</uri></include>"
+    )
+    text = f"<?xml version='1.0'?><sdf version='1.8'><world name='w'>{body}</world></sdf>"
+    w = load_world(str(write(tmp_path, text, wrap=False)))
+    assert w.warnings == ()
+    assert {m.name for m in w.models} == {"ground_plane", "crate_def"}
+    assert [m.name for m in w.obstacles] == ["crate_def"]
+
+
+def test_fuel_models_come_from_the_local_cache_or_warn_once(tmp_path, monkeypatch):
+    cache = tmp_path / "fuel"
+    monkeypatch.setenv("GZ_FUEL_CACHE_PATH", str(cache))
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    for version in ("1", "3"):
+        folder = cache / "fuel.gazebosim.org" / "openrobotics" / "models" / "crate"
+        mdir = _make_model_dir(folder, name=version)
+        sdf = (mdir / "crate.sdf").read_text().replace("crate_def", f"crate_v{version}")
+        (mdir / "crate.sdf").write_text(sdf.replace("model://3/", "").replace("model://1/", ""))
+    fuel = "https://fuel.gazebosim.org/1.0/OpenRobotics/models"
+    newest = load_world(str(write(tmp_path, f"<include><uri>{fuel}/Crate</uri></include>")))
+    assert [m.name for m in newest.obstacles] == ["crate_v3"]
+    pinned = load_world(str(write(tmp_path, f"<include><uri>{fuel}/Crate/1</uri></include>")))
+    assert [m.name for m in pinned.obstacles] == ["crate_v1"]
+    body = f"<include><uri>{fuel}/Nothing</uri></include>" * 2
+    missing = load_world(str(write(tmp_path, body)))
+    assert len(missing.warnings) == 1 and "Fuel cache" in missing.warnings[0]
+
+
+def test_search_path_puts_model_path_option_first(tmp_path, monkeypatch):
+    from tb_explore.world._resolve import search_path
+
+    monkeypatch.setenv("GAZEBO_MODEL_PATH", str(tmp_path / "a"))
+    monkeypatch.setenv("GZ_SIM_RESOURCE_PATH", f"{tmp_path / 'b'}{os.pathsep}{tmp_path / 'a'}")
+    monkeypatch.setenv("IGN_GAZEBO_RESOURCE_PATH", str(tmp_path / "c"))
+    got = search_path([tmp_path / "opt"])
+    assert got[:4] == (tmp_path / "opt", tmp_path / "a", tmp_path / "b", tmp_path / "c")

@@ -8,14 +8,20 @@ everything in the world frame. Lights, physics, plugins, sensors, joints ... are
 from __future__ import annotations
 
 import logging
-import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from tb_explore.errors import WorldError
-from tb_explore.world._resolve import model_name_of_uri, resolve_file, resolve_model
+from tb_explore.world._resolve import (
+    fuel_builtin,
+    model_name_of_uri,
+    resolve_file,
+    resolve_model,
+    split_uri,
+)
+from tb_explore.world._robot import is_robot_model, names_a_robot
 from tb_explore.world._sdf_text import (
     MAX_NESTING,
     FileCtx,
@@ -32,9 +38,6 @@ from tb_explore.world.transforms import invert, pose_matrix
 logger = logging.getLogger("tb_explore.world.sdf")
 
 RGBA = tuple[float, float, float, float]
-
-_ROBOT_NAME = re.compile(r"turtlebot|mobile_base|kobuki", re.IGNORECASE)
-_ROBOT_LINK = "base_footprint"
 
 # Approximate colours of the stock Gazebo material scripts (gazebo.material diffuse values).
 _SCRIPT_RGBA: dict[str, RGBA] = {
@@ -99,15 +102,6 @@ class RawModel:
     children: list[RawModel] = field(default_factory=list)
     is_robot: bool = False
     source: str = ""
-
-
-def looks_like_robot(name: str, elem: ET.Element | None = None) -> bool:
-    """True for the TurtleBot (mobile_base, turtlebot*, kobuki*, or a base_footprint link)."""
-    if _ROBOT_NAME.search(name or ""):
-        return True
-    if elem is not None:
-        return any((lk.get("name") or "").strip() == _ROBOT_LINK for lk in elem.findall("link"))
-    return False
 
 
 def _name(elem: ET.Element, fallback: str) -> str:
@@ -310,7 +304,7 @@ def parse_model(ctx: FileCtx, elem: ET.Element, where: str, depth: int, index: i
     pose_elem = elem.find("pose")
     pose = parse_pose(ctx, pose_elem, f"{at}/pose")
     static = parse_bool(ctx, elem.find("static"), f"{at}/static", False)
-    if looks_like_robot(name, elem):
+    if is_robot_model(elem, static):
         return RawModel(name, static, pose, is_robot=True, source=ctx.label)
     model = RawModel(name, static, pose, source=ctx.label)
     frames = _Frames(ctx, at, name)
@@ -385,27 +379,34 @@ def parse_include(ctx: FileCtx, elem: ET.Element, where: str, depth: int) -> Raw
         parse_bool(ctx, static_elem, f"{at}/static", False) if static_elem is not None else None
     )
     target = model_name_of_uri(uri)
-    if looks_like_robot(name) or looks_like_robot(target):
-        return RawModel(
-            name or target,
-            bool(static),
-            np.eye(4) if pose is None else pose,
-            is_robot=True,
-            source=ctx.label,
-        )
     if depth > MAX_NESTING:
         raise ctx.error(at, f"includes nested deeper than {MAX_NESTING} levels")
     path = resolve_model(uri, (ctx.directory,), ctx.session.model_path)
     model: RawModel | None = None
     if path is None:
-        model = builtin_model(target)
+        builtin = fuel_builtin(uri) or target
+        model = builtin_model(builtin)
         if model is None:
-            if target == "sun":
+            if builtin == "sun":
                 logger.info("%s: %s: light model %r ignored", ctx.label, at, uri)
                 return None
+            if not static and (names_a_robot(name) or names_a_robot(target)):
+                # The robot's own model need not be on the path: it is replaced anyway.
+                return RawModel(
+                    name or target,
+                    False,
+                    np.eye(4) if pose is None else pose,
+                    is_robot=True,
+                    source=ctx.label,
+                )
+            where_looked = (
+                "in the local Fuel cache"
+                if split_uri(uri)[0] in ("http", "https")
+                else f"on the model path ({len(ctx.session.model_path)} folders searched)"
+            )
             ctx.session.warn(
-                f"{ctx.label}: {at}: included model {quote(uri, 160)} not found on the model "
-                f"path ({len(ctx.session.model_path)} folders searched); skipped",
+                f"{ctx.label}: {at}: included model {quote(uri, 160)} not found "
+                f"{where_looked}; skipped",
                 key=f"include:{uri}",
             )
             return None

@@ -89,7 +89,8 @@ class World:
     name: str
     source: str  # file the world came from
     models: tuple[Model, ...] = ()
-    start: Pose2D | None = None  # saved mobile_base pose, or None (the origin)
+    start: Pose2D | None = None  # saved pose of the robot model, or None (the origin)
+    robot: str | None = None  # name of the model taken for the robot and removed, if any
     warnings: tuple[str, ...] = field(default=())  # problems that were skipped, one line each
 
     @property

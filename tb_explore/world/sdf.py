@@ -3,8 +3,10 @@
 The world is built the way Gazebo shows it: the ``<state>`` block's model and link *world*
 poses (and model scales) are applied over the ``<model>`` definitions; where a link has no
 state its world pose is model pose * link pose; collision/visual poses are relative to
-their link. The embedded TurtleBot (``mobile_base``) is removed and its pose becomes
-``World.start``; models that flew away (|coord| > 1 km or non-finite) are dropped.
+their link. The robot model (a model with a mobile base, recognised by ``world._robot``; the
+course worlds embed the TurtleBot as ``mobile_base``) is removed, its pose becomes
+``World.start`` and its name ``World.robot``; models that flew away (|coord| > 1 km or
+non-finite) are dropped.
 
 Problems that can be skipped (a mesh or an included model that cannot be found, an
 unsupported geometry) are logged as warnings and listed in ``World.warnings``; everything
@@ -284,16 +286,17 @@ def _build(path: Path, model_path: Sequence[str] | None) -> World:
         raise ctx.error("", "no <world> and no <model> element in <sdf>")
 
     start: Pose2D | None = None
+    robot: str | None = None
     models: list[Model] = []
-    robots = 0
     for raw in raws:
         state = states.get(raw.name)
         if raw.is_robot:
-            robots += 1
             pose = state.pose if state is not None and state.pose is not None else raw.pose
-            if robots > 1:
+            if robot is not None:
                 session.warn(f"{ctx.label}: more than one robot model; {raw.name!r} ignored")
-            elif _far(pose):
+                continue
+            robot = raw.name
+            if _far(pose):
                 session.warn(f"{ctx.label}: robot model {raw.name!r} flew away; start at origin")
             else:
                 start = Pose2D(float(pose[0, 3]), float(pose[1, 3]), yaw_of(pose))
@@ -312,6 +315,7 @@ def _build(path: Path, model_path: Sequence[str] | None) -> World:
         source=str(path),
         models=tuple(models),
         start=start,
+        robot=robot,
         warnings=tuple(session.warnings),
     )
 
