@@ -19,6 +19,7 @@ def test_identical_maps_agree_fully_and_offsets_in_the_origin_are_honoured():
     ref = _room((-0.6, -0.6))
     got = compare_maps(ref, _room((-0.6, -0.6)), max_shift=0.0)
     assert got.free_kept == 1.0 and got.walls_free == 0.0 and got.shift == (0.0, 0.0)
+    assert got.walls_missed == 0.0
     # the same room written with another origin and shifted pixels is the same place
     padded = np.pad(ref.classes, ((0, 0), (4, 0)), constant_values=-1)
     same_place = LoadedMap(padded, 0.05, (-0.8, -0.6, 0.0))
@@ -47,3 +48,16 @@ def test_rotated_origins_are_refused():
     ref = _room((0.0, 0.0))
     with pytest.raises(ValueError, match="rotated"):
         compare_maps(ref, LoadedMap(ref.classes, 0.05, (0.0, 0.0, 0.3)))
+
+
+def test_reference_walls_a_cell_off_our_walls_are_not_missed():
+    """A reference wall drawn one cell into the room is free in ours but not missed."""
+    ref = _room((-0.6, -0.6))
+    thick = ref.classes.copy()
+    thick[3, 3:21] = 100  # the reference draws the bottom wall two cells thick
+    got = compare_maps(LoadedMap(thick, 0.05, ref.origin), ref, max_shift=0.0)
+    assert got.walls_free > 0.1 and got.walls_missed == 0.0
+    no_walls = ref.classes.copy()
+    no_walls[no_walls == 100] = 0
+    far = compare_maps(ref, LoadedMap(no_walls, 0.05, ref.origin), max_shift=0.0)
+    assert far.walls_missed == pytest.approx(far.walls_free)

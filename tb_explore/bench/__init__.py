@@ -13,7 +13,9 @@
 - :mod:`tb_explore.bench.record`: what a bag recorder and the live view cost
   (``tools/bench_record``);
 - :mod:`tb_explore.bench.depth_scan`: the depth image and laser scan at a pose
-  (``tools/depth_to_scan``).
+  (``tools/depth_to_scan``);
+- :mod:`tb_explore.bench.meshes`: a world against the same world built of meshes, start-up
+  with a cold and a warm mesh cache and cost per simulated second (``tools/bench_meshes``).
 
 Each module runs as ``python -m tb_explore.bench.NAME`` too (no checkout needed).
 """
