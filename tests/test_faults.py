@@ -223,13 +223,14 @@ def test_sweep_out_on_a_read_only_mount(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_disk_full_mid_run_exits_1_and_claims_nothing(tmp_path):
-    """A disk that fills while the outputs are written: exit 1, one line, no summary.json
-    and no half-written files or staging folders left."""
+def test_disk_full_mid_run_exits_4_and_claims_nothing(tmp_path):
+    """A disk that fills while the outputs are written: exit 4 (an output error, distinct
+    from every stop_reason's code), one line, no summary.json and no half-written files or
+    staging folders left."""
     with tmpfs(tmp_path / "small", size="64k") as small:
         out = small / "run"
         done = _cli(["--world", "maze", "--time-limit", "5", "--out", str(out), "--quiet"], ROOT)
-        assert done.returncode == 1, done.stderr
+        assert done.returncode == 4, done.stderr
         assert "No space left on device" in _one_line(done.stderr)
         assert out.is_dir() and list(out.iterdir()) == []
 
@@ -543,24 +544,26 @@ from tb_explore.sim.simulation import Simulation
 from tb_explore.world.model import Geometry, Link, Model, Transform
 
 folder = Path(sys.argv[1])
-shapes = []
+models = []
 for i, name in enumerate(sorted(p.name for p in folder.iterdir())):
-    pose = Transform((1.0, -1.0 + 0.5 * i, 0.3))
-    shapes.append((name, Geometry("mesh", pose, (0.2, 0.2, 0.2), mesh_path=str(folder / name))))
-models = tuple(
-    Model(f"m{i}", False, (Link("l", g.pose, (g,), (g,), 1.0),))
-    for i, (_, g) in enumerate(shapes)
-)
-with Simulation(arena_world(3.0, models), Config()) as sim:
+    for static, x in ((False, 1.0), (True, -1.0)):
+        pose = Transform((x, -2.0 + 0.3 * i, 0.3))
+        g = Geometry("mesh", pose, (0.2, 0.2, 0.2), mesh_path=str(folder / name))
+        models.append(Model(f"{name}-{static}", static, (Link("l", pose, (g,), (g,), 1.0),)))
+with Simulation(arena_world(3.0, tuple(models)), Config()) as sim:
     sim.advance(0.5)
+    sim.render_depth(full=True)
     print("\\n".join(sim.built.warnings))
 """
 
 
-def test_meshes_pybullet_cannot_use_are_warnings_not_crashes(tmp_path):
-    """Broken meshes on dynamic models (convex shapes, where PyBullet crashes on some) are
-    skipped with a warning each; good ones load without one."""
+def test_bad_meshes_are_warnings_not_crashes(tmp_path):
+    """Broken meshes, static (concave) and dynamic (convex), are skipped with one warning per
+    file and never abort the process (PyBullet's own readers did on some); good ones, including
+    ASCII STL and a mesh over PyBullet's per-shape vertex limit, load without one."""
     import struct
+
+    import numpy as np
 
     meshes = tmp_path / "meshes"
     meshes.mkdir()
@@ -571,10 +574,17 @@ def test_meshes_pybullet_cannot_use_are_warnings_not_crashes(tmp_path):
     (meshes / "truncated.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 1000))
     (meshes / "empty.obj").write_text("")
     (meshes / "noschema.dae").write_text("<COLLADA></COLLADA>")
+    (meshes / "malformed.dae").write_text("<COLLADA><asset><unit meter='0.01'/></asset><libr")
     (meshes / "good.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n")
     tri = struct.pack("<12fH", 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0)
     (meshes / "good.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 1) + tri)
+    n = 50_000  # small random triangles: 150,000 vertices, over PyBullet's 131,072 per shape
+    rng = np.random.default_rng(0)
+    rows = np.zeros(n, dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rows["v"] = rng.random((n, 1, 3)) + 0.01 * rng.random((n, 3, 3))
+    (meshes / "good_big.stl").write_bytes(b"\0" * 80 + struct.pack("<I", n) + rows.tobytes())
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{ROOT / 'tests'}"}
+    env["TB_EXPLORE_CACHE"] = str(tmp_path / "cache")
     done = subprocess.run(
         [sys.executable, "-c", MESH_SCRIPT, str(meshes)],
         env=env,
@@ -584,9 +594,10 @@ def test_meshes_pybullet_cannot_use_are_warnings_not_crashes(tmp_path):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     warnings = done.stdout.strip().splitlines()
-    for bad in ("ascii.stl", "truncated.stl", "empty.obj", "noschema.dae"):
-        assert any(bad in w for w in warnings), (bad, warnings)
-    assert not any("good." in w for w in warnings), warnings
+    for bad in ("truncated.stl", "empty.obj", "noschema.dae", "malformed.dae"):
+        assert sum(f"{bad}'" in w for w in warnings) == 1, (bad, warnings)  # one per file
+    assert not any("good" in w or "ascii" in w for w in warnings), warnings
+    assert len(warnings) == 4, warnings
 
 
 def _process_titles() -> str:

@@ -243,13 +243,15 @@ _WHEELS = (
         "<plugin name='kobuki_controller' filename='libgazebo_ros_kobuki.so'/></model>",
         "<model name='x'><pose>1 2 0 0 0 0.5</pose>"
         "<plugin filename='gz-sim-diff-drive-system' name='gz::sim::systems::DiffDrive'/></model>",
+        "<model name='mobile_base'><pose>1 2 0 0 0 0.5</pose><link name='base_footprint'/></model>",
         "<include><uri>model://turtlebot</uri><pose>1 2 0 0 0 0.5</pose></include>",
         "<include><uri>model://turtlebot3_burger</uri><pose>1 2 0 0 0 0.5</pose></include>",
     ],
 )
 def test_robot_models_are_removed_and_become_start(tmp_path, robot):
-    """A model with a mobile base (wheel joints on base_link/base_footprint, a drive plugin)
-    or an include of a robot model that is not on the path -> World.start and World.robot."""
+    """A model with a mobile base (wheel joints on base_link/base_footprint, a drive plugin),
+    a geometry-free start marker with a base_footprint link, or an include of a robot model
+    that is not on the path -> World.start and World.robot."""
     w = load_world(str(write(tmp_path, box_model() + robot)), model_path=[])
     assert [m.name for m in w.models] == ["b"]
     assert w.start is not None

@@ -5,16 +5,22 @@ Writing (map_saver, trinary): a cell value >= 65 becomes 0 (occupied, black), a 
 -1 included, 205 (unknown, grey). Rows go top to bottom, so the file's first row is the
 map's highest y, and the yaml ``origin`` is the world pose of the lower-left pixel.
 
-Reading (map_server, trinary): p = (255 - pixel) / 255 (``negate: 0``) or pixel / 255
-(``negate: 1``), scaled for other maxvals; occupied (100) if p > occupied_thresh, free (0)
-if p < free_thresh, else unknown (-1). With the thresholds above 0 -> 100, 254 -> 0 and
-205 -> -1, so a written map reads back unchanged.
+Reading (map_server): the shade s of a pixel is the mean of its colour channels over maxval
+(0 black .. 1 white), and p = 1 - s (``negate: 0``) or s (``negate: 1``). ``mode: trinary``
+(the default; an alpha channel is averaged in with the colours): occupied (100) if
+p > occupied_thresh, free (0) if p < free_thresh, else unknown (-1). With the thresholds
+above 0 -> 100, 254 -> 0 and 205 -> -1, so a written map reads back unchanged.
+``mode: scale``: a pixel that is not opaque is unknown; between the thresholds p maps
+linearly onto 0..100. ``mode: raw``: the value is round(255 s) when that is 0..100, else
+unknown (nav2's rule, which ignores ``negate``). The image is a PGM here; callers that read
+other formats pass their own ``read_image``.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +35,7 @@ FREE_PIXEL = 254
 UNKNOWN_PIXEL = 205
 OCCUPIED_THRESH = 0.65
 FREE_THRESH = 0.196
+MAP_MODES = ("trinary", "scale", "raw")
 
 
 class MapFileError(TbExploreError):
@@ -39,7 +46,7 @@ class MapFileError(TbExploreError):
 class LoadedMap:
     """A map read from disk: ``classes[row, col]`` with row 0 = lowest y."""
 
-    classes: np.ndarray  # int8: -1 unknown, 0 free, 100 occupied
+    classes: np.ndarray  # int8: -1 unknown, 0 free, 100 occupied (1..99: scale, raw modes)
     resolution: float  # [m/cell]
     origin: tuple[float, float, float]  # (x [m], y [m], yaw [rad]) of the lower-left pixel
 
@@ -140,40 +147,139 @@ def read_pgm(path: Path | str) -> tuple[np.ndarray, int]:
     return pix.reshape(height, width), maxval
 
 
-def read_map(yaml_path: Path | str) -> LoadedMap:
-    """Load a map_server yaml and its image into (-1, 0, 100) classes."""
+@dataclass(frozen=True)
+class MapMeta:
+    """The checked fields of a map_server yaml."""
+
+    yaml_path: Path
+    image: Path  # the image file, resolved against the yaml's folder
+    resolution: float  # [m/cell]
+    origin: tuple[float, float, float]  # (x [m], y [m], yaw [rad]) of the lower-left pixel
+    negate: bool
+    occupied_thresh: float
+    free_thresh: float
+    mode: str  # one of MAP_MODES
+
+
+def _number(meta: dict, key: str, default: float | None, where: str) -> float:
+    value = meta.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise MapFileError(f"map yaml '{where}': {key} must be a number, got {value!r}")
+    if not math.isfinite(float(value)):
+        raise MapFileError(f"map yaml '{where}': {key} must be finite, got {value!r}")
+    return float(value)
+
+
+def read_map_meta(yaml_path: Path | str) -> MapMeta:
+    """Read and check a map_server yaml (one-line MapFileError naming the file)."""
     yaml_path = Path(yaml_path)
     try:
         meta = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise MapFileError(f"map yaml '{yaml_path}' cannot be read: {exc.strerror}") from None
-    except yaml.YAMLError:
+    except (yaml.YAMLError, UnicodeDecodeError):
         raise MapFileError(f"map yaml '{yaml_path}' is not valid YAML") from None
     if not isinstance(meta, dict):
         raise MapFileError(f"map yaml '{yaml_path}' is not a mapping")
     for key in ("image", "resolution", "origin"):
         if key not in meta:
             raise MapFileError(f"map yaml '{yaml_path}' has no '{key}'")
-    image = Path(str(meta["image"]))
+    if not isinstance(meta["image"], str) or not meta["image"].strip():
+        raise MapFileError(f"map yaml '{yaml_path}': image must be a file name")
+    image = Path(meta["image"].strip()).expanduser()
     if not image.is_absolute():
         image = yaml_path.parent / image
-    resolution = float(meta["resolution"])
-    origin = [float(v) for v in meta["origin"]]
+    resolution = _number(meta, "resolution", None, str(yaml_path))
+    if resolution <= 0.0:
+        raise MapFileError(f"map yaml '{yaml_path}': resolution must be positive [m/pixel]")
+    raw_origin = meta["origin"]
+    ok = isinstance(raw_origin, list | tuple) and len(raw_origin) in (2, 3)
+    origin = (
+        [float(v) for v in raw_origin]
+        if ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in raw_origin)
+        else []
+    )
     if len(origin) == 2:
         origin.append(0.0)
     if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
         raise MapFileError(f"map yaml '{yaml_path}': origin must be [x, y, yaw]")
-    negate = int(meta.get("negate", 0))
-    occ_th = float(meta.get("occupied_thresh", OCCUPIED_THRESH))
-    free_th = float(meta.get("free_thresh", FREE_THRESH))
-    pix, maxval = read_pgm(image)
-    value = pix.astype(np.float64) / float(maxval)
-    p = value if negate else 1.0 - value
-    classes = np.full(pix.shape, -1, np.int8)
-    classes[p > occ_th] = 100
-    classes[p < free_th] = 0
-    return LoadedMap(
-        classes=np.ascontiguousarray(np.flipud(classes)),
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1):  # True and False compare equal to 1 and 0
+        raise MapFileError(f"map yaml '{yaml_path}': negate must be 0 or 1, got {negate!r}")
+    occ_th = _number(meta, "occupied_thresh", OCCUPIED_THRESH, str(yaml_path))
+    free_th = _number(meta, "free_thresh", FREE_THRESH, str(yaml_path))
+    if not 0.0 <= free_th < occ_th <= 1.0:
+        raise MapFileError(
+            f"map yaml '{yaml_path}': thresholds must satisfy 0 <= free_thresh < "
+            f"occupied_thresh <= 1, got {free_th:g} and {occ_th:g}"
+        )
+    mode = str(meta.get("mode", "trinary")).strip().lower()
+    if mode not in MAP_MODES:
+        raise MapFileError(
+            f"map yaml '{yaml_path}': mode must be one of {', '.join(MAP_MODES)}, got {mode!r}"
+        )
+    return MapMeta(
+        yaml_path=yaml_path,
+        image=image,
         resolution=resolution,
         origin=(origin[0], origin[1], origin[2]),
+        negate=bool(negate),
+        occupied_thresh=occ_th,
+        free_thresh=free_th,
+        mode=mode,
+    )
+
+
+def classify(pixels: np.ndarray, maxval: int, meta: MapMeta) -> np.ndarray:
+    """Map values (int8, rows bottom to top) of an image's pixels, the way map_server loads.
+
+    ``pixels``: (H, W) grey or (H, W, C) with C = 2 (grey, alpha), 3 (RGB) or 4 (RGBA), rows
+    top to bottom, values 0..``maxval``.
+    """
+    pix = np.asarray(pixels, dtype=np.float64)
+    if pix.ndim == 2:
+        pix = pix[:, :, None]
+    if pix.ndim != 3 or pix.shape[2] not in (1, 2, 3, 4):
+        raise ValueError(f"pixels must be (H, W) or (H, W, 1..4), got shape {pixels.shape}")
+    has_alpha = pix.shape[2] in (2, 4)
+    colour = pix[:, :, :-1] if has_alpha else pix
+    alpha = pix[:, :, -1] if has_alpha else None
+    scale = float(maxval)
+    # trinary averages the alpha channel in with the colours, the other modes do not
+    shade = (pix if meta.mode == "trinary" else colour).mean(axis=2) / scale
+    out = np.full(shade.shape, -1, np.int8)
+    if meta.mode == "raw":
+        value = np.round(shade * 255.0)
+        ok = (value >= 0.0) & (value <= 100.0)
+        out[ok] = value[ok].astype(np.int8)
+        return np.ascontiguousarray(np.flipud(out))
+    p = shade if meta.negate else 1.0 - shade
+    occ_th, free_th = meta.occupied_thresh, meta.free_thresh
+    if meta.mode == "scale":
+        between = (p >= free_th) & (p <= occ_th)
+        ramp = np.rint((p - free_th) / (occ_th - free_th) * 100.0)
+        out[between] = ramp[between].astype(np.int8)
+    out[p > occ_th] = 100
+    out[p < free_th] = 0
+    if meta.mode == "scale" and alpha is not None:
+        out[alpha < scale] = -1
+    return np.ascontiguousarray(np.flipud(out))
+
+
+def read_map(
+    yaml_path: Path | str,
+    read_image: Callable[[Path], tuple[np.ndarray, int]] = read_pgm,
+) -> LoadedMap:
+    """Load a map_server yaml and its image into map values: -1 unknown, 0 free, 100
+    occupied (``scale`` and ``raw`` modes also give 1..99).
+
+    ``read_image(path) -> (pixels, maxval)`` reads the image (default: PGM only); see
+    :func:`classify` for the pixel layouts it may return.
+    """
+    meta = read_map_meta(yaml_path)
+    pix, maxval = read_image(meta.image)
+    return LoadedMap(
+        classes=classify(pix, maxval, meta),
+        resolution=meta.resolution,
+        origin=meta.origin,
     )

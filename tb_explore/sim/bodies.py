@@ -5,34 +5,41 @@ placed at the link's world pose. Static models get mass 0. Planes become ``GEOM_
 bodies (TinyRenderer draws their collision shape; PyBullet has no plane visual). A shape
 PyBullet rejects is skipped with a warning; building never raises for one bad shape.
 
-Mesh files are checked before PyBullet sees them: it crashes the process on some broken
-files (an ASCII or truncated STL as a convex shape, a COLLADA file without its schema) and
-silently makes an empty shape of others (an OBJ without faces). A world without an upward
+Meshes are read by ``world.meshes.load_mesh`` and handed to PyBullet as vertex and index
+arrays, never as files (PyBullet's own readers abort the process on some files): a static
+collision mesh is a concave triangle mesh, a dynamic one the convex hull of its vertices, and
+a visual is drawn in the SDF's colour or, when the SDF gives none, in the file's material
+colours (one visual shape per colour). A mesh over PyBullet's per-shape limits is split into
+several shapes. A mesh file that cannot be read is one warning. A world without an upward
 ground plane gets one at z = 0, with a warning, so the robot does not fall.
 """
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tb_explore.errors import WorldError
 from tb_explore.sim.pybullet_gateway import pybullet
+from tb_explore.world.meshes import MeshData, MeshError, load_mesh
 from tb_explore.world.model import Geometry, Link, Model, Transform, World
-from tb_explore.world.sdf import read_xml
+from tb_explore.world.sdf import DEFAULT_RGBA
 
 log = logging.getLogger(__name__)
 
 FAR_AWAY = 1.0e4  # [m] links farther than this from the origin are skipped (flown away)
 ADDED_GROUND = "ground_plane (added)"  # the name of the floor added to a world without one
 NO_GROUND_WARNING = "the world has no ground plane: one was added at z = 0"
-_COLLADA = "{http://www.collada.org/2005/11/COLLADASchema}"
+# PyBullet's limits for one shape given as arrays (SharedMemoryPublic.h); larger meshes are
+# split into several shapes
+MAX_SHAPE_VERTICES = 131072
+MAX_SHAPE_INDICES = 524288
+HULL_DIRECTIONS = 1024  # a dynamic mesh's hull over the vertex limit keeps the extremes along these
+
+Rgba = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -43,6 +50,7 @@ class RenderPart:
     link: int  # -1 for the base
     rgba: tuple[float, float, float, float]  # the colour it was created with
     corners: np.ndarray | None  # (8, 3) [m] world box around it; None: cannot be bounded
+    exact: bool = True  # the corners fix the drawn shape (a box); False for a mesh's box
 
 
 @dataclass(frozen=True)
@@ -112,71 +120,54 @@ def _check(g: Geometry) -> str | None:
     return None
 
 
-def _obj_problem(path: Path) -> str | None:
-    vertices = faces = 0
-    with open(path, "rb") as fh:
-        for line in fh:
-            if line.startswith(b"v "):
-                vertices += 1
-            elif line.startswith(b"f "):
-                faces += 1
-            if vertices >= 3 and faces >= 1:
-                return None
-    return f"OBJ file '{path}' has no faces ({vertices} vertices, {faces} faces)"
+def box_corners(points: np.ndarray) -> np.ndarray:
+    """The 8 corners of the axis-aligned box around ``points`` (n, 3) [m]."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
 
 
-def _stl_problem(path: Path) -> str | None:
-    size = path.stat().st_size
-    with open(path, "rb") as fh:
-        head = fh.read(84)
-    if len(head) == 84:
-        (count,) = struct.unpack("<I", head[80:84])
-        if count > 0 and size == 84 + 50 * count:
-            return None
-    if head.lstrip().lower().startswith(b"solid"):
-        return f"STL file '{path}' is ASCII; PyBullet reads binary STL only"
-    return f"STL file '{path}' is not a valid binary STL ({size} bytes)"
+def _rotation(q: tuple[float, ...]) -> np.ndarray:
+    return np.asarray(pybullet.getMatrixFromQuaternion(list(q)), dtype=float).reshape(3, 3)
 
 
-def _dae_problem(path: Path, visual: bool) -> str | None:
-    if not visual:
-        return f"COLLADA file '{path}': PyBullet cannot use .dae meshes for collision"
-    try:
-        root = read_xml(path, "mesh file")
-    except WorldError as exc:
-        return str(exc)
-    if root.tag != f"{_COLLADA}COLLADA":
-        return f"COLLADA file '{path}' has no COLLADA 1.4 root element"
-    for tag in ("triangles", "polylist", "polygons"):
-        if root.find(f".//{_COLLADA}{tag}") is not None:
-            return None
-    return f"COLLADA file '{path}' has no triangles"
+def _submesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices ``faces`` use, and ``faces`` renumbered into them."""
+    used, inverse = np.unique(faces.ravel(), return_inverse=True)
+    return vertices[used], inverse.reshape(-1, 3)
 
 
-@functools.lru_cache(maxsize=256)
-def _mesh_problem_cached(path: str, visual: bool, _stamp: tuple[int, int]) -> str | None:
-    p = Path(path)
-    ext = p.suffix.lower()
-    try:
-        if ext == ".obj":
-            return _obj_problem(p)
-        if ext == ".stl":
-            return _stl_problem(p)
-        if ext == ".dae":
-            return _dae_problem(p, visual)
-    except OSError as exc:
-        return f"mesh file '{path}' cannot be read: {exc.strerror}"
-    return f"mesh file '{path}': format '{ext}' is not supported (.obj, .stl, .dae)"
+def mesh_pieces(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(vertices, faces)`` split into pieces within PyBullet's per-shape limits."""
+    out = []
+    todo = [faces]
+    while todo:
+        f = todo.pop()
+        v, g = _submesh(vertices, f)
+        if (len(v) <= MAX_SHAPE_VERTICES and 3 * len(g) <= MAX_SHAPE_INDICES) or len(f) == 1:
+            out.append((v, g))
+        else:
+            half = len(f) // 2
+            todo += [f[half:], f[:half]]
+    return out
 
 
-def mesh_problem(path: str, visual: bool) -> str | None:
-    """Why PyBullet cannot use the mesh file ``path`` (as a visual or a collision shape),
-    or None when it can: checked here because PyBullet crashes on some broken files."""
-    try:
-        st = Path(path).stat()
-    except OSError as exc:
-        return f"mesh file '{path}' cannot be read: {exc.strerror}"
-    return _mesh_problem_cached(path, visual, (st.st_mtime_ns, st.st_size))
+def hull_points(vertices: np.ndarray) -> np.ndarray:
+    """Points whose convex hull PyBullet builds for a dynamic mesh: all vertices, or, over
+    its limit, the extreme vertices along ``HULL_DIRECTIONS`` spread directions."""
+    v = np.unique(vertices, axis=0)
+    if len(v) <= MAX_SHAPE_VERTICES:
+        return v
+    i = np.arange(HULL_DIRECTIONS) + 0.5
+    polar = np.arccos(1.0 - 2.0 * i / HULL_DIRECTIONS)
+    azimuth = math.pi * (1.0 + 5.0**0.5) * i
+    dirs = np.stack(
+        [np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)], axis=1
+    )
+    columns = np.ascontiguousarray((v - v.mean(axis=0)).T)  # (3, n)
+    extremes = [np.argmax(d @ columns, axis=1) for d in np.array_split(dirs, 16)]
+    return v[np.unique(np.concatenate(extremes))]
 
 
 def _shape_kwargs(g: Geometry, visual: bool, static: bool) -> dict:
@@ -190,10 +181,33 @@ def _shape_kwargs(g: Geometry, visual: bool, static: bool) -> dict:
         return {"shapeType": pybullet.GEOM_CYLINDER, "radius": g.size[0], key: g.size[1]}
     if g.kind == "plane":
         return {"shapeType": pybullet.GEOM_PLANE, "planeNormal": list(g.size[:3])}
-    kwargs = {"shapeType": pybullet.GEOM_MESH, "fileName": g.mesh_path, "meshScale": list(g.size)}
-    if static and not visual:
-        kwargs["flags"] = pybullet.GEOM_FORCE_CONCAVE_TRIMESH
-    return kwargs
+    raise ValueError(f"no primitive shape for kind '{g.kind}'")
+
+
+def _mesh_kwargs(
+    mesh: MeshData, g: Geometry, visual: bool, static: bool
+) -> list[tuple[dict, Rgba, np.ndarray]]:
+    """(keyword arguments, colour, vertices) of the PyBullet shapes of one mesh geometry."""
+    sdf_rgba = (float(g.rgba[0]), float(g.rgba[1]), float(g.rgba[2]), 1.0)
+    if not visual and not static:
+        points = hull_points(mesh.vertices)
+        return [({"shapeType": pybullet.GEOM_MESH, "vertices": points.tolist()}, sdf_rgba, points)]
+    if visual and mesh.colors and tuple(g.rgba) == DEFAULT_RGBA:
+        groups = [((c[0], c[1], c[2], 1.0), mesh.faces[idx]) for c, idx in mesh.colors]
+    else:
+        groups = [(sdf_rgba, mesh.faces)]
+    out = []
+    for rgba, faces in groups:
+        for v, f in mesh_pieces(mesh.vertices, faces):
+            kwargs = {
+                "shapeType": pybullet.GEOM_MESH,
+                "vertices": v.tolist(),
+                "indices": f.ravel().tolist(),
+            }
+            if not visual:
+                kwargs["flags"] = pybullet.GEOM_FORCE_CONCAVE_TRIMESH
+            out.append((kwargs, rgba, v))
+    return out
 
 
 class _Builder:
@@ -205,26 +219,76 @@ class _Builder:
         self.warnings: list[str] = []
         self.parts: list[RenderPart] = []
         self.planes: list[tuple[int, np.ndarray, np.ndarray]] = []
+        self.meshes: dict[tuple[str, tuple[float, ...]], MeshData | None] = {}
+        self.bad_files: set[str] = set()  # mesh files already warned about
 
     def warn(self, msg: str) -> None:
         self.warnings.append(msg)
         log.warning("%s", msg)
 
-    def shape(self, g: Geometry, link: Link, visual: bool, static: bool, where: str) -> int:
-        """Create one shape in the link's frame; -1 (with a warning) when it fails."""
+    def mesh(self, g: Geometry, where: str) -> MeshData | None:
+        """The triangles of a mesh geometry, each file and scale read once per build; None
+        when the file cannot be read (one warning per file, at its first use)."""
+        key = (str(g.mesh_path), tuple(g.size))
+        if key not in self.meshes:
+            try:
+                self.meshes[key] = load_mesh(str(g.mesh_path), (g.size[0], g.size[1], g.size[2]))
+            except MeshError as exc:
+                self.meshes[key] = None
+                if str(g.mesh_path) not in self.bad_files:
+                    self.bad_files.add(str(g.mesh_path))
+                    self.warn(f"{where}: skipped mesh ({exc})")
+        return self.meshes[key]
+
+    def shapes(
+        self, g: Geometry, link: Link, visual: bool, static: bool, where: str
+    ) -> list[tuple[int, Rgba, np.ndarray | None, bool]]:
+        """Create a geometry's shapes in the link's frame: (shape id, colour, world corners of
+        a static visual or None, corners exact). [] (with a warning) when it fails."""
         why = _check(g)
+        pieces: list[tuple[dict, Rgba, np.ndarray | None]] = []
         if why is None and g.kind == "mesh":
-            why = mesh_problem(str(g.mesh_path), visual)
+            mesh = self.mesh(g, where)
+            if mesh is None:
+                return []
+            pieces = list(_mesh_kwargs(mesh, g, visual, static))
+        elif why is None:
+            rgba = (float(g.rgba[0]), float(g.rgba[1]), float(g.rgba[2]), 1.0)
+            pieces = [(_shape_kwargs(g, visual, static), rgba, None)]
         if why is not None:
             self.warn(f"{where}: skipped {g.kind} ({why})")
-            return -1
+            return []
         pos, quat = _relative(link.pose, g.pose)
-        kwargs = _shape_kwargs(g, visual, static)
+        out = []
+        for kwargs, rgba, local in pieces:
+            sid = self._create(kwargs, visual, rgba, pos, quat, g.kind, where)
+            if sid < 0:
+                return []
+            corners, exact = None, True
+            if visual and static:
+                if local is None:
+                    corners = bounding_corners(g)
+                else:
+                    world = local @ _rotation(g.pose.quaternion).T + np.asarray(g.pose.position)
+                    corners, exact = box_corners(world), False
+            out.append((sid, rgba, corners, exact))
+        return out
+
+    def _create(
+        self,
+        kwargs: dict,
+        visual: bool,
+        rgba: Rgba,
+        pos: list[float],
+        quat: list[float],
+        kind: str,
+        where: str,
+    ) -> int:
+        """One PyBullet shape; -1 (with a warning) when PyBullet refuses it."""
         try:
             if visual:
-                rgba = [*g.rgba[:3], 1.0]  # alpha forced to 1: TinyRenderer hides alpha 0
                 sid = pybullet.createVisualShape(
-                    rgbaColor=rgba,
+                    rgbaColor=list(rgba),  # alpha is 1: TinyRenderer hides alpha 0
                     visualFramePosition=pos,
                     visualFrameOrientation=quat,
                     physicsClientId=self.client,
@@ -238,10 +302,10 @@ class _Builder:
                     **kwargs,
                 )
         except pybullet.error as exc:
-            self.warn(f"{where}: skipped {g.kind} (pybullet: {exc})")
+            self.warn(f"{where}: skipped {kind} (pybullet: {exc})")
             return -1
         if sid < 0:
-            self.warn(f"{where}: skipped {g.kind} (pybullet refused it)")
+            self.warn(f"{where}: skipped {kind} (pybullet refused it)")
         return sid
 
     def body(self, mass: float, col: int, vis: int, link: Link, name: str) -> int:
@@ -273,25 +337,25 @@ class _Builder:
         planes = [g for g in link.collisions if g.kind == "plane"]
         solids = [g for g in link.collisions if g.kind != "plane"]
         for g in planes:
-            sid = self.shape(g, link, visual=False, static=True, where=name)
-            if sid >= 0:
+            for sid, *_ in self.shapes(g, link, visual=False, static=True, where=name):
                 bid = self.body(0.0, sid, -1, link, name)
                 if bid >= 0:
                     self.floor.add(bid)
                     self._plane(bid, g)
-        cols = [s for g in solids if (s := self.shape(g, link, False, static, name)) >= 0]
-        vis_pairs = [
-            (s, g)
+        cols = [s[0] for g in solids for s in self.shapes(g, link, False, static, name)]
+        vis_info = [
+            s
             for g in link.visuals
-            if g.kind != "plane" and (s := self.shape(g, link, True, static, name)) >= 0
+            if g.kind != "plane"
+            for s in self.shapes(g, link, True, static, name)
         ]
-        viss = [s for s, _ in vis_pairs]
+        viss = [s[0] for s in vis_info]
         if not cols and not viss:
             return
         if len(cols) <= 1 and len(viss) <= 1:
             bid = self.body(mass, cols[0] if cols else -1, viss[0] if viss else -1, link, name)
             if bid >= 0:
-                self._parts(bid, [g for _, g in vis_pairs], static)
+                self._parts(bid, vis_info)
             return
         # Several shapes: base carries the first of each, fixed child links carry the rest
         # (a dynamic link's mass is shared out: zero-mass children upset the solver).
@@ -323,14 +387,12 @@ class _Builder:
             return
         self.bodies.append(bid)
         self.names[bid] = name
-        self._parts(bid, [g for _, g in vis_pairs], static)
+        self._parts(bid, vis_info)
 
-    def _parts(self, bid: int, visuals: list[Geometry], static: bool) -> None:
+    def _parts(self, bid: int, visuals: list[tuple[int, Rgba, np.ndarray | None, bool]]) -> None:
         """Record the visual shapes of a new body: the base carries the first, link i the rest."""
-        for i, g in enumerate(visuals):
-            corners = bounding_corners(g) if static else None
-            rgba = (float(g.rgba[0]), float(g.rgba[1]), float(g.rgba[2]), 1.0)
-            self.parts.append(RenderPart(bid, i - 1, rgba, corners))
+        for i, (_, rgba, corners, exact) in enumerate(visuals):
+            self.parts.append(RenderPart(bid, i - 1, rgba, corners, exact))
 
     def _plane(self, bid: int, g: Geometry) -> None:
         """Record a ground plane's world point and unit normal (its shape frame's z-like axis)."""

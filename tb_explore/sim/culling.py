@@ -17,9 +17,10 @@ TinyRenderer skips) what cannot change the *published* depth of the band:
 
 Why identical: a hidden part's fragments would sit in the columns its clipped box spans, at
 a z-depth >= the box's nearest point less the renderer's depth error (``DEPTH_REL``), behind
-the drawn depth there, so they would lose every depth test. Meshes and dynamic bodies are
-never culled. The per-render work runs in the compiled kernels of
-``tb_explore.sim._cull_kernel``; only visibility changes go through PyBullet.
+the drawn depth there, so they would lose every depth test. Dynamic bodies are never
+culled; a static mesh is culled by the box around it, never as a duplicate. The per-render
+work runs in the compiled kernels of ``tb_explore.sim._cull_kernel``; only visibility
+changes go through PyBullet.
 """
 
 from __future__ import annotations
@@ -101,7 +102,7 @@ class BandCuller:
         self._max_depth = camera.cfg.max_depth
         self._row_lo = camera.band_offset  # full-image rows of the band
         self._row_hi = camera.band_offset + camera.band_rows - 1
-        # (body, link, rgba) of every part that can be toggled; corners for static boxes
+        # (body, link, rgba) of every part that can be toggled: static parts with corners
         parts = [p for p in built.parts if p.corners is not None]
         self._parts = [(p.body, p.link, p.rgba) for p in parts]
         n = len(parts)
@@ -125,10 +126,11 @@ class BandCuller:
         self._guess_hidden = np.zeros(n, dtype=bool)
         self._guess_next = np.zeros(n, dtype=bool)  # scratch: the next guess
         self._duplicate = np.zeros(n, dtype=bool)  # same corners as an earlier part
-        if shortcuts.duplicates:
+        if shortcuts.duplicates:  # only boxes: a mesh's corners do not fix its fragments
+            exact = np.array([p.exact for p in parts], dtype=bool)
             for i in range(1, n):
-                same = (self._corners[:i] == self._corners[i]).all(axis=(1, 2))
-                self._duplicate[i] = bool(same.any())
+                same = (self._corners[:i] == self._corners[i]).all(axis=(1, 2)) & exact[:i]
+                self._duplicate[i] = bool(exact[i] and same.any())
         # per-render outputs of the kernels (reused)
         self._never = np.zeros(n, dtype=bool)
         self._c0 = np.zeros(n, dtype=np.int64)

@@ -2,9 +2,11 @@
 
 ``world_warnings`` lists every one-line warning a run's summary.json carries in
 ``world_warnings``: the loader's (skipped shapes, missing includes), the simulator's (meshes
-PyBullet cannot use, the ground plane added to a world without one) and a map too small for
+PyBullet cannot use, the ground plane added to a world without one), a map too small for
 the world (the mapper's square of side ``mapper.size`` centred on the start pose does not
-reach every obstacle: what lies beyond is never mapped).
+reach every obstacle: what lies beyond is never mapped) and a map with no obstacle geometry
+in it at all (an empty world, or one whose shapes were all skipped). Meshes count by the
+box around their vertices; a mesh file that cannot be read counts as nothing.
 """
 
 from __future__ import annotations
@@ -16,7 +18,13 @@ import numpy as np
 
 from tb_explore.config import Config
 from tb_explore.msgs import Pose2D
+from tb_explore.world.meshes import MeshError, load_mesh
 from tb_explore.world.model import Geometry, World
+
+EMPTY_MAP_WARNING = (
+    "no obstacle geometry within the map: the world is empty or its geometry was skipped; "
+    "coverage means little"
+)
 
 
 def _rotation(q: tuple[float, ...]) -> np.ndarray:
@@ -33,8 +41,10 @@ def _rotation(q: tuple[float, ...]) -> np.ndarray:
 
 
 def geometry_xy_bounds(g: Geometry) -> tuple[float, float, float, float] | None:
-    """(xmin, xmax, ymin, ymax) [m] of a box around a primitive shape in the world frame;
-    None for planes, meshes and shapes with bad numbers."""
+    """(xmin, xmax, ymin, ymax) [m] of a box around a shape in the world frame (a mesh: its
+    vertices); None for planes, unreadable meshes and shapes with bad numbers."""
+    if g.kind == "mesh":
+        return _mesh_xy_bounds(g)
     if g.kind == "box" and len(g.size) >= 3:
         half = np.array(g.size[:3], dtype=float) / 2.0
     elif g.kind == "cylinder" and len(g.size) >= 2:
@@ -55,16 +65,35 @@ def geometry_xy_bounds(g: Geometry) -> tuple[float, float, float, float] | None:
     )
 
 
-def world_xy_extent(world: World) -> tuple[float, float, float, float] | None:
-    """(xmin, xmax, ymin, ymax) [m] around every obstacle's primitive shapes; None when
-    the world has none."""
-    bounds = [
+def _mesh_xy_bounds(g: Geometry) -> tuple[float, float, float, float] | None:
+    """(xmin, xmax, ymin, ymax) [m] of a mesh shape's vertices in the world frame; None when
+    its file cannot be read (the loader and the simulator say so) or its pose is not finite."""
+    if g.mesh_path is None or not all(math.isfinite(v) for v in g.pose.position):
+        return None
+    try:
+        data = load_mesh(g.mesh_path, tuple(g.size[:3]))
+    except MeshError:
+        return None
+    pts = data.vertices @ _rotation(g.pose.quaternion).T + np.asarray(g.pose.position)
+    lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+
+def _shape_bounds(world: World, visuals: bool) -> list[tuple[float, float, float, float]]:
+    """The boxes of every obstacle's collision shapes (and visual ones with ``visuals``)."""
+    return [
         b
         for model in world.obstacles
         for link in model.links
-        for g in link.collisions
+        for g in (*link.collisions, *(link.visuals if visuals else ()))
         if (b := geometry_xy_bounds(g)) is not None
     ]
+
+
+def world_xy_extent(world: World) -> tuple[float, float, float, float] | None:
+    """(xmin, xmax, ymin, ymax) [m] around every obstacle's collision shapes; None when
+    the world has none."""
+    bounds = _shape_bounds(world, visuals=False)
     if not bounds:
         return None
     arr = np.array(bounds)
@@ -96,16 +125,30 @@ def map_size_warning(world: World, cfg: Config, start: Pose2D) -> str | None:
     )
 
 
+def empty_map_warning(world: World, cfg: Config, start: Pose2D) -> str | None:
+    """``EMPTY_MAP_WARNING`` when no obstacle shape (collision or visual) reaches into the map
+    (side ``mapper.size`` [m] centred on ``start``), else None."""
+    half = cfg.mapper.size / 2.0
+    for xmin, xmax, ymin, ymax in _shape_bounds(world, visuals=True):
+        across_x = xmin <= start.x + half and xmax >= start.x - half
+        if across_x and ymin <= start.y + half and ymax >= start.y - half:
+            return None
+    return EMPTY_MAP_WARNING
+
+
 def world_warnings(
     world: World, cfg: Config, start: Pose2D, built_warnings: Iterable[str] = ()
 ) -> list[str]:
     """Every warning about the world a run should report, once each, in order: the loader's,
-    the simulator's (``built_warnings``: ``Simulation.built.warnings``) and the map size's."""
+    the simulator's (``built_warnings``: ``Simulation.built.warnings``), then the map size's
+    or else an empty map's."""
     out: list[str] = []
     for line in (*world.warnings, *built_warnings):
         if line not in out:
             out.append(line)
-    size = map_size_warning(world, cfg, start)
-    if size is not None:
-        out.append(size)
+    # A map that misses every obstacle of a world too large for it gets the size warning
+    # only: it already says what is missing and what to do.
+    line = map_size_warning(world, cfg, start) or empty_map_warning(world, cfg, start)
+    if line is not None:
+        out.append(line)
     return out

@@ -6,7 +6,9 @@ robot is a model with a mobile base:
 
 - a drive plugin (differential, skid-steer, planar-move, Kobuki, TurtleBot3 ... controllers), or
 - a ``base_footprint`` or ``base_link`` link together with a revolute or continuous joint
-  that drives a wheel (the joint's name or its child link's name says "wheel").
+  that drives a wheel (the joint's name or its child link's name says "wheel"), or
+- a ``base_footprint`` or ``base_link`` link and no geometry at all: a marker of where the
+  robot starts (``worlds generate`` writes one), which holds nothing of the world.
 
 A static model is never the robot (a static model named ``turtlebot3_world`` is a world).
 An ``<include>`` whose model file cannot be found is taken for the robot only when its name
@@ -62,11 +64,19 @@ def has_wheeled_base(model: ET.Element) -> bool:
     return False
 
 
+def is_start_marker(model: ET.Element) -> bool:
+    """True when ``model`` has a base_footprint/base_link link and no shape anywhere."""
+    links = {(lk.get("name") or "").strip() for lk in model.findall("link")}
+    if not links & _BASE_LINKS:
+        return False
+    return not any(True for tag in ("collision", "visual") for _ in model.iter(tag))
+
+
 def is_robot_model(model: ET.Element, static: bool) -> bool:
     """True when the ``<model>`` element is a mobile robot (see the module docstring)."""
     if static:
         return False
-    return has_drive_plugin(model) or has_wheeled_base(model)
+    return has_drive_plugin(model) or has_wheeled_base(model) or is_start_marker(model)
 
 
 def names_a_robot(name: str) -> bool:

@@ -28,7 +28,7 @@ import numpy as np
 from tb_explore.errors import WorldError
 from tb_explore.msgs import Pose2D
 from tb_explore.paths import bundled_worlds, worlds_dir
-from tb_explore.world._resolve import normalise_model_path
+from tb_explore.world._resolve import normalise_model_path, search_path
 from tb_explore.world._sdf_parse import RawGeom, RawLink, RawModel, parse_include, parse_model
 from tb_explore.world._sdf_text import (
     MAX_NESTING,
@@ -50,7 +50,7 @@ RUNAWAY_DISTANCE = 1.0e3  # [m] a model or link whose world |x|, |y| or |z| exce
 DEFAULT_RGBA = (0.7, 0.7, 0.7, 1.0)
 
 # read_xml: the hardened XML reader (size limit, no entities), also for COLLADA mesh files
-__all__ = ["RUNAWAY_DISTANCE", "load_world", "locate_world", "read_xml"]
+__all__ = ["RUNAWAY_DISTANCE", "load_world", "locate_world", "read_xml", "search_path"]
 
 
 @dataclass

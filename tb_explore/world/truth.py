@@ -1,17 +1,24 @@
 """Ground-truth occupancy of the floor band, for the metrics and the plots.
 
-Every box, cylinder and sphere of an obstacle, collision and visual shapes alike (what the
-bumpers feel and what the camera sees), whose vertical extent overlaps the band (default
+Every box, cylinder, sphere and mesh of an obstacle, collision and visual shapes alike (what
+the bumpers feel and what the camera sees), whose vertical extent overlaps the band (default
 0 .. 0.41 m: the robot's height) is cut to the band, projected on the floor and rasterised: a
-cell is occupied when its centre lies in a footprint. Footprints are exact: convex hulls of the
-band slice for boxes and tilted cylinders (a circumscribed 32-gon prism), discs for upright
-cylinders and spheres. Planes and meshes are ignored.
+cell is occupied when its centre lies in a footprint. A shape no higher than the base's
+underside (``FLOOR_CLEARANCE``: a carpet, a floor slab) is floor. Footprints are exact:
+convex hulls of the band slice for boxes and tilted cylinders (a circumscribed 32-gon
+prism), discs for upright cylinders and spheres. A mesh's footprint is the set of cells its
+band part occupies (``world.mesh_slice``: the cells its surface projects onto and those
+whose centre lies inside the solid it closes). Planes are ignored, and so are meshes that
+cannot be read.
 
 Shapes thinner than two cells also mark the cells their centre line crosses, so 2 cm walls
 stay closed lines. Such a line cell may hold only a sliver of the shape while its neighbour
 across the shape holds as much or more (a 2 cm wall on a cell boundary puts 1 cm in each);
 ``ObstacleTruth.partners`` lists those neighbours, so a score can accept the wall drawn in
-either cell. The grid is ``[row, col] = [iy, ix]``, row 0 at the lowest y.
+either cell. A mesh's surface marks every cell it passes through (a closed line for walls
+made of single faces); the cells whose centre lies outside the mesh get as partners their
+neighbours across the surface that the mesh occupies too. The grid is
+``[row, col] = [iy, ix]``, row 0 at the lowest y.
 """
 
 from __future__ import annotations
@@ -26,12 +33,18 @@ import numpy as np
 from tb_explore.core.frontier import label_components
 from tb_explore.core.planning import distance_transform
 from tb_explore.errors import WorldError
+from tb_explore.world.mesh_slice import MeshBand, mesh_band, rasterise
+from tb_explore.world.meshes import MeshError, load_mesh
 from tb_explore.world.model import Geometry, World
 
 logger = logging.getLogger(__name__)
 
 SCAN_HEIGHT = 0.2812  # [m] height of the Kinect's optical axis above the floor (the scan plane)
 DEFAULT_BAND = (0.0, 0.41)  # [m] floor band: from the floor to the top of the robot
+# [m] a shape whose top is no higher than this is floor, not an obstacle: the base's
+# underside (kobuki_description: its collision cylinder starts 0.015 m above the floor) passes
+# over it, as over a carpet or a floor slab
+FLOOR_CLEARANCE = 0.015
 EMPTY_HALF_EXTENT = 3.0  # [m] an empty world still gets a 6 x 6 m grid around the origin
 MAX_CELLS = 16_000_000  # cells in one grid, beyond that ground_truth refuses
 MAX_MASK_BYTES = 400_000_000  # [bytes] total of all per-obstacle masks
@@ -45,20 +58,29 @@ class Footprint:
     """The floor footprint of one shape's slice through the band.
 
     ``kind`` 'polygon': ``points`` is a CCW convex polygon (N, 2) [m] (N may be 1 or 2 for a
-    degenerate sliver); 'disc': ``points`` is the centre (1, 2) and ``radius`` [m].
+    degenerate sliver); 'disc': ``points`` is the centre (1, 2) and ``radius`` [m]; 'cells'
+    (a mesh): ``points`` are the centres (N, 2) [m] of the grid cells it occupies,
+    ``radius`` is half the cell side [m] and ``solid`` tells the cells whose centre lies
+    inside the mesh from those only its surface passes through.
     """
 
-    kind: Literal["polygon", "disc"]
+    kind: Literal["polygon", "disc", "cells"]
     points: np.ndarray
     radius: float
     bottom_z: float  # [m] lowest point of the whole shape
     top_z: float  # [m] highest point of the whole shape
+    solid: np.ndarray | None = None  # 'cells' only: bool (N,), the centre lies inside
 
     def distance(self, x: float, y: float) -> float:
         """Distance [m] from (x, y) to the footprint (0 inside)."""
         p = np.array([x, y], dtype=float)
         if self.kind == "disc":
             return max(0.0, float(np.hypot(*(p - self.points[0]))) - self.radius)
+        if self.kind == "cells":
+            if len(self.points) == 0:
+                return math.inf
+            gap = np.maximum(np.abs(self.points - p) - self.radius, 0.0)
+            return float(np.sqrt((gap * gap).sum(axis=1).min()))
         pts = self.points
         if len(pts) >= 3 and bool(np.all(_inside_convex(pts, p[None, :]))):
             return 0.0
@@ -74,7 +96,7 @@ class Footprint:
 
     def bounds(self) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) [m]."""
-        r = self.radius if self.kind == "disc" else 0.0
+        r = 0.0 if self.kind == "polygon" else self.radius
         lo = self.points.min(axis=0) - r
         hi = self.points.max(axis=0) + r
         return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
@@ -91,8 +113,9 @@ class ObstacleTruth:
     scan_height: float = SCAN_HEIGHT  # [m] the scan plane used for ``tall``
     footprints: tuple[Footprint, ...] = ()  # exact footprints of its shapes in the band
     # (K, 2) flat cell indices (cell, partner): ``cell`` is marked only by a thin shape's
-    # centre line (its centre lies outside every shape of this obstacle) and ``partner`` is
-    # its neighbour across that shape, which the shape also overlaps or touches
+    # centre line or a mesh's surface (its centre lies outside every shape of this obstacle)
+    # and ``partner`` is its neighbour across that shape, which the shape also overlaps or
+    # touches
     partners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
 
     @property
@@ -289,6 +312,10 @@ def _shape_footprint(geom: Geometry, lo: float, hi: float) -> tuple[Footprint | 
 
 def _rasterise(fp: Footprint, mask: np.ndarray, origin: tuple[float, float], res: float) -> None:
     """Mark in ``mask`` the cells whose centre lies in ``fp`` (plus thin-shape centre lines)."""
+    if fp.kind == "cells":
+        rows, cols = _cells_of(fp.points, origin, res, mask.shape)
+        mask[rows, cols] = True
+        return
     h, w = mask.shape
     xmin, ymin, xmax, ymax = fp.bounds()
     c0 = max(0, int(math.floor((xmin - origin[0]) / res)) - 1)
@@ -332,6 +359,22 @@ def _inside(fp: Footprint, pts: np.ndarray) -> np.ndarray:
     if fp.kind == "disc":
         d = pts - fp.points[0]
         return (d * d).sum(axis=1) <= fp.radius**2 + _EPS
+    if fp.kind == "cells":
+        # the cells lie on one grid: a point is inside when the cell holding it is one of
+        # those whose centre lies inside the mesh
+        side = 2.0 * fp.radius
+        corner = fp.points.min(axis=0) - fp.radius
+        own = np.rint((fp.points[fp.solid] - corner) / side - 0.5).astype(np.int64)
+        at = np.floor((pts - corner) / side).astype(np.int64)
+        if len(own) == 0:
+            return np.zeros(len(pts), dtype=bool)
+        size = own.max(axis=0) + 1  # (columns, rows) of the box around the solid cells
+        table = np.zeros((int(size[1]), int(size[0])), dtype=bool)
+        table[own[:, 1], own[:, 0]] = True
+        ok = np.all((at >= 0) & (at < size), axis=1)
+        out = np.zeros(len(pts), dtype=bool)
+        out[ok] = table[at[ok, 1], at[ok, 0]]
+        return out
     if len(fp.points) < 3:
         return np.zeros(len(pts), dtype=bool)
     return _inside_convex(fp.points, pts)
@@ -355,6 +398,8 @@ def _thin_partners(
     spanning the cell and ``_TOUCH`` beyond its edges.
     """
     none = np.zeros((0, 2), np.int64)
+    if fp.kind == "cells":
+        return none  # a mesh's pairs come with its cells (``world.mesh_slice.rasterise``)
     if fp.kind == "disc":
         if fp.radius >= res:
             return none
@@ -443,27 +488,39 @@ def ground_truth(
     if not (math.isfinite(margin) and margin >= 0.0):
         raise ValueError(f"margin must be >= 0, got {margin!r}")
 
-    per_model: list[tuple[str, list[Footprint], float, float]] = []
+    per_model: list[tuple[str, list[Footprint | MeshBand], float, float]] = []
     for model in world.obstacles:
         # What the robot can perceive: the bumpers feel collision shapes, the camera sees
         # visual ones. Gazebo worlds do not always keep the two equal, and a wall the camera
         # sees closes the arena for the robot's map, so both count.
         shapes = [g for link in model.links for g in (*link.collisions, *link.visuals)]
-        fps: list[Footprint] = []
+        fps: list[Footprint | MeshBand] = []
         bottoms: list[float] = []
         tops: list[float] = []
-        skipped = 0
+        seen: set[tuple] = set()
         for geom in shapes:
+            if geom.kind == "mesh":
+                key = (geom.mesh_path, geom.size, geom.pose)
+                if key in seen:
+                    continue  # the same mesh as collision and visual: one footprint
+                seen.add(key)
+                band = _mesh_band(geom, lo, hi)
+                if band is None or band.top_z <= FLOOR_CLEARANCE:
+                    continue
+                bottoms.append(band.bottom_z)
+                tops.append(band.top_z)
+                if not band.empty:
+                    fps.append(band)
+                continue
             if geom.kind not in ("box", "cylinder", "sphere"):
-                skipped += geom.kind == "mesh"
                 continue
             fp, bottom, top = _shape_footprint(geom, lo, hi)
+            if top <= FLOOR_CLEARANCE:
+                continue  # under the base: floor
             bottoms.append(bottom)
             tops.append(top)
             if fp is not None:
                 fps.append(fp)
-        if skipped:
-            logger.info("ground truth: %d mesh shape(s) of %r ignored", skipped, model.name)
         if bottoms:
             per_model.append((model.name, fps, min(bottoms), max(tops)))
 
@@ -487,27 +544,62 @@ def ground_truth(
     origin = (ox, oy)
     occupied = np.zeros((h, w), dtype=bool)
     obstacles: list[ObstacleTruth] = []
-    for name, fps, bottom, top in per_model:
+    for name, parts, bottom, top in per_model:
+        fps: list[Footprint] = []
+        mesh_pairs: list[np.ndarray] = []
+        for part in parts:
+            if isinstance(part, Footprint):
+                fps.append(part)
+                continue
+            cells = rasterise(part, origin, resolution, (h, w))
+            centers = _centers_of(cells.cells // w, cells.cells % w, origin, resolution)
+            fps.append(
+                Footprint(
+                    "cells", centers, resolution / 2.0, part.bottom_z, part.top_z, cells.solid
+                )
+            )
+            mesh_pairs.append(cells.partners)
         mask = np.zeros((h, w), dtype=bool)
         for fp in fps:
             _rasterise(fp, mask, origin, resolution)
         occupied |= mask
-        partners = _obstacle_partners(fps, origin, resolution, (h, w))
+        partners = _obstacle_partners(fps, origin, resolution, (h, w), mesh_pairs)
         obstacles.append(ObstacleTruth(name, mask, top, bottom, scan_height, tuple(fps), partners))
     return GroundTruth(resolution, origin, occupied, tuple(obstacles), (lo, hi), scan_height)
 
 
+def _mesh_band(geom: Geometry, lo: float, hi: float) -> MeshBand | None:
+    """The band part of a mesh shape in the world frame; None when its file cannot be read
+    (the loader and the simulator already warned)."""
+    if geom.mesh_path is None:
+        return None
+    try:
+        data = load_mesh(geom.mesh_path, tuple(geom.size[:3]))
+    except MeshError as exc:
+        logger.info("ground truth: %s", exc)
+        return None
+    mat = geom.pose.matrix()
+    vertices = data.vertices @ mat[:3, :3].T + mat[:3, 3]
+    return mesh_band(vertices, data.faces, lo, hi)
+
+
 def _obstacle_partners(
-    fps: list[Footprint], origin: tuple[float, float], res: float, shape: tuple[int, int]
+    fps: list[Footprint],
+    origin: tuple[float, float],
+    res: float,
+    shape: tuple[int, int],
+    mesh_pairs: list[np.ndarray],
 ) -> np.ndarray:
-    """The (cell, partner) pairs of an obstacle's thin shapes, without cells whose centre
-    lies inside another of its shapes."""
-    pairs = [_thin_partners(fp, origin, res, shape) for fp in fps]
+    """The (cell, partner) pairs of an obstacle's thin shapes and of its meshes' outline
+    cells (``mesh_pairs``), without cells whose centre lies inside another of its shapes."""
+    pairs = [_thin_partners(fp, origin, res, shape) for fp in fps] + mesh_pairs
     pairs = [p for p in pairs if len(p)]
     if not pairs:
         return np.zeros((0, 2), np.int64)
-    out = np.unique(np.concatenate(pairs), axis=0)
     w = shape[1]
+    n = shape[0] * w
+    keys = np.unique(np.concatenate([p[:, 0] * n + p[:, 1] for p in pairs]))
+    out = np.stack([keys // n, keys % n], axis=1)  # the distinct pairs, in order
     rows, cols = out[:, 0] // w, out[:, 0] % w
     center = _centers_of(rows, cols, origin, res)
     inside = np.zeros(len(out), dtype=bool)
