@@ -78,15 +78,21 @@ def run(
     progress: bool = False,
     observers: Sequence[Any] = (),
     gui: bool = False,
+    isolate: bool = False,
 ) -> RunResult:
     """Run one contest trial and return its result.
 
-    ``world``: a bundled world name or an SDF / Gazebo ``.world`` file. ``strategy``: a
+    ``world``: a bundled world name, an SDF / Gazebo ``.world`` file or a map_server
+    ``map.yaml`` (a floor plan, extruded into walls; give ``start``). ``strategy``: a
     built-in or plug-in name, ``"path/file.py:Class"``, ``"package.module:Class"`` or a
     class taking a ``StrategyContext``. ``time_limit`` [s] simulated (default: the config's
     900 s); ``start`` (x [m], y [m], yaw [rad]) in the world frame; ``config`` a ``Config``,
     a nested dict or a YAML file; ``params`` the strategy's own parameters (``ctx.params``,
     over the config's ``strategy_params``). Files are written only when ``out_dir`` is given.
+    ``isolate=True`` runs the strategy in its own process (``--isolate``): it cannot reach the
+    simulator or the ground truth, and a crash or a hang there (``run.strategy_step_timeout``)
+    ends the run as ``strategy_error`` / ``strategy_timeout``; a class given as an object must
+    then live in a file or an importable module.
     An exception inside the strategy ends the run early with ``stop_reason:
     strategy_error`` (``result.error`` names it); bad input raises ``TbExploreError``.
     """
@@ -104,7 +110,7 @@ def run(
         def factory(label: str, total: float) -> Any:
             return RunProgress(total, label, True)
 
-    options = JobOptions(gui=gui)
+    options = JobOptions(gui=gui, isolate=isolate)
     record = simulate(
         os.fspath(world),
         cfg,

@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from tb_explore.contract import EXIT_CODES, STRATEGY_ERROR, STRATEGY_TIMEOUT, TAMPERING
 from tb_explore.errors import TbExploreError
 
 log = logging.getLogger("tb_explore")
@@ -88,7 +89,9 @@ def build_run_parser() -> argparse.ArgumentParser:
         description="Explore and map an unknown world with a simulated TurtleBot 2 "
         "(MIE443 Contest 1 rules). Other commands: bench, worlds, sweep.",
     )
-    p.add_argument("--world", required=True, help="SDF/.world file or bundled world name")
+    p.add_argument(
+        "--world", required=True, help="SDF/.world file, bundled world name or map_server map.yaml"
+    )
     p.add_argument(
         "--strategy",
         default="frontier",
@@ -121,6 +124,20 @@ def build_run_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/...)")
     p.add_argument("--config", type=Path, default=None, help="YAML file overriding constants")
+    p.add_argument(
+        "--model-path",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a folder of Gazebo models searched first for model:// URIs (repeatable; then "
+        "GAZEBO_MODEL_PATH, GZ_SIM_RESOURCE_PATH, IGN_GAZEBO_RESOURCE_PATH)",
+    )
+    p.add_argument(
+        "--strict-world",
+        action="store_true",
+        help="refuse a world loaded with warnings (geometry skipped, nothing within the map)",
+    )
     p.add_argument("--gui", action="store_true", help="open PyBullet's window, real time")
     p.add_argument("--animate", action="store_true", help="also write map.gif")
     p.add_argument(
@@ -135,6 +152,12 @@ def build_run_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--view", action="store_true", help="watch the map, scan and plan grow in a 2-D window"
+    )
+    p.add_argument(
+        "--isolate",
+        action="store_true",
+        help="run the strategy in its own process: it cannot reach the simulator, the ground "
+        "truth or the run's files, and a crash or hang there ends only the run",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
     p.add_argument("--verbose", action="store_true", help="debug logs and PyBullet's own output")
@@ -170,6 +193,14 @@ def default_out_dir(world: str, strategy: str, seed: int) -> Path:
     return out
 
 
+def world_warning_note(summary: dict) -> str:
+    """The result line's part that says the world was not loaded whole ('' when it was)."""
+    lines = summary.get("world_warnings") or []
+    if not lines:
+        return ""
+    return f"| WARNING {len(lines)} world problem(s), see world_warnings in summary.json "
+
+
 def run_main(args: argparse.Namespace) -> int:
     """The main job: one contest trial and its outputs."""
     from tb_explore.progress import RunProgress
@@ -184,6 +215,8 @@ def run_main(args: argparse.Namespace) -> int:
         start=tuple(args.start) if args.start else None,
         config_file=str(args.config) if args.config else None,
         strategy_params=dict(args.param),
+        params={"world.strict": True} if args.strict_world else {},
+        model_path=tuple(str(p) for p in args.model_path),
     )
     world_label = Path(args.world).stem
     label = strategy_label(args.strategy)
@@ -192,12 +225,17 @@ def run_main(args: argparse.Namespace) -> int:
         raise TbExploreError("--record-depth needs --record FILE.mcap")
     if args.record is not None and not args.record.parent.is_dir():
         raise TbExploreError(f"cannot write the bag '{args.record}': no such folder")
+    if args.record is not None:
+        from tb_explore.record.bag import check_bag_path
+
+        check_bag_path(args.record, out_dir)
     options = JobOptions(
         gui=args.gui,
         animate=args.animate,
         verbose=args.verbose,
         record=str(args.record) if args.record else None,
         record_depth=args.record_depth,
+        isolate=args.isolate,
     )
     observers = []
     view = None
@@ -218,24 +256,31 @@ def run_main(args: argparse.Namespace) -> int:
         if s["explored_time_s"] is not None
         else s["stop_reason"]
     )
-    if s["stop_reason"] == "strategy_error":
+    reason = s["stop_reason"]
+    code = EXIT_CODES.get(reason, 1)
+    if reason in (STRATEGY_ERROR, STRATEGY_TIMEOUT):
         sys.stderr.write(s.get("strategy_traceback") or f"{s.get('strategy_error')}\n")
+        when = s.get("strategy_error_time_s")
+        when = s["sim_time_s"] if when is None else when
+        what = "raised" if reason == STRATEGY_ERROR else "timed out:"
         sys.stderr.write(
-            f"{PROG}: error: strategy '{label}' raised {s.get('strategy_error')} at "
-            f"t={s['sim_time_s']:.1f} s; outputs written to {out_dir}\n"
+            f"{PROG}: error: strategy '{label}' {what} {s.get('strategy_error')} at "
+            f"t={when:.1f} s; outputs written to {out_dir}\n"
         )
-        return 1
+        return code
+    if reason == TAMPERING:
+        done = f"TAMPERING: {'; '.join(s.get('tampering') or [])}"
     print(
         f"{s['world']} | {label} seed {args.seed} | coverage {100 * s['coverage']:.1f}% "
         f"| key obstacles {s['key_obstacles_found']}/{s['key_obstacles_total']} "
         f"| low {s['low_obstacles_found']}/{s['low_obstacles_total']} | bumps {s['bumper_events']} "
         f"| {done} | {s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.1f} s "
-        f"| outputs in {out_dir}"
+        f"{world_warning_note(s)}| outputs in {out_dir}"
     )
     if view is not None and view.has_window:
         sys.stderr.write(f"{PROG}: close the view window to exit\n")
         view.wait_closed()
-    return 130 if s["stop_reason"] == "interrupted" else 0
+    return code
 
 
 SUBCOMMANDS = {
@@ -244,6 +289,7 @@ SUBCOMMANDS = {
     "replay": "tb_explore.replay:main",
     "worlds": "tb_explore.worldgen.cli:main",
     "sweep": "tb_explore.sweep.cli:main",
+    "bag": "tb_explore.record.cli:main",
 }
 
 
@@ -276,10 +322,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(getattr(module, func)(argv[1:]))
         args = build_run_parser().parse_args(argv)
         setup_logging(args.quiet, args.verbose)
+        if args.strict_world:  # the world's warnings become the one-line error, not lines
+            for name in ("tb_explore.world", "tb_explore.sim"):
+                logging.getLogger(name).setLevel(logging.ERROR)
         return run_main(args)
     except TbExploreError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
-        return getattr(exc, "exit_code", 2)  # 1 for a disk that failed (OutputError)
+        return getattr(exc, "exit_code", 2)  # 4 for a disk that failed (OutputError)
     except KeyboardInterrupt:
         sys.stderr.write(f"\n{PROG}: interrupted\n")
         return 130

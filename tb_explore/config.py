@@ -286,12 +286,28 @@ class FrontierConfig:
 
 
 @dataclass(frozen=True)
+class WorldConfig:
+    """How a world is loaded and when a world that lost geometry is refused."""
+
+    strict: bool = False  # a world loaded with warnings (geometry skipped, nothing in the
+    # map ...) is refused with a one-line error (exit 2) instead of scored with a warning
+
+    # [m] height of the walls a floor-plan world (--world map.yaml) extrudes from the
+    # map's occupied cells
+    floorplan_wall_height: float = bounded(1.0, POSITIVE)
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """The contest run."""
 
     time_limit: float = 900.0  # [s] simulated
     coverage_period: float = 5.0  # [s] between coverage samples
     animate_period: float = 10.0  # [s] between animation frames
+    # [s] wall clock an isolated strategy's step() may take (--isolate) before the run ends
+    # as strategy_timeout; its start (process, imports, __init__) may take the second
+    strategy_step_timeout: float = 5.0
+    strategy_start_timeout: float = 60.0
 
 
 @dataclass(frozen=True)
@@ -308,6 +324,7 @@ class Config:
     random_walk: RandomWalkConfig = field(default_factory=RandomWalkConfig)
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     run: RunConfig = field(default_factory=RunConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
     # a user strategy's own parameters (ctx.params): names and values are the strategy's
     strategy_params: dict[str, Any] = field(default_factory=dict)
 

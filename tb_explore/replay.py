@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 import shutil
@@ -31,6 +32,7 @@ from tb_explore.msgs import Header, MapMetaData, OccupancyGrid, Pose2D
 
 PROG = "tb-explore replay"
 DEFAULT_FILE_SPEED = 20.0  # [sim s / s] for --gif and --video
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".avi")  # containers that take H.264 from ffmpeg
 WINDOW_FPS = 30.0  # [frames/s] redraws of the replay window at most
 
 
@@ -65,17 +67,23 @@ def load_run_dir(folder: Path):
 
     traj = folder / "trajectory.csv"
     try:
-        with open(traj, newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
+        text = traj.read_text(encoding="utf-8")
     except OSError as exc:
         raise TbExploreError(f"cannot read '{traj}': {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise TbExploreError(f"'{traj}' is not a tb_explore trajectory (not UTF-8 text)") from None
+    cut = None
+    if text and not text.endswith("\n"):  # a run killed while writing: drop the cut line
+        text = text[: text.rfind("\n") + 1]
+        cut = f"'{traj}' ends in a cut line: replaying its complete rows"
+    rows = list(csv.DictReader(io.StringIO(text, newline="")))
     meta: dict[str, str] = {}
     summary = folder / "summary.json"
     if summary.exists():
         try:
             s = json.loads(summary.read_text(encoding="utf-8"))
             meta = {k: str(s[k]) for k in ("world", "strategy", "seed") if k in s}
-        except (OSError, ValueError):
+        except (OSError, ValueError, TypeError):
             meta = {}
     grid = None
     if (folder / "map.yaml").exists():
@@ -99,12 +107,15 @@ def load_run_dir(folder: Path):
             if row["state"] != last_state:
                 frame.state = last_state = row["state"]
             frames.append(frame)
-    except (KeyError, ValueError) as exc:
-        raise TbExploreError(f"'{traj}' is not a tb_explore trajectory ({exc})") from None
+    except (KeyError, ValueError, TypeError) as exc:  # TypeError: a row with missing fields
+        line = len(frames) + 2
+        raise TbExploreError(
+            f"'{traj}' is not a tb_explore trajectory (line {line}: {exc})"
+        ) from None
     if not frames:
         raise TbExploreError(f"'{traj}' has no rows to replay")
     frames[0].grid = grid
-    return RecordedRun(frames, Pose2D(), meta, str(folder))
+    return RecordedRun(frames, Pose2D(), meta, str(folder), cut=cut)
 
 
 def load_source(source: Path):
@@ -226,8 +237,10 @@ def write_gif(run, out: Path, speed: float, fps: float, progress=None) -> int:
             loop=0,
             optimize=True,
         )
-    except OSError as exc:
-        raise TbExploreError(f"cannot write '{out}': {exc.strerror or exc}") from None
+    except (OSError, ValueError) as exc:  # ValueError: a format Pillow cannot write
+        raise TbExploreError(
+            f"cannot write '{out}': {getattr(exc, 'strerror', None) or exc}"
+        ) from None
     return len(images)
 
 
@@ -269,11 +282,29 @@ def _chain(first, rest):
 
 
 # ---------------------------------------------------------------------- command
+def check_output(gif: Path | None, video: Path | None) -> None:
+    """Refuse an output file whose suffix does not name its format, or whose folder is
+    missing, before anything is read or rendered."""
+    if gif is not None and gif.suffix.lower() != ".gif":
+        raise TbExploreError(f"--gif writes a GIF: name the file OUT.gif, not '{gif}'")
+    if video is not None and video.suffix.lower() not in VIDEO_SUFFIXES:
+        raise TbExploreError(
+            f"--video writes H.264: name the file with one of {', '.join(VIDEO_SUFFIXES)}, "
+            f"not '{video}'"
+        )
+    out = gif or video
+    if out is not None and not out.parent.is_dir():
+        raise TbExploreError(f"cannot write '{out}': no such folder")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``tb-explore replay``; returns the exit code."""
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     try:
+        check_output(args.gif, args.video)
         run = load_source(args.source)
+        if run.cut:
+            sys.stderr.write(f"{PROG}: warning: {run.cut}\n")
         to_file = args.gif or args.video
         speed = args.speed if args.speed is not None else (DEFAULT_FILE_SPEED if to_file else 1.0)
         if to_file is None:

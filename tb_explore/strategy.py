@@ -1,25 +1,20 @@
-"""The contract of an exploration strategy: what it is given, what it must provide.
+"""What a strategy is given when the run builds it: the :class:`StrategyContext`.
 
-A strategy is a class constructed with one argument, a :class:`StrategyContext`, whose
-``step(obs)`` is called at the control rate (10 Hz) with an
-:class:`~tb_explore.control.base.Observation` and returns a :class:`~tb_explore.msgs.Twist`.
-The speed governor caps every command afterwards, so a strategy cannot break the contest's
-speed rules. Optional members: ``state`` (a short label recorded in trajectory.csv, default
-``"running"``), ``done`` (True ends the run with ``stop_reason: explored``), ``name``
-(default: the class name) and ``close()`` (called once when the run ends).
+What a strategy must provide and may report is :mod:`tb_explore.contract`. The speed
+governor caps every command afterwards, so a strategy cannot break the contest's speed rules.
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tb_explore.config import Config, LimitsConfig
-from tb_explore.control.base import DEFAULT_CAMERA_OFFSET, Observation
-from tb_explore.msgs import Pose2D, Twist
+from tb_explore.control.base import DEFAULT_CAMERA_OFFSET
+from tb_explore.msgs import Pose2D
 
 if TYPE_CHECKING:  # the navigation layer is imported only when a strategy asks for it
     from tb_explore.control.nav import Navigator
@@ -75,29 +70,3 @@ class StrategyContext:
             seed=seed,
             camera_offset=camera_offset,
         )
-
-
-@runtime_checkable
-class Strategy(Protocol):
-    """An exploration strategy: ``step`` is all it must have (see the module docstring)."""
-
-    def step(self, obs: Observation) -> Twist:
-        """The velocity command for this tick (the governor caps it afterwards)."""
-        ...
-
-
-def strategy_state(strategy: object) -> str:
-    """The strategy's state label, ``"running"`` when it has none."""
-    state = getattr(strategy, "state", "running")
-    return state if isinstance(state, str) else str(state)
-
-
-def strategy_done(strategy: object) -> bool:
-    """Whether the strategy says the world is explored (False when it does not say)."""
-    return bool(getattr(strategy, "done", False))
-
-
-def strategy_name(strategy: object) -> str:
-    """The strategy's ``name``, else its class name."""
-    name = getattr(strategy, "name", None)
-    return name if isinstance(name, str) and name else type(strategy).__name__

@@ -121,3 +121,36 @@ def test_start_outside_the_world(tmp_path):
     """A start pose far outside the world's extent is refused."""
     proc = _run(["--world", "practice", "--start", "50", "50", "0", "--quiet"], tmp_path)
     _assert_one_line_error(proc, "outside the world")
+
+
+DATA = Path(__file__).parent / "data"
+
+
+def test_a_world_that_lost_geometry_says_so_and_strict_world_refuses_it(tmp_path):
+    """A skipped mesh is in summary.json's world_warnings and on the result line;
+    --strict-world turns it into the usual one-line error (exit 2)."""
+    import json
+
+    world = str(DATA / "missing_mesh.sdf")
+    args = ["--world", world, "--time-limit", "2", "--start", "1", "1.4", "0", "--quiet"]
+    proc = _run([*args, "--out", str(tmp_path / "run")], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "WARNING" in proc.stdout and "world_warnings" in proc.stdout
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert any("statue.dae" in line for line in summary["world_warnings"])
+    assert summary["robot_model"] is None
+    strict = _run([*args, "--strict-world", "--out", str(tmp_path / "strict")], tmp_path)
+    _assert_one_line_error(strict, "strict world", "statue.dae")
+
+
+def test_a_world_with_nothing_in_the_map_is_not_scored_silently(tmp_path):
+    empty = tmp_path / "empty.sdf"
+    empty.write_text(
+        "<sdf version='1.6'><world name='w'><include><uri>model://ground_plane</uri>"
+        "</include></world></sdf>"
+    )
+    proc = _run(["--world", str(empty), "--time-limit", "2", "--quiet", "--out", "o"], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "WARNING" in proc.stdout
+    strict = _run(["--world", str(empty), "--strict-world", "--out", "s"], tmp_path)
+    _assert_one_line_error(strict, "strict world", "no obstacle")

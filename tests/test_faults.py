@@ -707,7 +707,9 @@ def test_a_run_that_kills_its_worker_fails_alone(tmp_path, workers):
     (tmp_path / "killer.py").write_text(KILLER)
     path = _write(
         tmp_path / "s.yaml",
-        "worlds: [maze]\nstrategies: [killer.py:Killer, frontier]\ntime_limit: 2\n",
+        # in-process: the strategy's kill takes its worker down (isolated, it takes only its
+        # own process: tests/test_isolation.py)
+        "worlds: [maze]\nstrategies: [killer.py:Killer, frontier]\ntime_limit: 2\nisolate: false\n",
     )
     out = tmp_path / "o"
     rows = run_sweep(load_sweep(path, out), out, workers=workers, progress=False)

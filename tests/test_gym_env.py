@@ -328,3 +328,24 @@ def test_example_runs(extra):
     )
     assert out.returncode == 0, out.stderr
     assert "stop time_limit at 3.0 s" in out.stdout
+
+
+def test_a_failed_reset_leaves_no_episode_to_step(make_env):
+    """After a reset that raises (a start outside the world), step, render and scan_angles
+    raise ResetNeeded, not the closed simulator's error; the next good reset works."""
+    from tb_explore.errors import StartPoseError
+
+    env = make_env(time_limit=5.0, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))
+    with pytest.raises(StartPoseError):
+        env.reset(options={"start": (100.0, 100.0, 0.0)})
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros(2, np.float32))
+    with pytest.raises(ResetNeeded):
+        env.render()
+    with pytest.raises(ResetNeeded):
+        _ = env.unwrapped.scan_angles
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    env.step(np.zeros(2, np.float32))

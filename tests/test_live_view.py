@@ -180,10 +180,12 @@ class _Broken:
     [
         (SimpleNamespace(plan=[[0, 0], [1, 1]], goal=(1, 1)), True, (1.0, 1.0)),
         (
-            SimpleNamespace(navigator_path=np.zeros((3, 2)), goal=np.array([2.0, 3.0])),
+            SimpleNamespace(nav=SimpleNamespace(path=np.zeros((3, 2))), goal=np.array([2.0, 3.0])),
             True,
             (2.0, 3.0),
         ),
+        # not a member of the contract (tb_explore/contract.py): shows nothing
+        (SimpleNamespace(navigator_path=np.zeros((3, 2))), False, None),
         (
             SimpleNamespace(navigator=SimpleNamespace(path=np.ones((4, 2)), goal=Pose2D(1, 2))),
             True,

@@ -250,8 +250,6 @@ def test_crashing_strategy_keeps_outputs_and_shows_the_users_traceback(tmp_path)
     [
         ("no_such_file.py:X", "not found"),
         ("contract.py:NoContext", "cannot be constructed with a context"),
-        ("contract.py:FailsToBuild", "KeyError"),
-        ("contract.py:ReturnsTuple", "returned tuple, expected a tb_explore.Twist"),
         ("no.such.module:X", "not found"),
         ("nonsense", "unknown strategy 'nonsense'"),
     ],
@@ -263,6 +261,30 @@ def test_cli_bad_strategies_are_one_line_exit_2(strategy, needle, tmp_path):
         DATA,
     )
     _one_line(proc, needle)
+
+
+@pytest.mark.parametrize(
+    "strategy, needle",
+    [
+        ("contract.py:FailsToBuild", "KeyError: 'gain'"),
+        ("contract.py:ReturnsTuple", "returned tuple, expected a tb_explore.Twist"),
+    ],
+)
+def test_cli_a_constructor_that_raises_or_a_bad_command_is_a_strategy_error(
+    strategy, needle, tmp_path
+):
+    """The strategy's own code failing once the run started (its constructor raising, step
+    returning no Twist): strategy_error, every output, exit code 1."""
+    out = tmp_path / "out"
+    proc = _cli(
+        ["--world", "practice", "--strategy", strategy, "--time-limit", "2", "--quiet"]
+        + ["--out", str(out)],
+        DATA,
+    )
+    assert proc.returncode == 1, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stop_reason"] == "strategy_error"
+    assert needle in summary["strategy_error"] and needle in proc.stderr
 
 
 def test_cli_params_reach_the_strategy(tmp_path):
@@ -340,3 +362,122 @@ def test_done_with_unreachable_frontiers_is_its_own_stop_reason():
     assert s["unreachable_frontiers"] == 2
     assert s["unreachable_frontier_length_m"] == pytest.approx(0.65)
     assert s["coverage_900s"] == s["coverage"]
+
+
+# ------------------------------------------------------------------ helpers beside a file
+HELPED = """
+from tb_explore import Twist
+import my_helpers
+
+
+class Helped:
+    def __init__(self, ctx):
+        self.tag = my_helpers.TAG
+
+    def step(self, obs):
+        return Twist()
+"""
+
+
+def _helped_strategy(folder: Path, tag: str) -> Path:
+    folder.mkdir()
+    (folder / "my_strategy.py").write_text(HELPED)
+    (folder / "my_helpers.py").write_text(f"TAG = {tag!r}\n")
+    return folder / "my_strategy.py"
+
+
+def test_a_strategy_file_imports_the_helpers_beside_it(tmp_path, monkeypatch):
+    """``import my_helpers`` in my_strategy.py finds my_helpers.py in the same folder,
+    whatever the working folder; two strategies' helpers of the same name stay apart, and
+    neither sys.path nor sys.modules keeps them."""
+    monkeypatch.chdir("/")
+    path_before = list(sys.path)
+    a = resolve_strategy(f"{_helped_strategy(tmp_path / 'a', 'from a')}:Helped")
+    b = resolve_strategy(f"{_helped_strategy(tmp_path / 'b', 'from b')}:Helped")
+    assert a(None).tag == "from a" and b(None).tag == "from b"
+    assert sys.path == path_before
+    assert "my_helpers" not in sys.modules
+
+
+def test_a_helper_beside_a_strategy_does_not_replace_an_imported_module(tmp_path):
+    """A module imported before under the helper's name is the same object after the load."""
+    import types
+
+    other = types.ModuleType("my_helpers")
+    sys.modules["my_helpers"] = other
+    try:
+        cls = resolve_strategy(f"{_helped_strategy(tmp_path / 'c', 'beside')}:Helped")
+        assert cls(None).tag == "beside"
+        assert sys.modules["my_helpers"] is other
+    finally:
+        del sys.modules["my_helpers"]
+
+
+def test_a_missing_helper_is_one_line(tmp_path):
+    """A helper that is not there: the strategy fails to load in one line, naming it."""
+    path = _helped_strategy(tmp_path / "d", "x")
+    (tmp_path / "d" / "my_helpers.py").unlink()
+    with pytest.raises(StrategyError, match="my_helpers") as exc:
+        resolve_strategy(f"{path}:Helped")
+    assert "\n" not in str(exc.value)
+
+
+# ------------------------------------------------------------------ built-in names
+IMPOSTOR = """
+from tb_explore import Twist
+
+
+class frontier:
+    def __init__(self, ctx):
+        pass
+
+    def step(self, obs):
+        return Twist()
+
+
+class Named:
+    name = "frontier"
+
+    def __init__(self, ctx):
+        pass
+
+    def step(self, obs):
+        return Twist()
+"""
+
+
+def test_user_code_is_never_labelled_as_a_builtin(tmp_path):
+    """A user class named like a built-in is labelled with its file or module; a built-in
+    named by its module path keeps its name; other user classes keep their class name."""
+    (tmp_path / "my.py").write_text(IMPOSTOR)
+    assert strategy_label(f"{tmp_path / 'my.py'}:frontier") == "my.py:frontier"
+    assert strategy_label("my.py:frontier") == "my.py:frontier"
+    assert strategy_label("pkg.mod:frontier") == "pkg.mod:frontier"
+    assert strategy_label("pkg.mod:Random_Walk") == "pkg.mod:Random_Walk"
+    assert strategy_label(BUILTIN["frontier"]) == "frontier"
+    assert strategy_label(resolve_strategy("frontier")) == "frontier"
+    cls = resolve_strategy(f"{tmp_path / 'my.py'}:frontier")
+    assert strategy_label(cls) == "my.py:frontier"
+    assert strategy_label("my.py:Named") == "Named"
+
+
+def test_sweep_targets_never_judge_user_code_as_a_builtin():
+    """targets: {strategy: frontier} judges the built-in only, not a user class called
+    frontier or one whose name says frontier; a user strategy is still found by its own
+    label or name."""
+    from tb_explore.sweep.targets import names_strategy
+
+    assert names_strategy("frontier", "frontier", "frontier")
+    assert names_strategy("frontier", BUILTIN["frontier"], "frontier")
+    assert not names_strategy("frontier", "/x/my.py:frontier", "frontier")
+    assert not names_strategy("frontier", "/x/my.py:Named", "frontier")
+    assert names_strategy("my.py:frontier", "/x/my.py:frontier", "frontier")
+    assert names_strategy("Spinner", "/x/spin.py:Spinner", "spinner")
+    assert names_strategy("spinner", "/x/spin.py:Spinner", "spinner")
+
+
+def test_a_user_frontier_runs_under_its_file_label(tmp_path):
+    """The run's summary names the user's frontier by its file, not as the built-in."""
+    (tmp_path / "my.py").write_text(IMPOSTOR)
+    res = tb_explore.run("maze", f"{tmp_path / 'my.py'}:frontier", time_limit=0.5)
+    assert res.summary["strategy"] == "my.py:frontier"

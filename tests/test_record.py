@@ -7,6 +7,7 @@ AnyReader.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 
@@ -342,7 +343,7 @@ def test_a_failing_tick_stops_the_recording_not_the_run(tmp_path: Path, caplog) 
     rec.on_tick(fake_tick(0.3))
     rec.on_end(None)
     assert rec.error is not None and "AttributeError" in rec.error
-    assert "recording stopped at t=0.2 s" in caplog.text
+    assert "recording stopped" in caplog.text and "at t=0.2 s" in caplog.text
     assert [t for _, t, _ in decoded(path, ["/cmd_vel"])] == [100_000_000]
 
 
@@ -402,3 +403,211 @@ def test_depth_images_hold_the_scans_rows(tmp_path: Path) -> None:
         assert again.ranges.tobytes() == scan.ranges.tobytes()
     k = infos[0][2].k
     assert (k[0], k[2], k[4], k[5]) == (554.2563, 320.5, 554.2563, 240.5)
+
+
+# ------------------------------------------------------------------ honest endings
+def _metadata(path: Path) -> dict[str, str]:
+    with open(path, "rb") as fh:
+        found = {r.name: dict(r.metadata) for r in make_reader(fh).iter_metadata()}
+    return found["tb_explore"]
+
+
+def test_a_run_ended_by_an_exception_is_not_finalised_as_a_proper_end(tmp_path: Path) -> None:
+    """When an exception ends the run (the run is discarded), the bag's metadata says
+    stop_reason: aborted and what aborted it, whatever the record claims; otherwise it is
+    the record's stop reason."""
+    from types import SimpleNamespace
+
+    record = SimpleNamespace(stop_reason="time_limit", sim_time=0.2, strategy="x", seed=3)
+    path = tmp_path / "aborted.mcap"
+    rec = BagRecorder(path)
+    rec.on_start(fake_start())
+    rec.on_tick(fake_tick(0.1))
+    with pytest.raises(RuntimeError):
+        try:
+            raise RuntimeError("the simulator broke")
+        finally:
+            rec.on_end(record)
+    meta = _metadata(path)
+    assert meta["stop_reason"] == "aborted" and "RuntimeError" in meta["aborted_by"]
+    assert meta["seed"] == "3"
+    plain = tmp_path / "plain.mcap"
+    rec = BagRecorder(plain)
+    try:  # an exception the caller was already handling does not count
+        raise ValueError("handled before the run")
+    except ValueError:
+        rec.on_start(fake_start())
+        rec.on_tick(fake_tick(0.1))
+        rec.on_end(SimpleNamespace(stop_reason="strategy_error", sim_time=0.1))
+    assert _metadata(plain)["stop_reason"] == "strategy_error"
+
+
+NOT_A_TWIST = """
+class Sloppy:
+    def __init__(self, ctx):
+        pass
+
+    def step(self, obs):
+        return "full speed"
+"""
+
+
+def test_the_bag_names_the_ending_the_run_had(tmp_path: Path) -> None:
+    """A strategy that breaks the contract: the bag does not claim stop_reason time_limit;
+    when the run wrote a summary, the bag's stop reason is the summary's."""
+    import json
+
+    from tb_explore.trial.job import JobOptions, JobSpec, run_job
+
+    (tmp_path / "sloppy.py").write_text(NOT_A_TWIST)
+    bag = tmp_path / "run.mcap"
+    spec = JobSpec(world="maze", strategy=f"{tmp_path / 'sloppy.py'}:Sloppy", time_limit=2.0)
+    out = tmp_path / "out"
+    # whether the run is discarded or ends as strategy_error, the bag must tell which
+    with contextlib.suppress(Exception):
+        run_job(spec, out, JobOptions(record=str(bag)))
+    meta = _metadata(bag)
+    assert meta["stop_reason"] != "time_limit"
+    if (out / "summary.json").exists():
+        assert meta["stop_reason"] == json.loads((out / "summary.json").read_text())["stop_reason"]
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_a_bag_on_a_full_disk_ends_the_run_with_the_output_error(tmp_path: Path) -> None:
+    """Recording onto a full disk (/dev/full): the run's outputs are written, and the run
+    ends with the output error's exit code and one line naming the bag."""
+    import subprocess
+    import sys
+
+    from tb_explore.trial.outputs import OutputError
+
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "tb_explore", "--world", "maze", "--time-limit", "12"]
+        + ["--record", "/dev/full", "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == OutputError.exit_code, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "error" in line.lower()]
+    assert lines and "/dev/full" in lines[-1] and "incomplete" in lines[-1], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert (out / "summary.json").is_file()
+
+
+@pytest.mark.parametrize("name", ["summary.json", "map.pgm", "trajectory.csv"])
+def test_record_onto_one_of_the_runs_own_outputs_is_refused(
+    tmp_path: Path, capsys, name: str
+) -> None:
+    """--record OUT/summary.json (or any other output of the run): one line, exit 2, and
+    nothing runs."""
+    from tb_explore.cli import main
+
+    out = tmp_path / "out"
+    out.mkdir()
+    argv = ["--world", "maze", "--time-limit", "1", "--out", str(out)]
+    assert main([*argv, "--record", str(out / name), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "own outputs" in err
+    assert not (out / name).exists() and not (out / "summary.json").exists()
+
+
+# ------------------------------------------------------------------ cut bags
+@pytest.fixture(scope="module")
+def long_bag(tmp_path_factory) -> Path:
+    """A 20 s frontier run's bag: several chunks."""
+    from tb_explore.trial.job import simulate
+
+    path = tmp_path_factory.mktemp("long") / "run.mcap"
+    simulate("maze.sdf", Config(), "frontier", time_limit=20.0, observers=[BagRecorder(path)])
+    return path
+
+
+def _chunk_ends(path: Path) -> list[tuple[int, list]]:
+    """(byte offset where each chunk ends, its messages) of a complete bag, in file order."""
+    import io
+
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    stream = io.BytesIO(path.read_bytes())
+    out = []
+    for record in StreamReader(stream, emit_chunks=True).records:
+        if isinstance(record, Chunk):
+            msgs = [r for r in breakup_chunk(record) if isinstance(r, Message)]
+            out.append((stream.tell(), msgs))
+    return out
+
+
+@pytest.mark.parametrize("where", [0.02, 0.3, 0.55, 0.8, -12, -1])
+def test_a_cut_bag_is_recovered_up_to_its_last_complete_chunk(
+    long_bag: Path, tmp_path: Path, where: float
+) -> None:
+    """A bag cut at a byte offset (a kill while recording): mcap's default reader refuses
+    it; `bag recover` writes a valid bag holding exactly the messages of the chunks that
+    were complete, and the replay reads the cut bag directly (saying it was cut) with the
+    frames of the recovered one."""
+    import struct
+
+    from tb_explore.errors import TbExploreError
+    from tb_explore.record.cli import main as bag_main
+    from tb_explore.record.read import read_bag
+
+    data = long_bag.read_bytes()
+    cut_at = int(len(data) * where) if where > 0 else len(data) + int(where)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:cut_at])
+    chunks = _chunk_ends(long_bag)
+    assert len(chunks) >= 3
+    kept = [m for end, msgs in chunks if end <= cut_at for m in msgs]
+    from mcap.exceptions import McapError
+
+    with pytest.raises((McapError, ValueError, struct.error)), open(cut, "rb") as fh:  # premise
+        list(make_reader(fh).iter_messages())
+    out = tmp_path / "recovered.mcap"
+    code = bag_main(["recover", str(cut), str(out), "--quiet"])
+    if not kept:
+        assert code == 2 and not out.exists()
+        with pytest.raises(TbExploreError, match="no /tf|no complete|not a readable"):
+            read_bag(cut)
+        return
+    assert code == 0
+    with open(out, "rb") as fh:
+        reader = make_reader(fh)
+        got = [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages()]
+        names = {r.name for r in reader.iter_metadata()}
+    assert sorted((t, d) for _, t, d in got) == sorted((m.log_time, m.data) for m in kept)
+    assert "tb_explore_start" in names and "tb_explore_recovery" in names
+    direct, whole = read_bag(cut), read_bag(out)
+    assert direct.cut is not None and "cut" in direct.cut and whole.cut is None
+    assert len(direct.frames) == len(whole.frames) > 0
+    assert direct.meta["world"] == "maze"
+
+
+def test_recover_refuses_what_is_not_a_bag(tmp_path: Path, capsys) -> None:
+    """A file that is not MCAP: one line, exit 2."""
+    from tb_explore.record.cli import main as bag_main
+
+    (tmp_path / "x.mcap").write_text("not a bag at all")
+    assert bag_main(["recover", str(tmp_path / "x.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not an MCAP bag" in err
+
+
+def test_recover_is_a_subcommand(long_bag: Path, tmp_path: Path) -> None:
+    """`python -m tb_explore bag recover IN` writes IN.recovered.mcap beside IN."""
+    import shutil
+    import subprocess
+    import sys
+
+    src = tmp_path / "run.mcap"
+    shutil.copy(long_bag, src)
+    proc = subprocess.run(
+        [sys.executable, "-m", "tb_explore", "bag", "recover", str(src)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "run.recovered.mcap").is_file() and "complete" in proc.stdout

@@ -215,3 +215,71 @@ def test_window_playback_under_xvfb_is_paced_and_reaches_the_end(run_dir: Path) 
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip().endswith("ok")
+
+
+@pytest.mark.parametrize(
+    "flag, name", [("--gif", "out.txt"), ("--gif", "out"), ("--video", "a.gif")]
+)
+def test_an_output_of_the_wrong_kind_is_one_line(
+    run_dir: Path, tmp_path: Path, capsys, flag: str, name: str
+) -> None:
+    """--gif out.txt (or --video a.gif) is refused before rendering: one line, exit 2."""
+    out = tmp_path / name
+    assert exit_code([str(run_dir), flag, str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and name in err
+    assert not out.exists()
+
+
+def test_an_output_in_a_missing_folder_is_one_line(run_dir: Path, tmp_path: Path, capsys) -> None:
+    """--gif into a folder that does not exist: one line, exit 2."""
+    assert exit_code([str(run_dir), "--gif", str(tmp_path / "no" / "a.gif"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no such folder" in err
+
+
+def _cut_copy(run_dir: Path, folder: Path, keep: int) -> Path:
+    """A copy of the run folder (no bag) whose trajectory.csv keeps its first ``keep`` bytes."""
+    shutil.copytree(run_dir, folder)
+    (folder / "run.mcap").unlink()
+    data = (run_dir / "trajectory.csv").read_bytes()
+    (folder / "trajectory.csv").write_bytes(data[:keep])
+    return folder
+
+
+@pytest.mark.parametrize("where", ["header", "mid_header", "first_row", "mid_row", "mid_field"])
+def test_a_cut_trajectory_replays_its_complete_rows_or_says_why_not(
+    run_dir: Path, tmp_path: Path, capsys, where: str
+) -> None:
+    """A trajectory.csv cut by a kill: the complete rows replay with a one-line warning;
+    with none left (header only, or cut inside the header) it is one line and exit 2."""
+    data = (run_dir / "trajectory.csv").read_bytes()
+    lines = data.split(b"\n")
+    header = len(lines[0]) + 1
+    keep = {
+        "header": header,
+        "mid_header": header // 2,
+        "first_row": header + len(lines[1]) // 2,
+        "mid_row": header + len(lines[1]) + 1 + len(lines[2]) + 1 + len(lines[3]) // 2,
+        "mid_field": header + len(lines[1]) + 1 + len(lines[2]) + 1 + len(lines[3]) - 2,
+    }[where]
+    folder = _cut_copy(run_dir, tmp_path / "cut", keep)
+    out = tmp_path / "cut.gif"
+    code = exit_code([str(folder), "--gif", str(out), "--quiet", "--fps", "4"])
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    if where in ("header", "mid_header", "first_row"):
+        assert code == 2 and "no rows" in err
+    else:
+        assert code == 0 and "warning" in err and "cut" in err
+        assert len(replay.load_source(folder).frames) == 2
+
+
+def test_a_malformed_trajectory_row_is_one_line(run_dir: Path, tmp_path: Path, capsys) -> None:
+    """A complete but short row (fewer fields than the header) is one line and exit 2."""
+    folder = _cut_copy(run_dir, tmp_path / "bad", 0)
+    lines = (run_dir / "trajectory.csv").read_text().splitlines()
+    (folder / "trajectory.csv").write_text("\n".join([lines[0], lines[1], "0.2,0.1"]) + "\n")
+    assert exit_code([str(folder), "--gif", str(tmp_path / "b.gif"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "line 3" in err

@@ -325,3 +325,161 @@ def test_record_true_leaves_a_bag_per_run(tmp_path):
         summary = make_reader(fh).get_summary()
     topics = {c.topic for c in summary.channels.values()}
     assert {"/scan", "/odom", "/tf", "/map"} <= topics
+
+
+def test_a_huge_swept_value_is_shortened_in_the_report(tmp_path):
+    """A 900 kB strategy parameter: the report's groups show its start and a hash (two
+    such values stay two groups), and the report is written in seconds, not minutes
+    (the legend of the figures drew the whole value)."""
+    import time
+
+    blobs = ["x" * 900_000, "x" * 899_999 + "y"]
+    rows = []
+    for i, blob in enumerate(blobs):
+        run_id = f"r{i}"
+        (tmp_path / "runs" / run_id).mkdir(parents=True)
+        (tmp_path / "runs" / run_id / "coverage.csv").write_text("t,coverage\n0,0\n2,0.1\n")
+        rows.append(
+            {
+                "run_id": run_id,
+                "world": "maze",
+                "seed": 0,
+                "strategy": "random-walk",
+                "strategy_params.blob": blob,
+                "status": "ok",
+                "stop_reason": "time_limit",
+                "time_limit_s": 2.0,
+                "coverage": 0.1,
+            }
+        )
+    t0 = time.perf_counter()
+    report = write_report(tmp_path, rows, ("strategy_params.blob",))
+    assert time.perf_counter() - t0 < 30.0
+    text = report.read_text()
+    assert len(text) < 20_000
+    import re
+
+    assert "| random-walk strategy_params.blob=xxxxxxxx...#" in text and "SHA-1" in text
+    assert len(set(re.findall(r"blob=x{8}\.\.\.#([0-9a-f]{8}) ", text))) == 2
+
+
+CRASHER = """
+import os
+import signal
+
+from tb_explore import Twist
+
+
+class Crasher:
+    def __init__(self, ctx):
+        pass
+
+    def step(self, obs):
+        if obs.stamp > 0.25:
+            os.kill(os.getpid(), signal.SIGSEGV)  # as a crash in compiled code would
+        return Twist()
+"""
+
+
+def _crash_sweep(tmp_path, backend: str = "local") -> tuple[list, Path]:
+    (tmp_path / "crash.py").write_text(CRASHER)
+    path = _write(
+        tmp_path,
+        "worlds: [maze]\nstrategies: [crash.py:Crasher, random-walk]\ntime_limit: 1\n"
+        "isolate: false\n",  # in the worker's own process: the worker dies
+    )
+    out = tmp_path / "out"
+    rows = run_sweep(load_sweep(path, out), out, workers=2, backend=backend, progress=False)
+    return rows, out
+
+
+@pytest.mark.slow
+def test_a_run_that_kills_its_worker_fails_alone(tmp_path):
+    """A run whose worker process dies (SIGSEGV) is recorded as failed with its signal and
+    leaves its folder with error.txt and spec.json; the sweep's other run finishes."""
+    rows, out = _crash_sweep(tmp_path)
+    by = {r["strategy"].rpartition(":")[2]: r for r in rows}
+    assert by["random-walk"]["status"] == "ok"
+    crashed = by["Crasher"]
+    assert crashed["status"] == "error" and "died" in crashed["error"]
+    folder = out / "runs" / crashed["run_id"]
+    assert (folder / "error.txt").read_text().strip() == crashed["error"]
+    assert json.loads((folder / "spec.json").read_text())["status"] == "error"
+    assert "SIGSEGV" in crashed["error"]
+    assert [r["status"] for r in _read(out / "results.csv")] == ["error", "ok"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray extra not installed")
+def test_a_run_that_kills_its_ray_worker_leaves_its_error_file(tmp_path):
+    """On the Ray backend too, a run whose worker dies gets error.txt in its folder."""
+    rows, out = _crash_sweep(tmp_path, backend="ray")
+    crashed = next(r for r in rows if r["strategy"].endswith(":Crasher"))
+    assert crashed["status"] == "error"
+    folder = out / "runs" / crashed["run_id"]
+    assert (folder / "error.txt").read_text().strip() == crashed["error"]
+
+
+class _FakeRay:
+    """Stands in for the ray module: records whether init was reached."""
+
+    def __init__(self):
+        self.calls = []
+
+    def init(self, **kwargs):
+        self.calls.append(kwargs)
+
+
+@pytest.mark.parametrize(
+    "address, needle",
+    [
+        ("127.0.0.1:PORT", "nothing answers"),
+        ("ray://localhost:PORT", "nothing answers"),
+        ("localhost", "HOST:PORT"),
+        ("host:99999", "HOST:PORT"),
+    ],
+)
+def test_a_ray_address_where_nothing_listens_fails_at_once(address, needle):
+    """--address to a port where nothing listens is refused in one line within seconds,
+    before ray.init (which would wait for minutes)."""
+    import time
+
+    from tb_explore.errors import TbExploreError
+    from tb_explore.sweep.runner import _ray_init
+
+    fake = _FakeRay()
+    t0 = time.monotonic()
+    with pytest.raises(TbExploreError, match=needle) as exc:
+        _ray_init(fake, address.replace("PORT", str(_free_port())), 1)
+    assert time.monotonic() - t0 < 30.0
+    assert "\n" not in str(exc.value) and not fake.calls
+
+
+def test_a_ray_address_that_answers_reaches_ray_init():
+    """An address where something listens goes on to ray.init."""
+    import socket
+
+    from tb_explore.sweep.runner import _ray_init
+
+    fake = _FakeRay()
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        address = f"127.0.0.1:{server.getsockname()[1]}"
+        _ray_init(fake, address, 1)
+    assert fake.calls and fake.calls[0]["address"] == address
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray extra not installed")
+def test_cli_ray_address_where_nothing_listens_is_one_line(tmp_path, capsys, monkeypatch):
+    """The sweep command with --address to a silent port: one line, exit 2, within 30 s."""
+    import time
+
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")
+    path = _write(tmp_path, "worlds: [maze]\nstrategies: [random-walk]\ntime_limit: 1\n")
+    argv = [str(path), "--backend", "ray", "--address", f"127.0.0.1:{_free_port()}"]
+    t0 = time.monotonic()
+    assert sweep_main([*argv, "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert time.monotonic() - t0 < 30.0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nothing answers" in err[0]

@@ -12,6 +12,8 @@
 - :mod:`tb_explore.bench.gym`: Gymnasium environment steps per second (``tools/bench_gym``);
 - :mod:`tb_explore.bench.record`: what a bag recorder and the live view cost
   (``tools/bench_record``);
+- :mod:`tb_explore.bench.isolation`: what running the strategy in its own process
+  (``--isolate``) costs (``tools/bench_isolation``);
 - :mod:`tb_explore.bench.depth_scan`: the depth image and laser scan at a pose
   (``tools/depth_to_scan``);
 - :mod:`tb_explore.bench.meshes`: a world against the same world built of meshes, start-up

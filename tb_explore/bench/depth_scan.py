@@ -115,11 +115,11 @@ def main(argv: list[str] | None = None) -> int:
     from tb_explore.core.depth import depth_to_scan, scan_rows
     from tb_explore.msgs import Pose2D
     from tb_explore.sim.simulation import Simulation
-    from tb_explore.world.sdf import load_world
+    from tb_explore.world.loader import load
 
     cfg = Config()
     try:
-        world = load_world(args.world)
+        world = load(args.world)
         start = Pose2D(*args.pose) if args.pose else (world.start or Pose2D())
         with Simulation(world, cfg, start=start, verbose=args.verbose) as sim:
             full = sim.render_depth(full=True)

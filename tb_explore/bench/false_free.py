@@ -274,14 +274,15 @@ def analyse(out: Path, world: str, config: str | None, plot: bool) -> list[str]:
     """Classify the false-free cells of the run in ``out`` (with its seq.npz); the report's
     lines. Writes out/false_free.json (and out/false_free.png with ``plot``)."""
     from tb_explore.trial.metrics import Scorer
-    from tb_explore.world.sdf import load_world
+    from tb_explore.world.loader import load
     from tb_explore.world.truth import ground_truth
 
     inputs = load_inputs(out / SEQ_FILE)
     cfg = load_config(config)
     traj = load_trajectory(out)
     true_sensor, pos_err, yaw_err = true_sensor_poses(inputs, traj)
-    truth = ground_truth(load_world(world), resolution=cfg.mapper.resolution)
+    world_model = load(world, wall_height=cfg.world.floorplan_wall_height)
+    truth = ground_truth(world_model, resolution=cfg.mapper.resolution)
     m, first = first_free(inputs, cfg)
     ideal, _ = first_free(inputs, cfg, poses=true_sensor)
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))

@@ -31,9 +31,9 @@ def sensor_costs(world_name: str, scans: int = 10, steps: int = 96, rounds: int 
     from tb_explore.msgs import Twist
     from tb_explore.sim.culling import Shortcuts
     from tb_explore.sim.simulation import Simulation
-    from tb_explore.world.sdf import load_world
+    from tb_explore.world.loader import load
 
-    world = load_world(world_name)
+    world = load(world_name)
     cfg = Config()
     # scans off for the step measurement (only the one at t = 0)
     no_scan = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, scan_hz=1e-6))

@@ -155,11 +155,11 @@ def run_bench(
     from tb_explore.sim.simulation import Simulation
     from tb_explore.trial.loop import run_contest
     from tb_explore.trial.outputs import write_outputs
-    from tb_explore.world.sdf import load_world
+    from tb_explore.world.loader import load
 
     shortcuts = Shortcuts() if shortcuts is None else shortcuts
     cfg = Config()
-    world = load_world(world_name)
+    world = load(world_name)
     start = world.start or Pose2D()
     t_setup = time.perf_counter()
     full = Simulation(world, cfg, start=start, shortcuts=shortcuts)

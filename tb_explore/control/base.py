@@ -1,4 +1,4 @@
-"""What every strategy sees each control tick and what it must provide.
+"""What every strategy sees each control tick (what it must provide: tb_explore.contract).
 
 A strategy sees only what the contest's ROS node had: bumper events, the laser scan,
 odometry, plus the robot's own map. It never sees ground truth.
@@ -7,9 +7,8 @@ odometry, plus the robot's own map. It never sees ground truth.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
 
-from tb_explore.msgs import BumperEvent, LaserScan, OccupancyGrid, Odometry, Pose2D, Twist
+from tb_explore.msgs import BumperEvent, LaserScan, OccupancyGrid, Odometry, Pose2D
 
 # The static transform base_footprint -> camera of the TurtleBot 2 URDF (x [m], y [m], yaw).
 DEFAULT_CAMERA_OFFSET = Pose2D(-0.118, 0.0, 0.0)
@@ -25,23 +24,3 @@ class Observation:
     odom: Odometry
     grid: OccupancyGrid | None  # the robot's own map, world frame = odom frame at start
     camera_offset: Pose2D = DEFAULT_CAMERA_OFFSET  # static tf base_footprint -> camera
-
-
-class Strategy(Protocol):
-    """An exploration strategy, called once per control tick."""
-
-    name: str
-
-    def step(self, obs: Observation) -> Twist:
-        """The velocity command for this tick (the governor caps it afterwards)."""
-        ...
-
-    @property
-    def state(self) -> str:
-        """A short label of what the strategy is doing (recorded in the trajectory)."""
-        ...
-
-    @property
-    def done(self) -> bool:
-        """True once the strategy considers the world explored."""
-        ...

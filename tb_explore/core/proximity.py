@@ -28,6 +28,15 @@ def value_near_points(
     rad = float(radius) / float(resolution)
     ox, oy = float(origin[0]), float(origin[1])
     k = int(math.ceil(rad))
+    # only points whose cell lies within k cells of the grid can be near one of its cells;
+    # the others (and NaN) never reach the kernel, whose integer cell indices they overflow
+    h, w = np.shape(data)
+    with np.errstate(invalid="ignore", over="ignore"):
+        rows = np.floor((pts[:, 1] - oy) / float(resolution))
+        cols = np.floor((pts[:, 0] - ox) / float(resolution))
+    near = (rows >= -k - 1) & (rows <= h + k) & (cols >= -k - 1) & (cols <= w + k)
+    if not near.all():
+        pts = np.ascontiguousarray(pts[near])
     return bool(
         any_within(np.asarray(data), int(threshold), pts, ox, oy, float(resolution), k, rad * rad)
     )

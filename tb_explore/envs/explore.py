@@ -48,13 +48,14 @@ def _as_config(config: Config | str | os.PathLike[str] | None, params: dict[str,
     return with_overrides(cfg, dict(params)) if params else cfg
 
 
-def _as_world(world: World | str | os.PathLike[str]) -> World:
-    """A World from itself, a bundled world name or an SDF file."""
+def _as_world(world: World | str | os.PathLike[str], wall_height: float) -> World:
+    """A World from itself, a bundled world name, an SDF file or a floor plan (map yaml,
+    walls ``wall_height`` [m] tall)."""
     if isinstance(world, World):
         return world
-    from tb_explore.world.sdf import load_world
+    from tb_explore.world.loader import load
 
-    return load_world(world)
+    return load(world, wall_height=wall_height)
 
 
 def _as_start(start: Any) -> Pose2D | str | None:
@@ -107,7 +108,7 @@ class ExploreEnv(gym.Env):
     ) -> None:
         super().__init__()
         self.cfg = _as_config(config, params)
-        self.world = _as_world(world)
+        self.world = _as_world(world, self.cfg.world.floorplan_wall_height)
         cfg = self.cfg
         limit = cfg.run.time_limit if time_limit is None else float(time_limit)
         if not (math.isfinite(limit) and limit * cfg.sim.control_hz >= 0.5):
@@ -186,7 +187,9 @@ class ExploreEnv(gym.Env):
         """Start a new episode (a fresh simulator at the start pose); the first observation.
 
         ``options={"start": (x, y, yaw) | Pose2D | "random"}`` overrides the start of this
-        episode. The same seed gives the same episode bit for bit.
+        episode. The same seed gives the same episode bit for bit. A reset that raises
+        (a start pose in a wall, a world that fails to build) leaves no episode: ``step``,
+        ``render`` and ``scan_angles`` raise ``ResetNeeded`` until a reset succeeds.
         """
         super().reset(seed=seed)
         unknown = set(options or {}) - {"start"}
@@ -196,6 +199,7 @@ class ExploreEnv(gym.Env):
         if options and "start" in options:
             choice = _as_start(options["start"])
         self._close_sim()
+        self._forget_episode()  # a reset that fails below leaves no episode to step
         self._open(choice)
         session = self.session
         self._bumpers = np.zeros(3, np.int8)
@@ -389,6 +393,12 @@ class ExploreEnv(gym.Env):
         from tb_explore.trial.outputs import summary_dict
 
         return summary_dict(self.session.finish())
+
+    def _forget_episode(self) -> None:
+        """Drop the last episode's session and observation (its simulator is closed)."""
+        self.session = None
+        self._last_msg = None
+        self._done = True
 
     def _close_sim(self) -> None:
         if self.sim is not None:

@@ -28,13 +28,18 @@ topic                       type                                    when
 
 /tf_static and /map are offered as transient-local ("latched") in the channels' QoS
 metadata, as ``ros2 bag record`` stores them, so ``ros2 bag play`` latches them too. The
-file's metadata record ``tb_explore`` holds the world, strategy, seed and start pose.
+file's metadata record ``tb_explore`` holds the world, the start pose, the strategy (its label
+and its own name), the seed and how the run ended (``stop_reason``: the summary's, or
+``aborted`` when an error ended the run); ``tb_explore_start``, written as the run starts,
+holds the world and the start pose, so that a bag cut by a kill still names its run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -73,6 +78,8 @@ DEPTH_TOPICS: dict[str, str] = {
     "/camera/depth/camera_info": ros.CAMERA_INFO,
 }
 LATCHED = ("/tf_static", "/map")
+START_METADATA = "tb_explore_start"  # world and start, written when the run starts
+ABORTED = "aborted"  # the metadata's stop_reason when an exception ended the run
 _MAX = "{sec: 2147483647, nsec: 4294967295}"
 
 
@@ -96,6 +103,24 @@ def require_record_extra() -> None:
             raise TbExploreError(
                 f"recording bags needs the '{module}' package: pip install 'tb_explore[record]'"
             )
+
+
+def check_bag_path(bag: Path, out_dir: Path) -> None:
+    """Refuse (one line) a bag path that is one of the run's own outputs in ``out_dir``
+    (``summary.json``, ``map.pgm``, ...): the outputs would overwrite the bag."""
+    from tb_explore.trial.outputs import OUTPUT_FILES
+
+    try:
+        inside = bag.resolve().parent == out_dir.resolve()
+    except OSError:
+        return
+    if inside and bag.name in OUTPUT_FILES:
+        raise TbExploreError(
+            f"--record '{bag}' is one of the run's own outputs in '{out_dir}': "
+            "name the bag otherwise (e.g. run.mcap)"
+        )
+    if bag.resolve() == out_dir.resolve():
+        raise TbExploreError(f"--record '{bag}' is the output folder: name a file in it")
 
 
 class BagRecorder:
@@ -138,6 +163,7 @@ class BagRecorder:
         self._state: str | None = None
         self._plan = np.zeros((0, 2))
         self._goal: tuple[float, float] | None = None
+        self._in_flight: BaseException | None = None
         existed = self.path.exists()
         try:  # refuse an unusable output path before the run, not after it
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -153,13 +179,23 @@ class BagRecorder:
         """Open the MCAP writer, register the topics and write /tf_static."""
         from mcap.writer import CompressionType, Writer
 
+        self._in_flight = sys.exc_info()[1]  # an exception a caller is handling already
         try:
             self._fh = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         except OSError as exc:
             raise TbExploreError(f"cannot write the bag '{self.path}': {exc.strerror}") from None
         if self.depth_source is None:
             self.depth_source = getattr(run, "render_depth", None)
-        self._writer = Writer(self._fh, compression=CompressionType.ZSTD)
+        try:
+            self._start(run, Writer(self._fh, compression=CompressionType.ZSTD))
+        except Exception as exc:  # a full disk at the first write: the run goes on
+            self.error = f"{type(exc).__name__}: {exc} (at the start)"
+            log.error("recording stopped: %s", self.error)
+
+    def _start(self, run: Any, writer: Any) -> None:
+        """Start ``writer``: the topics, the start metadata and /tf_static, flushed."""
+        assert self._fh is not None
+        self._writer = writer
         self._writer.start(profile="ros2", library="tb_explore")
         topics = dict(TOPICS)
         if self.record_depth:
@@ -184,7 +220,10 @@ class BagRecorder:
             "map_resolution": repr(run.map_resolution),
             "map_shape": f"{run.map_shape[0]} {run.map_shape[1]}",
         }
+        # written at once (outside the chunks): a bag cut by a kill still names its run
+        self._writer.add_metadata(START_METADATA, self._meta)
         self._write("/tf_static", 0.0, ros.tf_message(self._static_transforms(run.camera_offset)))
+        self._fh.flush()
 
     def on_tick(self, tick: Any) -> None:
         """Write this tick's messages. A failure (a full disk) stops the recording with one
@@ -195,8 +234,8 @@ class BagRecorder:
         try:
             self._tick(tick)
         except Exception as exc:
-            self.error = f"{type(exc).__name__}: {exc}"
-            log.error("recording stopped at t=%.1f s: %s", tick.stamp, self.error)
+            self.error = f"{type(exc).__name__}: {exc} (at t={tick.stamp:.1f} s)"
+            log.error("recording stopped: %s", self.error)
         self.write_time += time.perf_counter() - t0
 
     def _tick(self, tick: Any) -> None:
@@ -224,7 +263,12 @@ class BagRecorder:
 
     def on_end(self, record: Any) -> None:
         """Write the final map (the one saved as map.pgm) and the run's metadata; close.
-        A bag that stopped early (``error``) is closed with what it has."""
+
+        The metadata's ``stop_reason`` is the record's, except while an exception ends the
+        run (the run is discarded): then it is ``aborted``, whatever the record says. A bag
+        that stopped early (``error``) is closed with what it has (cut, when the disk is
+        full: ``tb_explore bag recover`` and the replay read it); ``raise_if_failed`` then
+        tells the run."""
         t0 = time.perf_counter()
         try:
             if self._writer is not None and self.error is None:
@@ -233,21 +277,43 @@ class BagRecorder:
                 grid = mapper.to_msg(stamp) if mapper is not None else self._last_grid
                 if grid is not None:
                     self._write("/map", stamp, ros.occupancy_grid(grid, stamp))
-                name = getattr(record, "strategy_name", None) or getattr(record, "strategy", "")
-                self._meta["strategy"] = str(name)
+                self._meta["strategy"] = str(getattr(record, "strategy", ""))
+                self._meta["strategy_name"] = str(getattr(record, "strategy_name", "") or "")
                 self._meta["seed"] = str(getattr(record, "seed", ""))
-                self._meta["stop_reason"] = str(getattr(record, "stop_reason", ""))
+                self._meta.update(self._ending(record))
                 self._meta["sim_time"] = repr(stamp)
                 self._writer.add_metadata("tb_explore", self._meta)
-            self.close()
+            self.close()  # a bag that stopped early is closed with what it has
         except Exception as exc:  # a failed bag must not fail the run's other outputs
-            self.error = self.error or f"{type(exc).__name__}: {exc}"
-            log.error("the bag '%s' could not be finished: %s", self.path, self.error)
-            if self._fh is not None:
-                self._fh.close()
-                self._fh = None
+            if self.error is None:
+                self.error = f"{type(exc).__name__}: {exc}"
+                log.error("the bag '%s' could not be finished: %s", self.path, self.error)
             self._writer = None
+            if self._fh is not None:
+                with contextlib.suppress(OSError):
+                    self._fh.close()
+                self._fh = None
         self.write_time += time.perf_counter() - t0
+
+    def _ending(self, record: Any) -> dict[str, str]:
+        """The stop reason for the metadata (and what aborted the run, if something did)."""
+        reason = str(getattr(record, "stop_reason", "") or "")
+        exc = sys.exc_info()[1]
+        if exc is None or exc is self._in_flight:
+            return {"stop_reason": reason}
+        first = (str(exc).strip().splitlines() or [""])[0][:300]
+        return {"stop_reason": ABORTED, "aborted_by": f"{type(exc).__name__}: {first}".strip()}
+
+    def raise_if_failed(self) -> None:
+        """Raise an :class:`OutputError` (one line, the output error's exit code) when the
+        bag could not be written whole (a full disk): the run's other outputs are kept."""
+        if self.error is not None:
+            from tb_explore.trial.outputs import OutputError
+
+            raise OutputError(
+                f"the bag '{self.path}' is incomplete: {self.error}; the run's other outputs "
+                "are written, and the bag's complete chunks can be read (tb_explore bag recover)"
+            )
 
     # ------------------------------------------------------------------ writing
     def close(self) -> None:

@@ -10,6 +10,8 @@ of its frames (a bag from elsewhere with ``/tf``, ``/scan`` and ``/map`` replays
 from __future__ import annotations
 
 import math
+import struct
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,6 +28,7 @@ from tb_explore.msgs import (
     Quaternion,
 )
 from tb_explore.record import messages as ros
+from tb_explore.record.bag import START_METADATA
 
 BUMPER_TOPICS = ("/mobile_base/events/bumper", "/events/bumper")
 # [rad] where each bumper (LEFT, CENTER, RIGHT) is marked when a bag has no contact point
@@ -58,6 +61,7 @@ class RecordedRun:
     camera: Pose2D  # base_footprint -> camera_depth_frame, planar
     meta: dict[str, str]
     source: str
+    cut: str | None = None  # why only part of the source was read (a bag cut by a kill)
 
 
 def _yaw(q: Any) -> float:
@@ -113,85 +117,120 @@ def bag_file(path: Path) -> Path:
 
 
 def read_bag(path: str | Path) -> RecordedRun:
-    """Read a bag (an .mcap file, or a folder holding one) into per-tick frames."""
+    """Read a bag (an .mcap file, or a folder holding one) into per-tick frames.
+
+    A bag cut by a kill (no summary, no footer) is read up to its last complete chunk with
+    mcap's stream reader; the run's ``cut`` then says so."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
     file = bag_file(Path(path))
+    try:
+        with open(file, "rb") as fh:
+            reader = make_reader(fh)
+            meta: dict[str, str] = {}
+            for record in reader.iter_metadata():
+                if record.name in (START_METADATA, "tb_explore"):
+                    meta.update(record.metadata)
+            frames, chain = _frames(reader.iter_messages(log_time_order=True), meta)
+        cut = None
+    except OSError as exc:
+        raise TbExploreError(f"cannot read the bag '{file}': {exc.strerror}") from None
+    except (McapError, ValueError, KeyError, AssertionError, struct.error) as exc:
+        frames, chain, meta, cut = _read_cut(file, exc)
+    if not frames:
+        raise TbExploreError(f"'{file}' has no /tf map -> odom -> base_footprint to replay")
+    scan_frame = next((f.scan.header.frame_id for f in frames if f.scan is not None), "")
+    return RecordedRun(frames, _camera(chain, scan_frame), meta, str(file), cut=cut)
+
+
+def _read_cut(file: Path, first: BaseException) -> tuple[list, dict, dict[str, str], str]:
+    """Frames, static transforms, metadata and a note of a bag the seeking reader refused:
+    what mcap's stream reader recovers, in log-time order."""
+    from tb_explore.record.recover import salvage
+
+    found = salvage(file)
+    if found.complete or not found.messages:  # not a cut bag: a broken one
+        raise TbExploreError(f"'{file}' is not a readable MCAP bag ({first})") from None
+    meta = {**found.metadata_named(START_METADATA), **found.metadata_named("tb_explore")}
+    ordered = sorted(found.messages, key=lambda m: m.log_time)  # stable: file order in ties
+    triples = (
+        (found.schemas.get(found.channels[m.channel_id].schema_id), found.channels[m.channel_id], m)
+        for m in ordered
+        if m.channel_id in found.channels
+    )
+    try:
+        frames, chain = _frames(triples, meta)
+    except (ValueError, KeyError, AssertionError, struct.error) as exc:
+        raise TbExploreError(f"'{file}' is not a readable MCAP bag ({exc})") from None
+    return frames, chain, meta, found.describe_cut()
+
+
+def _frames(
+    messages: Iterable[tuple[Any, Any, Any]], meta: dict[str, str]
+) -> tuple[list[ReplayFrame], dict[tuple[str, str], Pose2D]]:
+    """Per-tick frames and the static transforms from (schema, channel, message) triples
+    in log-time order."""
     frames: list[ReplayFrame] = []
     pending_scans: list[LaserScan] = []
     pending_bumps: list[int] = []
     camera_chain: dict[tuple[str, str], Pose2D] = {}
     map_to_odom: Pose2D | None = None  # from /tf; the metadata's start pose without it
-    meta: dict[str, str] = {}
     current: ReplayFrame | None = None
-    try:
-        with open(file, "rb") as fh:
-            reader = make_reader(fh)
-            for record in reader.iter_metadata():
-                if record.name == "tb_explore":
-                    meta = dict(record.metadata)
-            for schema, channel, message in reader.iter_messages(log_time_order=True):
-                topic = channel.topic
-                if schema is None or schema.encoding != "ros2msg":
-                    continue
-                if topic not in _WANTED and topic not in BUMPER_TOPICS:
-                    continue
-                msg = ros.deserialize(message.data, schema.name)
-                t = message.log_time / 1e9
-                if topic == "/tf_static":
-                    for tf in msg.transforms:
-                        key = (tf.header.frame_id, tf.child_frame_id)
-                        camera_chain[key] = _planar(tf.transform)
-                elif topic == "/tf":
-                    base = None
-                    for tf in msg.transforms:
-                        parent, child = tf.header.frame_id, tf.child_frame_id
-                        if (parent, child) == ("map", "odom"):
-                            map_to_odom = _planar(tf.transform)
-                        elif parent == "odom" and child.startswith("base_"):
-                            base = _planar(tf.transform)
-                    if base is None:
-                        continue
-                    if map_to_odom is None:
-                        map_to_odom = _start_pose(meta)
-                    current = ReplayFrame(t, _compose(map_to_odom, base))
-                    if pending_scans:
-                        current.scan = pending_scans[-1]
-                        pending_scans.clear()
-                    for which in pending_bumps:
-                        current.bumps.append(_bump_point(current.pose, which))
-                    pending_bumps.clear()
-                    frames.append(current)
-                elif topic == "/scan":
-                    pending_scans.append(_scan(msg))
-                elif topic in BUMPER_TOPICS:
-                    if int(msg.state) == 1:
-                        pending_bumps.append(int(msg.bumper))
-                elif current is None:
-                    continue
-                elif topic == "/map":
-                    current.grid = _grid(msg)
-                elif topic == "/cmd_vel":
-                    current.v, current.w = float(msg.linear.x), float(msg.angular.z)
-                elif topic == "/ground_truth/pose":
-                    p = msg.pose
-                    current.true_pose = Pose2D(p.position.x, p.position.y, _yaw(p.orientation))
-                elif topic == "/strategy/state":
-                    current.state = str(msg.data)
-                elif topic == "/plan":
-                    pts = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
-                    current.plan = np.array(pts, dtype=float).reshape(-1, 2)
-                elif topic == "/goal_pose":
-                    current.goal = (float(msg.pose.position.x), float(msg.pose.position.y))
-    except OSError as exc:
-        raise TbExploreError(f"cannot read the bag '{file}': {exc.strerror}") from None
-    except (McapError, ValueError, KeyError, AssertionError) as exc:
-        raise TbExploreError(f"'{file}' is not a readable MCAP bag ({exc})") from None
-    if not frames:
-        raise TbExploreError(f"'{file}' has no /tf map -> odom -> base_footprint to replay")
-    scan_frame = next((f.scan.header.frame_id for f in frames if f.scan is not None), "")
-    return RecordedRun(frames, _camera(camera_chain, scan_frame), meta, str(file))
+    for schema, channel, message in messages:
+        topic = channel.topic
+        if schema is None or schema.encoding != "ros2msg":
+            continue
+        if topic not in _WANTED and topic not in BUMPER_TOPICS:
+            continue
+        msg = ros.deserialize(message.data, schema.name)
+        t = message.log_time / 1e9
+        if topic == "/tf_static":
+            for tf in msg.transforms:
+                key = (tf.header.frame_id, tf.child_frame_id)
+                camera_chain[key] = _planar(tf.transform)
+        elif topic == "/tf":
+            base = None
+            for tf in msg.transforms:
+                parent, child = tf.header.frame_id, tf.child_frame_id
+                if (parent, child) == ("map", "odom"):
+                    map_to_odom = _planar(tf.transform)
+                elif parent == "odom" and child.startswith("base_"):
+                    base = _planar(tf.transform)
+            if base is None:
+                continue
+            if map_to_odom is None:
+                map_to_odom = _start_pose(meta)
+            current = ReplayFrame(t, _compose(map_to_odom, base))
+            if pending_scans:
+                current.scan = pending_scans[-1]
+                pending_scans.clear()
+            for which in pending_bumps:
+                current.bumps.append(_bump_point(current.pose, which))
+            pending_bumps.clear()
+            frames.append(current)
+        elif topic == "/scan":
+            pending_scans.append(_scan(msg))
+        elif topic in BUMPER_TOPICS:
+            if int(msg.state) == 1:
+                pending_bumps.append(int(msg.bumper))
+        elif current is None:
+            continue
+        elif topic == "/map":
+            current.grid = _grid(msg)
+        elif topic == "/cmd_vel":
+            current.v, current.w = float(msg.linear.x), float(msg.angular.z)
+        elif topic == "/ground_truth/pose":
+            p = msg.pose
+            current.true_pose = Pose2D(p.position.x, p.position.y, _yaw(p.orientation))
+        elif topic == "/strategy/state":
+            current.state = str(msg.data)
+        elif topic == "/plan":
+            pts = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
+            current.plan = np.array(pts, dtype=float).reshape(-1, 2)
+        elif topic == "/goal_pose":
+            current.goal = (float(msg.pose.position.x), float(msg.pose.position.y))
+    return frames, camera_chain
 
 
 _WANTED = (

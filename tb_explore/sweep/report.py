@@ -11,6 +11,7 @@ runs, and two figures beside the report: ``<prefix>coverage.png`` (one band per 
 
 from __future__ import annotations
 
+import hashlib
 import os
 import uuid
 from collections import defaultdict
@@ -31,7 +32,7 @@ from tb_explore.sweep.figures import (
     secs,
     stops,
 )
-from tb_explore.sweep.targets import Targets, describe, judge_world
+from tb_explore.sweep.targets import Targets, describe, judge_world, names_strategy
 
 GROUP_METRICS = (
     ("coverage", "final coverage", 100.0),
@@ -43,6 +44,11 @@ GROUP_METRICS = (
     ("bumper_events", "bumper events", 1.0),
 )
 DEFAULT_REPORT = "report.md"
+LABEL_VALUE_CHARS = 24  # a swept value longer than this is shortened in groups' labels
+SHORTENED_NOTE = (
+    f"A swept value longer than {LABEL_VALUE_CHARS} characters is shown as its first 8, "
+    "`...` and `#` with 8 hex digits of its SHA-1; results.csv holds it whole."
+)
 COVERAGE_NOTE = (
     "Coverage = share of the truly free cells 4-connected to the start that the robot's "
     "map marks free (tb_explore/trial/metrics.py). An `explored` run keeps its final "
@@ -53,9 +59,20 @@ COVERAGE_NOTE = (
 )
 
 
+def short_value(value: Any) -> str:
+    """A swept value as the report's labels show it: as it is up to ``LABEL_VALUE_CHARS``
+    characters, a longer one (a 900 kB string) as its first 8 characters and 8 hex digits
+    of its SHA-1, which keep distinct values apart (``SHORTENED_NOTE``)."""
+    text = str(value)
+    if len(text) <= LABEL_VALUE_CHARS:
+        return text
+    digest = hashlib.sha1(text.encode("utf-8", "replace")).hexdigest()[:8]
+    return f"{text[:8]}...#{digest}"
+
+
 def group_key(row: dict[str, Any], param_keys: tuple[str, ...]) -> tuple[str, ...]:
-    """(strategy, param=value, ...) of a row."""
-    return (row["strategy"], *(f"{k}={row.get(k)}" for k in param_keys))
+    """(strategy, param=value, ...) of a row, long values shortened (``short_value``)."""
+    return (row["strategy"], *(f"{k}={short_value(row.get(k))}" for k in param_keys))
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -138,7 +155,7 @@ def _every_run_table(runs: list[RunFigures]) -> list[list[str]]:
 
 
 def _is(strategy: str, row_strategy: str, row_name: str) -> bool:
-    return strategy in (row_strategy, row_name)
+    return names_strategy(strategy, row_strategy, row_name)
 
 
 def _targets_section(
@@ -228,6 +245,7 @@ def write_report(
         "",
         "Time to 95% over the runs that got there.",
         "",
+        *([SHORTENED_NOTE, ""] if any("...#" in part for key in groups for part in key) else []),
         *_table(
             ["group", "runs", *(label for _, label, _ in GROUP_METRICS), "explored"],
             _group_table(groups),

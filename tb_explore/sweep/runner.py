@@ -60,6 +60,7 @@ SWEEP_FILE = "sweep.json"
 _STAGING = ".tmp-"  # staging folders: runs/.RUN_ID.tmp-XXXX
 _OLD = ".old-"  # a replaced run folder on its way out: runs/.RUN_ID.old-XXXX
 MAX_CRASHES = 2  # a run whose worker process dies this often is recorded as failed
+RAY_PROBE_TIMEOUT = 10.0  # [s] wait for a TCP connection to a Ray address before ray.init
 
 
 def _umask() -> int:
@@ -79,19 +80,22 @@ def _outcome_of(summary: dict[str, Any]) -> dict[str, Any]:
     reason = summary.get("stop_reason")
     if reason in FINISHED_STOP_REASONS:
         return {"status": "ok", "summary": summary}
-    if reason == "strategy_error":
+    if reason in ("strategy_error", "strategy_timeout"):
         return {
             "status": "error",
-            "error": f"strategy error: {summary.get('strategy_error')}",
+            "error": f"{reason.replace('_', ' ')}: {summary.get('strategy_error')}",
             "summary": summary,
         }
     return {"status": "interrupted"}
 
 
 def materialise(task: dict[str, Any], scratch: Path) -> tuple[JobSpec, str | None]:
-    """The JobSpec to run: the strategy class built from the source the task carries, the
-    world file rewritten from its text into ``scratch`` when this machine lacks it (or has
-    another version). Returns the spec and the original world path when rewritten."""
+    """The JobSpec to run: the strategy class built from the source the task carries (with
+    ``isolate``, its isolated stand-in: the file's code then runs only in the strategy's own
+    process), the world file rewritten from its text into ``scratch`` when this machine
+    lacks it (or has another version). Returns the spec and the original world path when
+    rewritten."""
+    from tb_explore.trial.isolation import isolated_from_source
     from tb_explore.trial.registry import load_class_from_source
 
     job = dict(task["job"])
@@ -99,9 +103,8 @@ def materialise(task: dict[str, Any], scratch: Path) -> tuple[JobSpec, str | Non
         job["start"] = tuple(job["start"])
     source = task.get("strategy_source")
     if source:
-        job["strategy"] = load_class_from_source(
-            source["text"], source["path"], source["class_name"]
-        )
+        load = isolated_from_source if task.get("isolate") else load_class_from_source
+        job["strategy"] = load(source["text"], source["path"], source["class_name"])
     text = task.get("world_text")
     world = Path(job["world"])
     original = None
@@ -139,7 +142,10 @@ def execute_run(task: dict[str, Any], out_dir: str) -> dict[str, Any]:
     try:
         try:
             spec, original_world = materialise(task, scratch)
-            options = JobOptions(record=str(out / BAG_FILE)) if task.get("record") else JobOptions()
+            options = JobOptions(
+                record=str(out / BAG_FILE) if task.get("record") else None,
+                isolate=bool(task.get("isolate")),
+            )
             summary = run_job(spec, out, options)
             if original_world is not None:
                 summary["world_file"] = original_world
@@ -173,6 +179,40 @@ def execute_run(task: dict[str, Any], out_dir: str) -> dict[str, Any]:
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
         root.setLevel(level)
+
+
+def write_failure(folder: Path, run: SweepRun, error: str) -> None:
+    """Give a failed run's folder its ``error.txt`` and ``spec.json`` when the run could not
+    write them itself (its worker process died: a segfault, the OOM killer, a lost Ray
+    node). A disk error is an OutputError."""
+    task = run.task()
+    try:
+        if not (folder / "error.txt").is_file():
+            (folder / "error.txt").write_text(error + "\n", encoding="utf-8")
+        if not (folder / SPEC_FILE).is_file():
+            record = {
+                "run_id": run.run_id,
+                "spec_hash": run.spec_hash,
+                "status": "error",
+                "job": task["job"],
+            }
+            _write_json(folder / SPEC_FILE, record)
+    except OSError as exc:
+        raise OutputError(f"cannot write to '{folder}': {exc.strerror}") from None
+
+
+def _death(pool: ProcessPoolExecutor) -> str:
+    """How a broken pool's workers died: ' (SIGSEGV)', ' (exit code 3)', or ''."""
+    causes = []
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        code = getattr(proc, "exitcode", None)
+        if code is None or code == 0:
+            continue
+        try:
+            causes.append(signal.Signals(-code).name if code < 0 else f"exit code {code}")
+        except ValueError:
+            causes.append(f"signal {-code}")
+    return f" ({', '.join(sorted(set(causes)))})" if causes else ""
 
 
 def execute_remote(task: dict[str, Any]) -> dict[str, Any]:
@@ -518,6 +558,7 @@ def _run_pool(todo: list[SweepRun], runs_dir: Path, workers: int, on_done: OnDon
                 shutil.rmtree(staging, ignore_errors=True)
                 broken.append(run)
             pending.clear()
+            death = _death(pool)
             _stop_pool(pool)
             pool = new_pool()
             if len(broken) == 1 and broken[0].run_id in suspects or len(broken) == 1 == workers:
@@ -525,7 +566,7 @@ def _run_pool(todo: list[SweepRun], runs_dir: Path, workers: int, on_done: OnDon
                 crashes[run.run_id] = crashes.get(run.run_id, 0) + 1
                 if crashes[run.run_id] >= MAX_CRASHES:
                     suspects.discard(run.run_id)
-                    error = {"status": "error", "error": "the run's worker process died"}
+                    error = {"status": "error", "error": f"the run's worker process died{death}"}
                     on_done(run, error, _new_staging(runs_dir, run.run_id))
                     continue
             suspects.update(r.run_id for r in broken)
@@ -550,9 +591,37 @@ def _unpack(runs_dir: Path, run: SweepRun, files: dict[str, bytes]) -> Path:
     return staging
 
 
+def probe_ray_address(address: str, timeout: float = RAY_PROBE_TIMEOUT) -> None:
+    """Refuse, in one line, a Ray address ``HOST:PORT`` (or ``ray://HOST:PORT``) where
+    nothing accepts a TCP connection within ``timeout`` [s]: ``ray.init`` would wait for it
+    for minutes. ``auto`` and ``local`` are left to Ray."""
+    if address in ("auto", "local"):
+        return
+    text = address.removeprefix("ray://")
+    host, sep, port_text = text.rpartition(":")
+    host = host.strip("[]")  # [::1]:6379
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise TbExploreError(f"the Ray address '{address}' is not HOST:PORT (or ray://HOST:PORT)")
+    try:
+        with socket.create_connection((host, int(port_text)), timeout=timeout):
+            pass
+    except TimeoutError:
+        reason = f"no answer within {timeout:g} s"
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+    else:
+        return
+    raise TbExploreError(
+        f"nothing answers at the Ray address '{address}' ({reason}): start the cluster "
+        "(ray start --head) or correct --address"
+    )
+
+
 def _ray_init(ray: Any, address: str | None, workers: int) -> None:
-    """Join the cluster at ``address``, or start a private local instance (never joining a
-    cluster that happens to run on this machine)."""
+    """Join the cluster at ``address`` (once something answers there), or start a private
+    local instance (never joining a cluster that happens to run on this machine)."""
+    if address:
+        probe_ray_address(address)
     try:
         quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
         if address:
@@ -685,6 +754,8 @@ def _run_locked(
         if outcome.get("fatal"):  # a disk error: stop the sweep, keep nothing of the run
             shutil.rmtree(staging, ignore_errors=True)
             raise OutputError(outcome["error"])
+        if outcome["status"] == "error":
+            write_failure(staging, run, outcome["error"])
         _commit(runs_dir, run.run_id, staging)
         outcomes[run.run_id] = outcome
         bar.update(outcome["status"] == "ok")

@@ -13,6 +13,7 @@ params:                       # dotted config keys -> lists of values, swept as 
 strategy_params:              # the strategy's own parameters (ctx.params), a grid too
   gain: [0.5, 1.0]
 record: true                  # every run also writes a ROS 2 bag, run.mcap (record extra)
+isolate: true                 # strategies run in their own process (default: all but built-ins)
 starts: {yaw_step: 25}        # [deg] seed k starts turned by k x 25 deg from the world's start
 targets: {strategy: frontier, min_coverage_300s: 0.95, beats: random-walk}  # see targets.py
 report:                       # optional: where report.md goes and its title
@@ -56,6 +57,7 @@ from tb_explore.msgs import Pose2D
 from tb_explore.sweep.targets import Targets, parse_targets
 from tb_explore.trial.job import JobSpec, check_seed
 from tb_explore.trial.registry import (
+    BUILTIN,
     is_file_spec,
     read_strategy_file,
     resolve_strategy,
@@ -74,6 +76,7 @@ SWEEP_KEYS = (
     "starts",
     "targets",
     "report",
+    "isolate",
 )
 START_KEYS = ("yaw_step",)
 REPORT_KEYS = ("file", "title")
@@ -102,6 +105,7 @@ class SweepRun:
     strategy_source: StrategySource | None = None
     world_text: str | None = None  # the world file's text (for workers without the file)
     record: bool = False  # the run also writes a ROS 2 bag, run.mcap (not part of its result)
+    isolate: bool = False  # the strategy runs in its own process (not part of its result)
 
     def task(self) -> dict[str, Any]:
         """The run as a plain dict for a worker process or a Ray task (it pickles anywhere)."""
@@ -112,6 +116,7 @@ class SweepRun:
             "strategy_source": asdict(self.strategy_source) if self.strategy_source else None,
             "world_text": self.world_text,
             "record": self.record,
+            "isolate": self.isolate,
         }
 
 
@@ -131,6 +136,7 @@ class SweepPlan:
     strategy_param_keys: tuple[str, ...]
     sources: dict[str, StrategySource] = field(default_factory=dict)
     record: bool = False  # every run also writes run.mcap
+    isolate: bool | None = None  # strategies in their own process (None: all but built-ins)
     yaw_step: float = 0.0  # [deg] seed k starts turned by k x this from the world's start
     targets: Targets | None = None
     report_file: str | None = None  # absolute path of the report (None: OUT/report.md)
@@ -224,15 +230,29 @@ def _check_worlds(path: Path, value: Any) -> list[Any]:
     return out
 
 
-def _check_strategy(path: Path, text: str, sources: dict[str, StrategySource]) -> str:
+def runs_isolated(strategy: str, isolate: bool | None) -> bool:
+    """Whether a sweep's runs of ``strategy`` run it in its own process: as the sweep file's
+    ``isolate`` says, else every strategy but the built-ins (user code is isolated)."""
+    return isolate if isolate is not None else strategy not in BUILTIN
+
+
+def _check_strategy(
+    path: Path, text: str, sources: dict[str, StrategySource], isolate: bool | None
+) -> str:
     """A strategy entry checked now (not mid-sweep); a file path made absolute from the
-    sweep file's folder and its source kept (it defines the run and travels with tasks)."""
+    sweep file's folder and its source kept (it defines the run and travels with tasks).
+    An isolated strategy is checked without running its code here."""
+    from tb_explore.trial.isolation import isolation_target
+
     try:
         if is_file_spec(text):
             file_path, source, class_name = read_strategy_file(text, path.parent)
             text = f"{file_path}:{class_name}"
             sources[text] = StrategySource(str(file_path), class_name, source)
-        resolve_strategy(text, path.parent)
+        if runs_isolated(text, isolate):
+            isolation_target(text, path.parent)
+        else:
+            resolve_strategy(text, path.parent)
     except StrategyError as exc:
         raise _err(path, str(exc)) from None
     return text
@@ -302,10 +322,10 @@ def start_of(
 def _world_start(world: str) -> Pose2D | None:
     """The start pose a world file names (None: none, or the world cannot be loaded, which
     the run itself then reports)."""
-    from tb_explore.world.sdf import load_world
+    from tb_explore.world.loader import load
 
     try:
-        return load_world(world).start
+        return load(world).start
     except TbExploreError:
         return None
 
@@ -329,9 +349,12 @@ def parse_sweep(path: Path) -> SweepPlan:
             check_seed(seed)
         except ConfigError as exc:
             raise _err(path, f"'seeds': {exc}") from None
+    isolate = data.get("isolate")
+    if isolate is not None and not isinstance(isolate, bool):
+        raise _err(path, f"'isolate' must be true or false, got {isolate!r}")
     sources: dict[str, StrategySource] = {}
     strategies = _list_of(path, "strategies", data.get("strategies", ["frontier"]), str)
-    strategies = [_check_strategy(path, s, sources) for s in strategies]
+    strategies = [_check_strategy(path, s, sources, isolate) for s in strategies]
     time_limit = data.get("time_limit")
     if time_limit is not None and (
         isinstance(time_limit, bool)
@@ -368,6 +391,7 @@ def parse_sweep(path: Path) -> SweepPlan:
         report_file=report_file,
         title=title,
         record=record,
+        isolate=isolate,
         source=path,
         world_entries=tuple(worlds),
         seeds=tuple(seeds),
@@ -515,7 +539,8 @@ def expand_sweep(plan: SweepPlan, out_dir: Path) -> Sweep:
         )
         wdigest, wtext = world_ids[world]
         digest = spec_hash(job, wdigest, sdigest, configs[key])
-        runs.append(SweepRun(run_id, job, label, digest, source, wtext, plan.record))
+        isolated = runs_isolated(strategy, plan.isolate)
+        runs.append(SweepRun(run_id, job, label, digest, source, wtext, plan.record, isolated))
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)

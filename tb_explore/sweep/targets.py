@@ -26,6 +26,19 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from tb_explore.sweep.figures import MARKS, RunFigures, mean
+from tb_explore.trial.registry import is_registered_name, strategy_label
+
+
+def names_strategy(target: str, spec: str, name: str) -> bool:
+    """Whether the targets' ``strategy`` (or ``beats``) names the runs of ``spec`` (the
+    sweep's strategy, e.g. ``frontier`` or ``/abs/my.py:Explorer``), whose class calls
+    itself ``name``: the spec itself, its label (``Explorer``, ``my.py:frontier``) or the
+    class's own name. A registered name (``frontier``) names only that built-in or plug-in,
+    never user code whose class takes the name."""
+    if target in (spec, strategy_label(spec)):
+        return True
+    return bool(name) and target == name and not is_registered_name(name)
+
 
 BEATS_MARKS: tuple[float | None, ...] = (*MARKS, None)  # None: the end
 BEATS_NAMES = ("60 s", "180 s", "300 s", "end")

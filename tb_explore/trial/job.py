@@ -16,6 +16,7 @@ from tb_explore.errors import ConfigError
 from tb_explore.msgs import Pose2D
 
 MAX_SEED = 2**63 - 1  # seeds are integers 0 .. MAX_SEED (numpy's SeedSequence takes them all)
+MAX_TIME_LIMIT = 1e6  # [s] the longest run (11.6 simulated days; a row is kept per tick)
 
 ProgressFactory = Callable[[str, float], Callable[[float, float, str], None]]
 
@@ -32,6 +33,7 @@ class JobSpec:
     config_file: str | None = None
     params: dict[str, Any] = field(default_factory=dict)  # dotted config keys -> values
     strategy_params: dict[str, Any] = field(default_factory=dict)  # the strategy's ctx.params
+    model_path: tuple[str, ...] = ()  # folders searched first for model:// URIs (--model-path)
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class JobOptions:
     verbose: bool = False
     record: str | None = None  # write a ROS 2 bag (MCAP) of the run to this file
     record_depth: bool = False  # ... with the full depth image at every scan
+    isolate: bool = False  # run the strategy in its own process (trial/isolation.py)
 
 
 def observers_for(options: JobOptions) -> list[Any]:
@@ -63,6 +66,19 @@ def check_seed(seed: Any) -> int:
     return seed
 
 
+def check_time_limit(time_limit: Any) -> float:
+    """``time_limit`` [s] as a run's time limit: a number above 0 and at most
+    ``MAX_TIME_LIMIT``, else a ConfigError."""
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)):
+        raise ConfigError(f"time_limit must be a number of seconds, got {time_limit!r}")
+    value = float(time_limit)
+    if not (0.0 < value <= MAX_TIME_LIMIT):  # NaN fails too
+        raise ConfigError(
+            f"time_limit must be above 0 and at most {MAX_TIME_LIMIT:g} s, got {time_limit!r}"
+        )
+    return value
+
+
 def job_config(spec: JobSpec) -> Config:
     """The validated config of a job: file, then dotted overrides."""
     cfg = load_config(spec.config_file)
@@ -81,23 +97,32 @@ def simulate(
     options: JobOptions = JobOptions(),
     progress_factory: ProgressFactory | None = None,
     observers: Sequence[Any] = (),
+    model_path: Sequence[str] = (),
 ) -> Any:
-    """Load the world, run one trial with ``strategy`` and return its ``RunRecord``."""
-    from tb_explore.sim.simulation import Simulation
-    from tb_explore.trial.loop import run_contest
-    from tb_explore.trial.registry import resolve_strategy, strategy_label
-    from tb_explore.world.sdf import load_world
+    """Load the world, run one trial with ``strategy`` and return its ``RunRecord``.
+
+    ``model_path``: folders searched for ``model://`` URIs before the environment's
+    (GAZEBO_MODEL_PATH, GZ_SIM_RESOURCE_PATH, IGN_GAZEBO_RESOURCE_PATH)."""
+    from tb_explore.trial.isolation import strategy_for_run
 
     check_seed(seed)
-    cls = resolve_strategy(strategy)  # a bad strategy name fails before anything loads
-    label = strategy_label(strategy)
-    world = load_world(world_name)
-    limit = time_limit if time_limit is not None else cfg.run.time_limit
+    # a bad strategy name fails before anything loads (an isolated strategy's process
+    # starts now, beside the simulator's imports and the world's loading)
+    cls, label = strategy_for_run(strategy, options.isolate, prestart=True)
+
+    from tb_explore.sim.simulation import Simulation
+    from tb_explore.trial import interrupts
+    from tb_explore.trial.loop import run_contest
+    from tb_explore.world.loader import load
+    from tb_explore.world.sdf import search_path
+
+    world = load(world_name, search_path(model_path), cfg.world.floorplan_wall_height)
+    limit = check_time_limit(time_limit if time_limit is not None else cfg.run.time_limit)
     start_pose = Pose2D(*start) if start else (world.start or Pose2D())
     progress = progress_factory(f"{world.name}/{label}", limit) if progress_factory else None
     sim_options = {"gui": options.gui, "verbose": options.verbose}
     try:
-        with Simulation(world, cfg, start=start_pose, **sim_options) as sim:
+        with interrupts.guarded(), Simulation(world, cfg, start=start_pose, **sim_options) as sim:
             return run_contest(
                 sim,
                 world,
@@ -134,24 +159,32 @@ def run_job(
     observers: Sequence[Any] = (),
 ) -> dict[str, Any]:
     """Run one trial, write its outputs into ``out_dir`` and return its summary."""
+    from tb_explore.trial import interrupts
+    from tb_explore.trial.isolation import strategy_for_run
     from tb_explore.trial.outputs import summary_dict, write_outputs
-    from tb_explore.trial.registry import resolve_strategy
 
     check_seed(spec.seed)
+    if spec.time_limit is not None:
+        check_time_limit(spec.time_limit)
     cfg = job_config(spec)  # a bad config or strategy fails before the folder is made
-    resolve_strategy(spec.strategy)
+    strategy_for_run(spec.strategy, options.isolate)
     prepare_out_dir(out_dir)
-    record = simulate(
-        spec.world,
-        cfg,
-        spec.strategy,
-        seed=spec.seed,
-        time_limit=spec.time_limit,
-        start=spec.start,
-        strategy_params=spec.strategy_params,
-        options=options,
-        progress_factory=progress_factory,
-        observers=[*observers_for(options), *observers],
-    )
-    write_outputs(record, cfg, out_dir, animate=options.animate)
+    recorders = observers_for(options)
+    with interrupts.guarded():  # from the first tick until the outputs are written
+        record = simulate(
+            spec.world,
+            cfg,
+            spec.strategy,
+            seed=spec.seed,
+            time_limit=spec.time_limit,
+            start=spec.start,
+            strategy_params=spec.strategy_params,
+            options=options,
+            progress_factory=progress_factory,
+            observers=[*recorders, *observers],
+            model_path=spec.model_path,
+        )
+        write_outputs(record, cfg, out_dir, animate=options.animate)
+    for recorder in recorders:
+        recorder.raise_if_failed()  # a bag the disk cut short: OutputError, outputs kept
     return summary_dict(record)

@@ -4,10 +4,17 @@ Each 10 Hz control tick: read the sensors, correct the odometry's drift by match
 to the earlier ones (``ScanMatcher``: the map pose is the odometry pose plus an offset), update
 the map from that pose, let the strategy choose a command, cap it with the speed governor,
 apply it and advance the physics. Ground truth flows only to the recorder and the scores.
+
+The run owns the truth and the rules: the strategy is read only through
+:mod:`tb_explore.contract`, gets its own copies of the sensor data (what it does to them
+changes nothing the governor, the mapper, the recorder or the scorer use), every command it
+returns is checked, and a :class:`~tb_explore.trial.referee.Referee` watches for tampering.
+Every ending (``contract.STOP_REASONS``) leaves a complete record.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -18,19 +25,32 @@ from typing import Any
 
 import numpy as np
 
+from tb_explore import contract
 from tb_explore.config import Config
 from tb_explore.control.base import Observation
 from tb_explore.control.governor import SpeedGovernor
 from tb_explore.core.geometry import pose2d_compose, to_world
 from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.core.scanmatch import ScanMatcher
-from tb_explore.errors import StartPoseError, StrategyError
-from tb_explore.msgs import BumperState, Header, Odometry, Pose, Pose2D, Twist
-from tb_explore.strategy import StrategyContext, strategy_done, strategy_name, strategy_state
+from tb_explore.errors import StartPoseError, WorldError
+from tb_explore.msgs import (
+    BumperState,
+    Header,
+    LaserScan,
+    OccupancyGrid,
+    Odometry,
+    Pose,
+    Pose2D,
+    Twist,
+)
+from tb_explore.strategy import StrategyContext
+from tb_explore.trial import interrupts
 from tb_explore.trial.checks import world_warnings
 from tb_explore.trial.hooks import RunStart, TickInfo, notify
+from tb_explore.trial.isolation import IsolatedStrategyError
 from tb_explore.trial.metrics import Scorer, Scores, max_speed_near
-from tb_explore.trial.registry import build_strategy, resolve_strategy, strategy_label
+from tb_explore.trial.referee import Referee
+from tb_explore.trial.registry import check_constructor, resolve_strategy, strategy_label
 from tb_explore.world.model import World
 from tb_explore.world.truth import GroundTruth, ground_truth
 
@@ -87,6 +107,8 @@ class RunRecord:
     params: dict[str, Any] = field(default_factory=dict)  # the strategy's ctx.params
     error: str | None = None  # a strategy failure: "ExceptionType: message"
     error_traceback: str | None = None  # ... and the user's traceback
+    error_time: float | None = None  # [s] simulated time of the failure
+    tampering: list[str] = field(default_factory=list)  # what the referee found
     # frontiers the strategy found but could not reach: (x [m], y [m], length [m]) each
     unreachable: list[tuple[float, float, float]] | None = None
     world_warnings: list[str] = field(default_factory=list)  # loader, simulator, map size
@@ -124,7 +146,7 @@ def odom_in_world(
     )
 
 
-STOP_REASONS_EXPLORED = ("explored", "explored_unreachable_left")
+STOP_REASONS_EXPLORED = contract.EXPLORED_REASONS
 
 
 class ContestSession:
@@ -179,8 +201,15 @@ class ContestSession:
         self.record = RunRecord(
             world, self.truth, strategy_label, seed, start, time_limit, mapper=mapper
         )
+        self.referee = Referee(self.truth, self.scorer, mapper, start)
         built = tuple(getattr(getattr(sim, "built", None), "warnings", ()))
         self.record.world_warnings = world_warnings(world, cfg, start, built)
+        if cfg.world.strict and self.record.world_warnings:
+            count = len(self.record.world_warnings)
+            raise WorldError(
+                f"strict world: {self.record.world_warnings[0]} ({count} world warning(s) in "
+                "all; drop --strict-world or world.strict to run anyway)"
+            )
         for line in self.record.world_warnings:
             if line not in world.warnings and line not in built:  # the others are logged
                 log.warning("%s", line)
@@ -207,6 +236,9 @@ class ContestSession:
         self._pose = start
         self._true_pose = self._last_true
         self._grid_changed = False
+        # the strategy's own copies of the latest scan and map (made when they change)
+        self._scan_view: tuple[LaserScan | None, LaserScan | None] = (None, None)
+        self._grid_view: tuple[OccupancyGrid | None, OccupancyGrid | None] = (None, None)
 
     @property
     def at_limit(self) -> bool:
@@ -240,6 +272,8 @@ class ContestSession:
         clock.lap("sensing")
         stamp = frame.stamp
         raw = odom_in_world(frame.odom, self.start).pose2d
+        if frame.scan is not None or frame.bumper_events:
+            self.referee.before_map_update(stamp)
         if frame.scan is not None:
             self.matcher.update(frame.scan, pose2d_compose(raw, self.camera))
         offset = (float(self.matcher.offset[0]), float(self.matcher.offset[1]))
@@ -267,8 +301,10 @@ class ContestSession:
         self._grid_changed = frame.scan is not None or bool(frame.bumper_events)
         if self._grid_changed:
             self.grid_msg = mapper.to_msg(stamp)
+            self.referee.after_map_update()
         clock.lap("mapping")
         true_pose = sim.true_pose()
+        self.referee.check_pose(true_pose, stamp)
         v_true, w_true = sim.true_twist()
         record.max_v = max(record.max_v, abs(v_true))
         record.true_speeds.append(abs(v_true))
@@ -296,6 +332,28 @@ class ContestSession:
         return Observation(
             stamp, self.last_scan, frame.bumper_events, odom, self.grid_msg, self.camera
         )
+
+    def strategy_observation(self, obs: Observation) -> Observation:
+        """``obs`` as the strategy gets it: its own copies of the scan, the map and the
+        events (made only when they change), so what it does to them stays its own."""
+        scan_src, scan = self._scan_view
+        if obs.scan is not scan_src:
+            scan = None
+            if obs.scan is not None:
+                scan = dataclasses.replace(
+                    obs.scan,
+                    ranges=obs.scan.ranges.copy(),
+                    intensities=obs.scan.intensities.copy(),
+                )
+            self._scan_view = (obs.scan, scan)
+        grid_src, grid = self._grid_view
+        if obs.grid is not grid_src:
+            grid = None
+            if obs.grid is not None:
+                grid = dataclasses.replace(obs.grid, data=obs.grid.data.copy())
+            self._grid_view = (obs.grid, grid)
+        events = tuple(dataclasses.replace(e) for e in obs.bumper_events)
+        return Observation(obs.stamp, scan, events, obs.odom, grid, obs.camera_offset)
 
     def command(self, cmd: Twist, state: str, strategy: Any = None) -> Twist:
         """Cap ``cmd`` with the governor (a zero command on the last tick), record this
@@ -376,6 +434,23 @@ class ContestSession:
         self.record.stop_reason = reason
         self.sim.apply(Twist())
 
+    def fail(self, exc: BaseException, stamp: float) -> None:
+        """Record a failure of the strategy's code at ``stamp`` [s] (its message and
+        traceback) and end the run with ``strategy_error`` (an isolated strategy's stand-in
+        may say ``strategy_timeout``)."""
+        record = self.record
+        reason = contract.STRATEGY_ERROR
+        if isinstance(exc, IsolatedStrategyError):  # told by an isolated strategy's stand-in
+            record.error, record.error_traceback = exc.error, exc.user_traceback
+            reason = exc.stop_reason
+        else:
+            text = "" if isinstance(exc, SystemExit) and exc.code is None else str(exc)
+            record.error = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+            record.error_traceback = user_traceback(exc)
+        record.error_time = stamp
+        log.error("strategy failed at t=%.1f s: %s", stamp, record.error)
+        self.stop(reason)
+
     def coverage_now(self) -> float:
         """Coverage of the map as it is now (ground truth; for environments and tests)."""
         return self.scorer.coverage(self.mapper.free_mask())
@@ -386,6 +461,13 @@ class ContestSession:
         if self._finished:
             return record
         self._finished = True
+        self.referee.before_map_update(sim.time)
+        self.referee.check_truth()
+        if self.referee.tampered:
+            record.tampering = list(self.referee.findings)
+            record.stop_reason = contract.TAMPERING
+            for line in record.tampering:
+                log.error("tampering: %s", line)
         record.sim_time = sim.time
         record.wall_time = time.perf_counter() - self._wall0
         final_cov = self.scorer.coverage(mapper.free_mask())
@@ -412,12 +494,37 @@ class ContestSession:
         return record
 
 
+_RUN_FILES = (__file__, contract.__file__)  # frames of the run's own code, not the user's
+
+
 def user_traceback(exc: BaseException) -> str:
-    """The traceback of an exception raised in a strategy, from the strategy's own frames."""
-    tb = exc.__traceback__
-    while tb is not None and tb.tb_frame.f_code.co_filename == __file__:
-        tb = tb.tb_next  # drop the run loop's frames
-    return "".join(traceback.format_exception(type(exc), exc, tb))
+    """The traceback of an exception raised in a strategy, from the strategy's own frames
+    (the run loop's and the contract's frames left out)."""
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename not in _RUN_FILES]
+    head = ["Traceback (most recent call last):\n", *traceback.format_list(frames)]
+    return "".join((head if frames else []) + traceback.format_exception_only(type(exc), exc))
+
+
+class _StrategyFailedError(Exception):
+    """The strategy's code failed (its exception is the cause); the run ends with
+    ``strategy_error``."""
+
+
+def _user(fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)``, the strategy's code: anything it raises but Ctrl-C (an exception, a
+    ``sys.exit``) becomes :class:`_StrategyFailedError`."""
+    try:
+        return fn(*args)
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # SystemExit too: the run must not end with it
+        raise _StrategyFailedError() from exc
+
+
+def _tick(agent: Any, obs: Observation) -> tuple[Twist, str, bool]:
+    """One call of the strategy: its checked command, its state label and done flag."""
+    cmd = contract.check_twist(agent.step(obs))
+    return cmd, contract.read_state(agent), contract.read_done(agent)
 
 
 def run_contest(
@@ -442,12 +549,16 @@ def run_contest(
     ``params`` the strategy's own parameters (``ctx.params``, over the config's
     ``strategy_params``); ``label`` the name the record gives it (default: from
     ``strategy``); ``progress(t, coverage, state)`` is called about once per simulated second.
-    Ctrl-C ends the run early with stop_reason ``interrupted``; an exception in the strategy
-    ends it with ``strategy_error``; the record is complete either way. A strategy
-    that cannot be found or built, or whose ``step`` returns something other than a
-    ``Twist``, raises ``StrategyError``.
+
+    The record is complete however the run ends: Ctrl-C gives stop_reason ``interrupted``;
+    the strategy's code failing anywhere (its constructor, ``step``, a member the contract
+    reads, a ``sys.exit``, a command that is not a ``Twist`` of finite numbers) gives
+    ``strategy_error`` with its message and traceback; tampering the referee finds gives
+    ``tampering``. A strategy that cannot be found, or whose constructor does not take a
+    context, raises ``StrategyError`` before the run.
     """
     cls = resolve_strategy(strategy)
+    check_constructor(cls)
     session = ContestSession(
         sim,
         world,
@@ -469,53 +580,71 @@ def run_contest(
         seed=seed,
         camera_offset=session.camera,
     )
-    agent = build_strategy(cls, ctx)
     record = session.record
-    record.strategy_name = strategy_name(agent)
     record.params = merged
-    notify(session.observers, "on_start", session.run_start(agent))
+    record.strategy_name = cls.__name__
+    agent: Any = None
     try:
-        while True:
-            obs = session.sense()
-            if session.at_limit:
-                session.command(Twist(), strategy_state(agent), agent)
-                session.stop("time_limit")
-                break
-            try:
-                cmd = agent.step(obs)
-            except Exception as exc:  # the user's bug: end the run, keep what it has
-                record.error = f"{type(exc).__name__}: {exc}"
-                record.error_traceback = user_traceback(exc)
-                session.command(Twist(), "error", agent)
-                session.stop("strategy_error")
-                log.error("strategy failed at t=%.1f s: %s", obs.stamp, record.error)
-                break
-            session.clock.lap("strategy")
-            if not isinstance(cmd, Twist):
-                raise StrategyError(
-                    f"strategy '{record.strategy_name}': step() returned "
-                    f"{type(cmd).__name__}, expected a tb_explore.Twist (at t={obs.stamp:.1f} s)"
-                )
-            applied = session.command(cmd, strategy_state(agent), agent)
-            if strategy_done(agent):
-                reason = getattr(agent, "stop_reason", "explored")
-                record.explored_time = getattr(agent, "done_time", None) or obs.stamp
-                unreachable = getattr(agent, "unreachable", None)
-                if unreachable:
-                    record.unreachable = [tuple(map(float, u)) for u in unreachable]
-                session.stop(reason if reason in STOP_REASONS_EXPLORED else "explored")
-                break
-            session.advance(applied)
+        try:
+            agent = _user(cls, ctx)
+            record.strategy_name = _user(contract.read_name, agent)
+        finally:
+            notify(session.observers, "on_start", session.run_start(agent))
+        _drive(session, agent)
+    except _StrategyFailedError as failed:
+        if session.tick == 0 and not record.rows:  # in the constructor: one row at t=0
+            session.sense()
+            session.command(Twist(), "error", agent)
+        session.fail(failed.__cause__ or failed, sim.time)
     except KeyboardInterrupt:
-        record.stop_reason = "interrupted"
+        record.stop_reason = contract.INTERRUPTED
         log.info("run interrupted at t=%.1f s", sim.time)
+    except BaseException:  # the run's own failure: the bag must not claim a proper end
+        record.stop_reason = contract.ABORTED
+        raise
     finally:
+        interrupts.hold()  # the run is over: a Ctrl-C now must not cut its record short
         session.finish()
-        close = getattr(agent, "close", None)
-        if callable(close):
-            try:
-                close()
-            except Exception as exc:
-                log.warning("strategy close() failed: %s: %s", type(exc).__name__, exc)
+        if agent is not None:
+            problem = contract.close_strategy(agent)
+            if problem:
+                log.warning("strategy close() failed: %s", problem)
         notify(session.observers, "on_end", record)
     return record
+
+
+def _drive(session: ContestSession, agent: Any) -> None:
+    """The ticks: sense, the strategy's command, govern, record, advance, until an ending.
+    The strategy's failure is raised as :class:`_StrategyFailedError` after the tick's row
+    is recorded."""
+    record = session.record
+    while True:
+        obs = session.sense()
+        if session.referee.tampered:
+            session.command(Twist(), "tampering", agent)
+            session.stop(contract.TAMPERING)
+            return
+        if session.at_limit:
+            try:
+                state = _user(contract.read_state, agent)
+            except _StrategyFailedError:
+                session.command(Twist(), "error", agent)
+                raise
+            session.command(Twist(), state, agent)
+            session.stop(contract.TIME_LIMIT)
+            return
+        try:
+            cmd, state, done = _user(_tick, agent, session.strategy_observation(obs))
+            ending = _user(contract.read_ending, agent, obs.stamp) if done else None
+        except _StrategyFailedError:
+            session.command(Twist(), "error", agent)
+            raise
+        session.clock.lap("strategy")
+        applied = session.command(cmd, state, agent)
+        if ending is not None:
+            record.explored_time = ending.time
+            if ending.unreachable:
+                record.unreachable = list(ending.unreachable)
+            session.stop(ending.reason)
+            return
+        session.advance(applied)

@@ -3,7 +3,7 @@
 Outputs are written into a hidden staging folder inside the output folder and moved into
 place only when every file is complete, ``summary.json`` last: a ``summary.json`` in a run
 folder means every other output of that run is there too. A failing disk (full, read-only)
-is an :class:`OutputError` (one line, exit code 1) and leaves no ``summary.json`` behind.
+is an :class:`OutputError` (one line, exit code 4) and leaves no ``summary.json`` behind.
 """
 
 from __future__ import annotations
@@ -44,9 +44,10 @@ STAGING_PREFIX = ".outputs-"  # hidden staging folders inside an output folder
 
 
 class OutputError(TbExploreError):
-    """The outputs of a run could not be written (a full or read-only disk): exit code 1."""
+    """The outputs of a run could not be written (a full or read-only disk): exit code 4
+    in the main command (the run itself may have ended well; its outputs are lost)."""
 
-    exit_code = 1
+    exit_code = 4
 
 
 def _reason(exc: OSError) -> str:
@@ -153,9 +154,12 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         ended = record.stop_reason in ("explored", "explored_unreachable_left")  # map final
         cov = coverage_at(record.coverage, mark, explored=ended)
         out[f"coverage_{int(mark)}s"] = None if cov is None else round(cov, 4)
-    if record.stop_reason == "strategy_error":
+    if record.error is not None:
         out["strategy_error"] = record.error
         out["strategy_traceback"] = record.error_traceback
+        out["strategy_error_time_s"] = getattr(record, "error_time", None)
+    # what the referee found (see trial/referee.py); [] when the run was clean
+    out["tampering"] = list(getattr(record, "tampering", ()))
     if record.unreachable is not None:
         out["unreachable_frontiers"] = len(record.unreachable)
         out["unreachable_frontier_length_m"] = round(sum(u[2] for u in record.unreachable), 3)
@@ -164,6 +168,7 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
     # the run loop's list (loader, simulator and map-size warnings) when it has one
     warnings = getattr(record, "world_warnings", None)
     out["world_warnings"] = list(record.world.warnings if warnings is None else warnings)
+    out["robot_model"] = record.world.robot  # the world's model taken for the robot, or None
     return out
 
 

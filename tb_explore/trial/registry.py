@@ -15,6 +15,7 @@ and exit code 2 in the CLI.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import importlib.metadata
@@ -23,6 +24,7 @@ import inspect
 import logging
 import sys
 import traceback
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +34,7 @@ from tb_explore.strategy import StrategyContext
 log = logging.getLogger(__name__)
 
 ENTRY_POINT_GROUP = "tb_explore.strategies"
+USER_MODULE_PREFIX = "tb_explore_user_"  # sys.modules names of strategy files' modules
 # The built-in strategies, as ``module:Class`` like any other.
 BUILTIN = {
     "frontier": "tb_explore.control.strategies.frontier:FrontierExplorer",
@@ -56,13 +59,51 @@ def is_file_spec(text: str) -> bool:
     return bool(sep) and (path.endswith(".py") or "/" in path or "\\" in path)
 
 
+def _name_key(name: str) -> str:
+    """A name as compared with the registered ones (``Random_Walk`` is ``random-walk``)."""
+    return name.strip().casefold().replace("_", "-")
+
+
+def is_registered_name(name: str) -> bool:
+    """True when ``name`` is (or reads as) a built-in's or an installed plug-in's name."""
+    key = _name_key(name)
+    plugins = {ep.name for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    return any(_name_key(n) == key for n in (*BUILTIN, *plugins))
+
+
 def strategy_label(spec: str | type) -> str:
-    """A short name for a strategy spec: the built-in or plug-in name, else the class name."""
+    """A short name for a strategy spec: the built-in or plug-in name, else the class name.
+
+    User code never gets a registered name: a class whose name is one (``my.py:frontier``,
+    or a class ``frontier`` passed as an object) is labelled with its file or module
+    (``my.py:frontier``, ``my_pkg.mod:frontier``). A built-in named by its module path
+    (``tb_explore.control.strategies.frontier:FrontierExplorer``) is labelled by its name.
+    """
     if isinstance(spec, type):
-        return spec.__name__
-    if ":" in spec:
-        return spec.rpartition(":")[2] or spec
-    return spec
+        where = f"{spec.__module__}:{spec.__qualname__}"
+        builtin = next((n for n, v in BUILTIN.items() if v == where), None)
+        if builtin is not None:
+            return builtin
+        if not is_registered_name(spec.__name__):
+            return spec.__name__
+        file = getattr(sys.modules.get(spec.__module__), "__file__", None)
+        if spec.__module__.startswith(USER_MODULE_PREFIX) and file:
+            return f"{Path(file).name}:{spec.__qualname__}"
+        return where
+    text = spec.strip()
+    if ":" not in text:
+        return text
+    builtin = next((n for n, v in BUILTIN.items() if v == text), None)
+    if builtin is not None:
+        return builtin
+    where, _, class_name = text.rpartition(":")
+    if not class_name:
+        return text
+    if not is_registered_name(class_name):
+        return class_name
+    if is_file_spec(text):
+        where = Path(where).name
+    return f"{where}:{class_name}"
 
 
 def _user_location(exc: BaseException) -> str:
@@ -77,14 +118,60 @@ def _user_location(exc: BaseException) -> str:
 def _module_name_for(path: Path, source: str) -> str:
     digest = hashlib.sha1(f"{path}\0{source}".encode()).hexdigest()[:10]
     stem = "".join(ch if ch.isalnum() else "_" for ch in path.stem)
-    return f"tb_explore_user_{stem}_{digest}"
+    return f"{USER_MODULE_PREFIX}{stem}_{digest}"
+
+
+def _is_under(file: str | None, folder: Path) -> bool:
+    """True when ``file`` lies in ``folder`` or below it."""
+    if not file:
+        return False
+    try:
+        return Path(file).resolve().is_relative_to(folder)
+    except (OSError, ValueError):
+        return False
+
+
+@contextlib.contextmanager
+def _beside(folder: Path) -> Iterator[None]:
+    """Make the modules beside a strategy file importable while it loads, as if it were a
+    script run from its folder (``import my_helpers``), and leave no trace for the next.
+
+    The folder goes first on ``sys.path`` for the load only. Modules already imported under
+    a name the folder provides (another strategy's ``my_helpers``) are set aside meanwhile
+    and put back after; the modules the load imported from the folder are then dropped from
+    ``sys.modules`` (the strategy keeps its references), so two strategies' helpers of the
+    same name never meet.
+    """
+    own = {p.stem for p in folder.glob("*.py")} | {
+        p.parent.name for p in folder.glob("*/__init__.py")
+    }
+    saved = {n: m for n, m in list(sys.modules.items()) if n.partition(".")[0] in own}
+    for n in saved:
+        del sys.modules[n]
+    before = set(sys.modules)
+    entry = str(folder)
+    sys.path.insert(0, entry)
+    importlib.invalidate_caches()
+    try:
+        yield
+    finally:
+        with contextlib.suppress(ValueError):
+            sys.path.remove(entry)
+        for n in set(sys.modules) - before:
+            module = sys.modules.get(n)
+            if not n.startswith(USER_MODULE_PREFIX) and _is_under(
+                getattr(module, "__file__", None), folder
+            ):
+                del sys.modules[n]
+        sys.modules.update(saved)
 
 
 def load_class_from_source(source: str, filename: str, class_name: str) -> type:
     """The class ``class_name`` defined by Python ``source`` (as read from ``filename``).
 
     The module is registered in ``sys.modules`` under a name derived from the file and its
-    text, so the same file loads once per process and its classes pickle within it.
+    text, so the same file loads once per process and its classes pickle within it. While
+    it loads, the modules in the file's folder are importable (see ``_beside``).
     """
     path = Path(filename)
     name = _module_name_for(path, source)
@@ -95,15 +182,17 @@ def load_class_from_source(source: str, filename: str, class_name: str) -> type:
         module = importlib.util.module_from_spec(spec)
         module.__file__ = str(path)
         sys.modules[name] = module
+        folder = path.resolve().parent
         try:
             code = compile(source, str(path), "exec")
-            exec(code, module.__dict__)  # noqa: S102 - the user's own strategy file
+            with _beside(folder):
+                exec(code, module.__dict__)  # noqa: S102 - the user's own strategy file
         except SyntaxError as exc:
             del sys.modules[name]
             raise StrategyError(
                 f"strategy file '{filename}' has a syntax error at line {exc.lineno}: {exc.msg}"
             ) from None
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # sys.exit() at import is a failure too
             del sys.modules[name]
             raise StrategyError(
                 f"strategy file '{filename}' failed to load: {type(exc).__name__}: {exc}"
@@ -156,7 +245,7 @@ def _load_module_class(value: str, what: str) -> type:
         raise StrategyError(
             f"strategy module '{module_name}' failed to import: {exc}{_user_location(exc)}"
         ) from None
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         raise StrategyError(
             f"strategy module '{module_name}' failed to import: {type(exc).__name__}: {exc}"
             f"{_user_location(exc)}"
@@ -187,10 +276,11 @@ def resolve_strategy(spec: str | type, base_dir: Path | None = None) -> type:
     return _load_module_class(names[text], text)
 
 
-def build_strategy(cls: type, ctx: StrategyContext) -> Any:
-    """An instance of ``cls`` built with ``ctx``; a failure is a one-line StrategyError."""
+def check_constructor(cls: type) -> None:
+    """A one-line StrategyError unless ``cls`` can be called with one argument, the context
+    (the run calls it; what the constructor itself raises is the run's strategy_error)."""
     try:
-        inspect.signature(cls).bind(ctx)
+        inspect.signature(cls).bind(None)
     except TypeError as exc:
         raise StrategyError(
             f"strategy class '{cls.__name__}' cannot be constructed with a context: {exc} "
@@ -198,6 +288,11 @@ def build_strategy(cls: type, ctx: StrategyContext) -> Any:
         ) from None
     except ValueError:
         pass  # no signature to inspect (a builtin): let the call decide
+
+
+def build_strategy(cls: type, ctx: StrategyContext) -> Any:
+    """An instance of ``cls`` built with ``ctx``; a failure is a one-line StrategyError."""
+    check_constructor(cls)
     try:
         return cls(ctx)
     except Exception as exc:

@@ -14,6 +14,10 @@ Timers run on the observations' simulated stamps [s].
 The lower-level calls (``observe``, ``command``, ``emit``, ``follow_path``, ``spin``,
 ``face``, ``recover``, ``path_blocked``) let a strategy with its own goal logic (the frontier
 strategy) use the same costmap, planner, follower and recovery behaviours tick by tick.
+
+Every value handed to a public method is checked first: a point, an angle, a tolerance or a
+path that is not finite (or a path not of shape (N, 2)) is a ``ValueError`` naming the
+argument, raised in the caller's code, before anything reaches a compiled kernel.
 """
 
 from __future__ import annotations
@@ -38,6 +42,35 @@ if TYPE_CHECKING:
     from tb_explore.strategy import StrategyContext
 
 log = logging.getLogger(__name__)
+
+
+def _number(value: object, name: str, *, positive: bool = False) -> float:
+    """``value`` as a finite float (above 0 if ``positive``), else a ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {type(value).__name__} {value!r:.40}")
+    out = float(value)
+    if not math.isfinite(out) or (positive and out <= 0.0):
+        kind = "a finite number above 0" if positive else "a finite number"
+        raise ValueError(f"{name} must be {kind}, got {out}")
+    return out
+
+
+def _points(value: object, name: str) -> np.ndarray:
+    """``value`` as a float64 array of world points (N, 2) [m], all finite, else a
+    ValueError naming it."""
+    try:
+        pts = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of (x, y) points, shape (N, 2)") from None
+    if pts.size == 0:
+        return pts.reshape(0, 2)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (N, 2), got {pts.shape}")
+    if not np.isfinite(pts).all():
+        row = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
+        raise ValueError(f"{name} must be finite; row {row} is {pts[row].tolist()}")
+    return pts
+
 
 STATUSES = ("idle", "active", "arrived", "failed")
 FULL_TURN = 2.0 * math.pi - 0.05  # [rad] a spin this far counts as a full turn
@@ -158,16 +191,19 @@ class Navigator:
         ``path``: world points (N, 2) [m] already planned to it (used until the first
         replan); otherwise the next ``step`` plans. A goal in an obstacle's lethal zone is
         moved to the nearest non-lethal cell within ``goal_tolerance`` (failed if there is
-        none). Replaces any current task.
+        none). Replaces any current task. A value that is not finite is a ValueError.
         """
+        goal = (_number(x, "go_to x"), _number(y, "go_to y"))
+        heading = None if yaw is None else _number(yaw, "go_to yaw")
+        pts = None if path is None else _points(path, "go_to path")
         self._start_task("goto")
-        self._goal = (float(x), float(y))
+        self._goal = goal
         self._arrive_at = self._goal
-        self._yaw = None if yaw is None else float(yaw)
+        self._yaw = heading
         self.progress.reset()
         self._next_plan = None
-        if path is not None and len(path):
-            self.follower.set_path(np.asarray(path, np.float64), self._goal)
+        if pts is not None and len(pts):
+            self.follower.set_path(pts, self._goal)
             self._replan_due = False
         else:
             self._replan_due = True
@@ -183,9 +219,17 @@ class Navigator:
 
         ``target`` [m] (default: the last point) slows the approach; within ``tolerance``
         [m] of it the task is ``arrived`` (None: never, the caller decides). The caller
-        replans (see ``path_blocked``). Replaces any current task.
+        replans (see ``path_blocked``). Replaces any current task. A path that is not
+        (N, 2) finite points, or a target or tolerance that is not finite, is a ValueError.
         """
-        pts = np.asarray(path, np.float64).reshape(-1, 2)
+        pts = _points(path, "follow_path path")
+        if target is not None:
+            target = (
+                _number(target[0], "follow_path target x"),
+                _number(target[1], "follow_path target y"),
+            )
+        if tolerance is not None:
+            tolerance = _number(tolerance, "follow_path tolerance", positive=True)
         end = target if target is not None else (tuple(pts[-1]) if len(pts) else self._goal)
         self._start_task("path")
         self._goal = (float(end[0]), float(end[1]))
@@ -195,6 +239,8 @@ class Navigator:
     def spin(self, angle: float | None = FULL_TURN) -> None:
         """Turn in place at the yaw-rate cap by ``angle`` [rad] (counter-clockwise when
         positive); None turns counter-clockwise until another task replaces it."""
+        if angle is not None:
+            angle = _number(angle, "spin angle")
         self._start_task("spin")
         self._spin = Spin(
             None if angle is None else abs(float(angle)),
@@ -208,12 +254,15 @@ class Navigator:
     ) -> None:
         """Turn in place towards world point x, y [m] until the heading error is within
         ``tolerance`` [rad] (default ``face_tolerance_deg``) or ``timeout`` [s] passed
-        (default: half a turn's time plus 3 s)."""
+        (default: half a turn's time plus 3 s). A value that is not finite is a ValueError."""
+        point = (_number(x, "face x"), _number(y, "face y"))
+        tol = None if tolerance is None else _number(tolerance, "face tolerance", positive=True)
+        limit = None if timeout is None else _number(timeout, "face timeout", positive=True)
         self._start_task("face")
         self._face = Face(
-            (float(x), float(y)),
-            self.yaw_tolerance if tolerance is None else float(tolerance),
-            math.pi / self.limits.max_angular + 3.0 if timeout is None else float(timeout),
+            point,
+            self.yaw_tolerance if tol is None else tol,
+            math.pi / self.limits.max_angular + 3.0 if limit is None else limit,
             self._now,
         )
 
@@ -324,9 +373,10 @@ class Navigator:
     def emit(self, v: float, w: float) -> Twist:
         """Clip a command to the speed caps, remember it (the stuck detector compares the
         odometry with what was commanded) and return it as a Twist. ``step`` does this; a
-        strategy that mixes its own commands with ``command``'s calls it once per tick."""
-        v = float(np.clip(v, -self.limits.max_linear, self.limits.max_linear))
-        w = float(np.clip(w, -self.limits.max_angular, self.limits.max_angular))
+        strategy that mixes its own commands with ``command``'s calls it once per tick.
+        A value that is not finite is a ValueError."""
+        v = float(np.clip(_number(v, "emit v"), -self.limits.max_linear, self.limits.max_linear))
+        w = float(np.clip(_number(w, "emit w"), -self.limits.max_angular, self.limits.max_angular))
         self._last_cmd = (v, w)
         return Twist.from_vw(v, w)
 
