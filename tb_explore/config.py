@@ -179,6 +179,30 @@ class MapperConfig:
     grazing_weight: float = bounded(0.25, FRACTION)
 
 
+# [m] the depth layer's floor margin: above 0, at most 0.1 m (a taller margin hides the
+# low obstacles the layer is for)
+FLOOR_MARGIN = Bounds("must be above 0 and at most 0.1 m", low=0.0, high=0.1, high_closed=True)
+# [Hz] the depth layer's render rate: above 0, at most the Kinect's 20 Hz
+DEPTH_RATE = Bounds("must be above 0 and at most 20 Hz", low=0.0, high=20.0, high_closed=True)
+
+
+@dataclass(frozen=True)
+class DepthLayerConfig:
+    """The depth obstacle layer: the depth image's rows below the scan band, rendered at a
+    lower resolution and rate, projected to 3-D and marked in the robot's map where they
+    lie between the floor margin and the robot's height (off by default; random-walk never
+    uses it)."""
+
+    enabled: bool = False  # render the lower rows and mark what they see in the map
+    rate_hz: float = bounded(5.0, DEPTH_RATE)  # [Hz] renders per simulated second
+    width: int = 80  # [px] image width; must divide camera.width (80: every 8th pixel)
+    rows: int = 28  # [rows] of that decimated image rendered, counted up from its bottom
+    floor_margin: float = bounded(0.04, FLOOR_MARGIN)  # [m] points at or below: the floor
+    max_height: float = 0.41  # [m] points above (the robot passes under them) are dropped
+    max_range: float = 3.0  # [m] points farther from the camera (along the floor) are dropped
+    l_mark: float = 2.0  # log-odds a depth-marked cell is raised to (at least)
+
+
 @dataclass(frozen=True)
 class ScanMatchConfig:
     """Translation-only scan matching against the run's own returns (core/scanmatch.py)."""
@@ -321,6 +345,7 @@ class Config:
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     mapper: MapperConfig = field(default_factory=MapperConfig)
     scan_match: ScanMatchConfig = field(default_factory=ScanMatchConfig)
+    depth_layer: DepthLayerConfig = field(default_factory=DepthLayerConfig)
     random_walk: RandomWalkConfig = field(default_factory=RandomWalkConfig)
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     run: RunConfig = field(default_factory=RunConfig)
@@ -462,6 +487,25 @@ def _check_consistency(cfg: Config) -> None:
         )
     if cfg.sim.physics_hz % cfg.sim.control_hz != 0:
         raise ConfigError("config key 'sim.control_hz': must divide sim.physics_hz")
+    _check_depth_layer(cfg)
+
+
+def _check_depth_layer(cfg: Config) -> None:
+    """The depth layer's image must be a whole decimation of the camera's, below the top."""
+    layer, cam = cfg.depth_layer, cfg.camera
+    if cam.width % layer.width or cam.height % (cam.width // layer.width):
+        raise ConfigError(
+            f"config key 'depth_layer.width': {layer.width} must divide camera.width "
+            f"{cam.width} (and the factor camera.height {cam.height})"
+        )
+    height = cam.height // (cam.width // layer.width)
+    if layer.rows > height:
+        raise ConfigError(
+            f"config key 'depth_layer.rows': {layer.rows} is more than the {height} rows of a "
+            f"{layer.width} px wide image"
+        )
+    if layer.floor_margin >= layer.max_height:
+        raise ConfigError("config key 'depth_layer.floor_margin': must be below max_height")
 
 
 def config_from_dict(data: dict[str, Any] | None) -> Config:

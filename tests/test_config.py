@@ -9,7 +9,9 @@ import pytest
 from tb_explore import config
 from tb_explore.config import (
     ACUTE_ANGLE,
+    DEPTH_RATE,
     FINITE,
+    FLOOR_MARGIN,
     FRACTION,
     NEGATIVE,
     NON_NEGATIVE,
@@ -135,6 +137,8 @@ EXPECTED_BOUNDS = {
     "random_walk.deflection_weight": FINITE,
     "frontier.commit_ratio": FRACTION,
     "frontier.interior_share": SHARE,
+    "depth_layer.rate_hz": DEPTH_RATE,
+    "depth_layer.floor_margin": FLOOR_MARGIN,
 }
 
 

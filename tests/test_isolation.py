@@ -188,6 +188,26 @@ class BadState(Wander):
             raise ValueError("no state today")
         return "wandering"
 """,
+    "own_kernel": """
+import time
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=False)
+def spread(x):
+    return np.sort(x).sum() + np.unique(x).sum() + np.median(x)  # seconds to compile
+
+
+class OwnKernel(Wander):
+    def step(self, obs):
+        if 1.0 <= obs.stamp < 1.05:
+            t0 = time.perf_counter()
+            spread(np.arange(3.0))  # compiled at its first call: here, inside a step
+            self.log.warning("compiled in %.3f s", time.perf_counter() - t0)
+        return super().step(obs)
+""",
     "spawner": """
 import ctypes
 import os
@@ -322,6 +342,19 @@ def test_a_hang_ends_the_run_as_strategy_timeout(tmp_path, key):
     assert summary["stop_reason"] == contract.STRATEGY_TIMEOUT
     what = "start" if key == "hang_in_init" else "step() at t=1.0 s"
     assert f"StrategyTimeout: {what} took longer than 1 s" in summary["strategy_error"]
+
+
+def test_a_step_in_which_numba_compiles_gets_the_start_budget(tmp_path, caplog):
+    """A step that compiles a numba kernel (the first run after an install, or the
+    strategy's own kernel) is not a hang: its process says so and the step gets the start
+    budget on top of a step budget far shorter than the compilation."""
+    budgets = {"run": {"strategy_step_timeout": 0.5, "strategy_start_timeout": 60.0}}
+    with caplog.at_level(logging.WARNING, logger="tb_explore.user"):
+        res = _run(tmp_path, "own_kernel", config=budgets, time_limit=3.0)
+    assert res.summary["stop_reason"] == "time_limit", res.summary.get("strategy_error")
+    said = [r.getMessage() for r in caplog.records]
+    took = [float(m.split()[2]) for m in said if m.startswith("compiled in")]
+    assert len(took) == 1 and took[0] > 0.5  # longer than the step budget alone
 
 
 def _gone(pid: int) -> bool:

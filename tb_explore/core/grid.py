@@ -21,6 +21,13 @@ Each cell receives at most one update per scan (free or occupied).
 Bumper hits (``mark_bump``) add ``l_bump``; with ``bump_sticky`` such cells are never
 cleared again by beams, because the obstacles only the bumpers find (the low brick wall)
 lie under the scan plane and every later scan would otherwise erase them.
+
+Depth marks (``update_depth``, the depth obstacle layer): points of the depth image's lower
+rows between the floor margin and the robot's height raise their cell to ``l_mark`` and
+flag it in ``depth``; scans never clear such cells (they pass over what is under them).
+A depth mark is cleared, and its cell set back to unknown for the scans to decide, when a
+later depth image's ray passes through the cell's centre below the lowest point that
+marked it and ends beyond.
 """
 
 from __future__ import annotations
@@ -31,11 +38,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.config import MapperConfig
+from tb_explore.config import DepthLayerConfig, MapperConfig
 from tb_explore.core import announce_kernel_compile
 from tb_explore.core._endpoint_kernel import cell_max_weights, center_push, push_and_weight
+from tb_explore.core.depth_points import project_depth, seen_through
 from tb_explore.core.geometry import to_world_array
-from tb_explore.msgs import Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
+from tb_explore.msgs import DepthImage, Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
 
 log = logging.getLogger(__name__)
 
@@ -153,6 +161,11 @@ class OccupancyMapper:
         self.log_odds = np.zeros(self.shape, np.float32)
         self.observed = np.zeros(self.shape, bool)  # touched by any beam or bump
         self.bumped = np.zeros(self.shape, bool)  # marked by a bumper hit
+        self.depth = np.zeros(self.shape, bool)  # marked by the depth obstacle layer
+        # [m] height of the lowest depth point that marked each cell (inf: no depth mark)
+        self.depth_height = np.full(self.shape, np.inf, np.float32)
+        self._depth_cells = np.zeros(0, np.intp)  # flat indices where ``depth``
+        self.scan_hit = np.zeros(self.shape, bool)  # a scan's endpoint landed here
         self._l_occ_thr = _logit(cfg.occupied_threshold)
         self._l_free_thr = _logit(cfg.free_threshold)
         # Scratch: sampled-cell marks (all False between scans), half-cell steps [cells].
@@ -292,6 +305,8 @@ class OccupancyMapper:
             touched[hits] = False
             if cfg.bump_sticky and self._bumped_cells.size:
                 touched[self._bumped_cells] = False
+            if self._depth_cells.size:  # the scan passes over what the depth layer saw
+                touched[self._depth_cells] = False
             first, last = span
             free_idx = np.flatnonzero(touched[first:last])
             touched[first:last] = False
@@ -305,6 +320,7 @@ class OccupancyMapper:
         np.maximum(value[:nf], cfg.l_min, out=value[:nf])
         np.minimum(value[nf:], cfg.l_max, out=value[nf:])
         lo[cells] = value  # (a repeated endpoint gets the same value each time)
+        self.scan_hit.ravel()[hits] = True
         self.observed.ravel()[cells] = True
         self._data.ravel()[cells] = _grid_values(value)
 
@@ -479,6 +495,88 @@ class OccupancyMapper:
         self._bumped_cells = np.flatnonzero(self.bumped)
         self._refresh(idx)
 
+    def update_depth(
+        self,
+        image: DepthImage,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        layer: DepthLayerConfig,
+    ) -> tuple[int, int]:
+        """Integrate one depth image seen from the camera's world ``position`` [m] and
+        ``rotation`` (columns forward, left, up): clear the depth marks its rays pass
+        through, then mark its obstacle points. Returns (cells marked, marks cleared).
+
+        A mark is tested at its cell's centre at the floor margin and at the height of the
+        lowest point that marked it: it is cleared when every test point in view was seen
+        through and at least one was in view. An obstacle point is marked ``hit_push``
+        beyond where it lies along its ray (on the floor plane), so a face on a cell
+        border marks the cell behind it.
+        """
+        cleared = self._clear_depth(image, position, rotation, layer)
+        pts = project_depth(
+            image, position, rotation, layer.floor_margin, layer.max_height, layer.max_range
+        )
+        hit = pts.points[pts.obstacle]
+        if hit.shape[0] == 0:
+            return 0, cleared
+        d = hit[:, :2] - pts.origin[:2]
+        d *= (self.cfg.hit_push / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9))[:, None]
+        r, c = self.world_to_cell(hit[:, 0] + d[:, 0], hit[:, 1] + d[:, 1])
+        ok = self.in_bounds(r, c)
+        flat = r[ok] * self.width + c[ok]
+        if flat.size == 0:
+            return 0, cleared
+        idx = np.unique(flat)
+        z = hit[ok, 2].astype(np.float32)
+        lowest = np.full(idx.size, np.inf, np.float32)
+        np.minimum.at(lowest, np.searchsorted(idx, flat), z)
+        lo = self.log_odds.ravel()
+        lo[idx] = np.maximum(lo[idx], np.float32(min(layer.l_mark, self.cfg.l_max)))
+        heights = self.depth_height.ravel()
+        heights[idx] = np.minimum(heights[idx], lowest)
+        self.observed.ravel()[idx] = True
+        self.depth.ravel()[idx] = True
+        self._depth_cells = np.flatnonzero(self.depth)
+        self._refresh(idx)
+        return int(idx.size), cleared
+
+    def _clear_depth(
+        self,
+        image: DepthImage,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        layer: DepthLayerConfig,
+    ) -> int:
+        """Clear the depth marks ``image`` sees through (see ``update_depth``); how many."""
+        cells = self._depth_cells
+        if cells.size == 0:
+            return 0
+        x, y = self.cell_to_world(cells // self.width, cells % self.width)
+        origin = np.asarray(position, dtype=np.float64)
+        near = np.hypot(x - origin[0], y - origin[1]) <= layer.max_range
+        if not near.any():
+            return 0
+        cells, x, y = cells[near], x[near], y[near]
+        top = self.depth_height.ravel()[cells].astype(np.float64)
+        low = np.full(cells.size, float(layer.floor_margin))
+        test = np.concatenate(
+            [np.column_stack([x, y, low]), np.column_stack([x, y, np.maximum(top, low)])]
+        )
+        visible, through = seen_through(image, position, rotation, test)
+        n = cells.size
+        seen = visible[:n] | visible[n:]
+        blocked = (visible[:n] & ~through[:n]) | (visible[n:] & ~through[n:])
+        gone = cells[seen & ~blocked]
+        if gone.size == 0:
+            return 0
+        lo = self.log_odds.ravel()
+        lo[gone] = np.minimum(lo[gone], np.float32(0.0))
+        self.depth.ravel()[gone] = False
+        self.depth_height.ravel()[gone] = np.inf
+        self._depth_cells = np.flatnonzero(self.depth)
+        self._refresh(gone)
+        return int(gone.size)
+
     def _refresh(self, idx: np.ndarray) -> None:
         """Recompute the OccupancyGrid values of the (observed) flat cells ``idx``."""
         if idx.size:
@@ -492,6 +590,17 @@ class OccupancyMapper:
     def occupied_mask(self) -> np.ndarray:
         """True where p > occupied_threshold."""
         return self.log_odds > self._l_occ_thr
+
+    def marked_by(self, idx: np.ndarray) -> str | None:
+        """What marks the flat cells ``idx`` occupied: ``"depth"`` when one of the occupied
+        ones is depth-marked, else ``"bumper"`` when one is bumped, else ``"scan"``; None
+        when none is occupied."""
+        occupied = idx[self.log_odds.ravel()[idx] > self._l_occ_thr]
+        if occupied.size == 0:
+            return None
+        if self.depth.ravel()[occupied].any():
+            return "depth"
+        return "bumper" if self.bumped.ravel()[occupied].any() else "scan"
 
     def free_mask(self) -> np.ndarray:
         """True where p < free_threshold."""

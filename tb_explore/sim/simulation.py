@@ -47,6 +47,7 @@ from tb_explore.sim.bodies import BuiltWorld, build_world
 from tb_explore.sim.bumpers import BumperSensor
 from tb_explore.sim.camera import DepthCamera, mount_rotation
 from tb_explore.sim.culling import BandCuller, CullStats, Shortcuts
+from tb_explore.sim.depth_source import DepthSource
 from tb_explore.sim.drive import WheelDrive
 from tb_explore.sim.pybullet_gateway import captured, pybullet
 from tb_explore.sim.robot_model import (
@@ -115,6 +116,7 @@ class Simulation:
         self._t_scan = 0.0  # [s] depth buffer -> depth image -> LaserScan
         self._t_sensors = 0.0  # [s] bumpers and odometry
         self._culler: BandCuller | None = None
+        self._depth_source: DepthSource | None = None  # built when first asked for
         self.world = world
         self.robot: RobotGeometry = read_robot_geometry(urdf_path)
         self.verbose = verbose
@@ -495,6 +497,20 @@ class Simulation:
                     self._culler.show_all()
                 return self._camera.render(pos, rot, self.time, full=True)
             return self._camera.to_depth(self._band_buffer(pos, rot), self.time)
+
+    def depth_source(self) -> DepthSource:
+        """The source of the depth image's lower rows (``depth_layer`` config), built on
+        first use: nothing is rendered until something asks it for an image."""
+        if self._depth_source is None:
+            self._depth_source = DepthSource(
+                self._client,
+                self.config.camera,
+                self.config.depth_layer,
+                self._camera_pose,
+                self._culler,
+                self.verbose,
+            )
+        return self._depth_source
 
     def _band_buffer(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
         """The band's raw depth buffer, drawing only what can reach it."""

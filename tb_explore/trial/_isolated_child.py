@@ -18,6 +18,7 @@ import pickle
 import signal
 import socket
 import sys
+import threading
 import time
 import traceback
 from typing import Any
@@ -36,6 +37,7 @@ from tb_explore.contract import (
 from tb_explore.strategy import StrategyContext
 from tb_explore.trial.isolation import MAX_LOG_RECORDS, MAX_LOG_TEXT, ChildTarget
 from tb_explore.trial.strategy_wire import (
+    COMPILING,
     ChannelClosedError,
     FrameReader,
     ObservationDecoder,
@@ -120,12 +122,45 @@ def _load(target: ChildTarget) -> type:
     return cls
 
 
+class CompileNotices:
+    """Tells the run each time numba starts compiling here (a kernel's first call after an
+    install, or the strategy's own kernels): the run then extends the step's budget."""
+
+    def __init__(self, send: Any) -> None:
+        self.send = send  # sends one frame head
+        self.installed = False
+        self.depth = 0  # compilations under way (numba compiles callees inside callers)
+
+    def install(self) -> None:
+        """Listen to numba's compile events, once numba has been imported."""
+        if self.installed or "numba" not in sys.modules:
+            return
+        self.installed = True
+        with contextlib.suppress(Exception):  # numba's event API is numba's: never fail on it
+            from numba.core import event
+
+            notices = self
+
+            class Listener(event.Listener):
+                def on_start(self, ev: Any) -> None:
+                    if notices.depth == 0:
+                        notices.send(COMPILING)
+                    notices.depth += 1
+
+                def on_end(self, ev: Any) -> None:
+                    notices.depth = max(0, notices.depth - 1)
+
+            event.register("numba:compile", Listener())
+
+
 class Served:
     """The strategy being served and what it reported last."""
 
     def __init__(self, sock: socket.socket, logs: LogForwarder) -> None:
         self.sock = sock
         self.logs = logs
+        self.send_lock = threading.Lock()  # numba may compile in the strategy's threads
+        self.notices = CompileNotices(self.send_head)
         self.agent: Any = None
         self.cls: Any = None  # the strategy's class, once loaded
         self.load_error: BaseException | None = None
@@ -134,12 +169,17 @@ class Served:
         self.goal: tuple[float, float] | None = None
         self.failed = False
 
+    def send_head(self, head: bytes, body: bytes = b"") -> None:
+        """Send one frame (from any thread)."""
+        with self.send_lock:
+            send_frame(self.sock, head, body)
+
     def reply(self, fields: dict[str, Any], body: bytes = b"") -> None:
         """Send ``fields`` and ``body`` with the log records since the last reply."""
         logs = self.logs.take()
         if logs:
             fields["logs"] = logs
-        send_frame(self.sock, encode_reply(fields), body)
+        self.send_head(encode_reply(fields), body)
 
     def fail(self, exc: BaseException) -> None:
         """Answer with the failure ``exc``; only ``close`` is served after it."""
@@ -155,6 +195,7 @@ class Served:
         except BaseException as exc:  # the user's module failed, however it did
             self.load_error = exc
             return
+        self.notices.install()
         if "tb_explore.core.planning" in sys.modules:  # it plans: load numba's kernels now,
             # while the run builds its simulator, not in the strategy's __init__ (the same
             # kernels, so nothing else changes)
@@ -177,11 +218,13 @@ class Served:
             camera_offset=init["camera_offset"],
         )
         self.agent = self.cls(ctx)
+        self.notices.install()
         self.reply({"name": read_name(self.agent)})
 
     def step(self, parts: tuple[Any, ...], watched: bool) -> None:
         """One step: the command and the report (with the plan and goal when ``watched``)."""
         t0 = time.perf_counter()
+        self.notices.install()
         obs = self.decoder.decode(parts)
         cmd = check_twist(self.agent.step(obs))
         fields: dict[str, Any] = {

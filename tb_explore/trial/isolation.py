@@ -15,12 +15,13 @@ any strategy. What comes back is never unpickled: the strategy's process answers
 numbers or JSON (and raw float64 bytes for a plan), checked here field by field.
 
 Budgets are wall-clock: ``run.strategy_start_timeout`` for the start (process, imports,
-``__init__``), ``run.strategy_step_timeout`` per step. A step over budget ends the run as
-``strategy_timeout``; an exception, ``sys.exit``, a bad value or the process dying (a
-segfault: the signal is named) ends it as ``strategy_error`` with the strategy's traceback
-(formatted in its process). The process is killed and reaped when the run ends, with every
-process it started (its process group), also after Ctrl-C; on Linux it also dies with the
-run's process.
+``__init__``), ``run.strategy_step_timeout`` per step; while numba compiles a kernel in a
+step (the strategy's process says so), the step gets the start budget on top. A step over
+budget ends the run as ``strategy_timeout``; an exception, ``sys.exit``, a bad value or the
+process dying (a segfault: the signal is named) ends it as ``strategy_error`` with the
+strategy's traceback (formatted in its process). The process is killed and reaped when the
+run ends, with every process it started (its process group), also after Ctrl-C; on Linux it
+also dies with the run's process.
 
 The frames and the observation's encoding are :mod:`tb_explore.trial.strategy_wire`'s; the
 strategy's process is :mod:`tb_explore.trial._isolated_child`.
@@ -54,6 +55,7 @@ from tb_explore.errors import StrategyError
 from tb_explore.msgs import Twist, Vector3
 from tb_explore.strategy import StrategyContext
 from tb_explore.trial.strategy_wire import (
+    COMPILING,
     ChannelClosedError,
     ChannelTimeoutError,
     FrameReader,
@@ -366,15 +368,6 @@ class StrategyProcess:
 
 
 # --------------------------------------------------------------------------- the stand-in
-def _kernels_cold() -> bool:
-    """Whether numba's cache lacks some of the core's kernels (the strategy's process would
-    compile them inside a step: 10-20 s on the first run after an install)."""
-    from tb_explore.core import cached_kernel_counts, core_kernel_modules
-
-    counts = cached_kernel_counts(core_kernel_modules())
-    return counts is not None and counts[0] < counts[1]
-
-
 def _number(value: Any, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{what} is not a number")
@@ -431,9 +424,6 @@ class IsolatedStrategy:
         run = ctx.config.run
         self.step_budget = float(run.strategy_step_timeout)  # [s] wall clock
         self.start_budget = float(run.strategy_start_timeout)  # [s] wall clock
-        if _kernels_cold() and self.step_budget < self.start_budget:
-            log.info("numba's cache is cold: isolated steps get the start budget this run")
-            self.step_budget = self.start_budget
         self.name = self.target.class_name.rpartition(".")[2]
         self.state = "running"
         self.done = False
@@ -538,8 +528,14 @@ class IsolatedStrategy:
     def _receive(self, budget: float, what: str) -> dict[str, Any]:
         """The reply to the request in flight, applied to this stand-in's members; every way
         the strategy's process can fail is an IsolatedStrategyError."""
+        deadline = time.monotonic() + budget
+        cap = deadline + self.start_budget  # numba compiling adds at most this much
         try:
-            head, body = self._process.reader.read(time.monotonic() + budget)
+            while True:
+                head, body = self._process.reader.read(deadline)
+                if head != COMPILING:
+                    break
+                deadline = min(cap, max(deadline, time.monotonic() + self.start_budget))
         except ChannelTimeoutError:
             self._in_flight = False
             key = "start" if what == "start" else "step"

@@ -29,6 +29,7 @@ from tb_explore import contract
 from tb_explore.config import Config
 from tb_explore.control.base import Observation
 from tb_explore.control.governor import SpeedGovernor
+from tb_explore.core.depth_points import camera_pose
 from tb_explore.core.geometry import pose2d_compose, to_world
 from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.core.scanmatch import ScanMatcher
@@ -50,7 +51,12 @@ from tb_explore.trial.hooks import RunStart, TickInfo, notify
 from tb_explore.trial.isolation import IsolatedStrategyError
 from tb_explore.trial.metrics import Scorer, Scores, max_speed_near
 from tb_explore.trial.referee import Referee
-from tb_explore.trial.registry import check_constructor, resolve_strategy, strategy_label
+from tb_explore.trial.registry import (
+    BUILTIN,
+    check_constructor,
+    resolve_strategy,
+    strategy_label,
+)
 from tb_explore.world.model import World
 from tb_explore.world.truth import GroundTruth, ground_truth
 
@@ -103,6 +109,9 @@ class RunRecord:
     max_v_near: float = 0.0
     true_speeds: list[float] = field(default_factory=list)  # [m/s] per trajectory row
     bumper_events: int = 0  # PRESSED events
+    # (name, t [s], by) of each low obstacle when the map first marked it, by "depth",
+    # "bumper" or "scan" (see Scorer.low_cells)
+    low_obstacles_seen: list[tuple[str, float, str]] = field(default_factory=list)
     strategy_name: str = ""  # the strategy's own name (its ``name``, else its class name)
     params: dict[str, Any] = field(default_factory=dict)  # the strategy's ctx.params
     error: str | None = None  # a strategy failure: "ExceptionType: message"
@@ -172,6 +181,7 @@ class ContestSession:
         progress: Callable[[float, float, str], None] | None = None,
         realtime: bool = False,
         observers: Sequence[Any] = (),
+        depth_layer: bool = True,
     ) -> None:
         self.sim = sim
         self.cfg = cfg
@@ -214,6 +224,15 @@ class ContestSession:
             if line not in world.warnings and line not in built:  # the others are logged
                 log.warning("%s", line)
         self.camera = sim.camera_offset()
+        # the depth obstacle layer (config depth_layer, unless the strategy is scan-only)
+        self._depth = sim.depth_source() if cfg.depth_layer.enabled and depth_layer else None
+        self._depth_n = 0  # depth images integrated so far
+        robot = getattr(sim, "robot", None)
+        self._camera_mount = (  # [m] height above the floor, [rad] tilt down
+            float(getattr(robot, "camera_z", 0.0)),
+            float(getattr(robot, "camera_pitch", 0.0)),
+        )
+        self._low_unseen = list(self.scorer.low_cells)  # low obstacles not marked yet
         self.dt = 1.0 / cfg.sim.control_hz
         self.n_ticks = int(round(time_limit * cfg.sim.control_hz))
         self._cov_every = max(1, int(round(cfg.run.coverage_period * cfg.sim.control_hz)))
@@ -272,7 +291,10 @@ class ContestSession:
         clock.lap("sensing")
         stamp = frame.stamp
         raw = odom_in_world(frame.odom, self.start).pose2d
-        if frame.scan is not None or frame.bumper_events:
+        depth_due = self._depth is not None and (
+            stamp >= self._depth_n / self.cfg.depth_layer.rate_hz - 1e-9
+        )
+        if frame.scan is not None or frame.bumper_events or depth_due:
             self.referee.before_map_update(stamp)
         if frame.scan is not None:
             self.matcher.update(frame.scan, pose2d_compose(raw, self.camera))
@@ -282,6 +304,8 @@ class ContestSession:
         if frame.scan is not None:
             self.last_scan = frame.scan
             mapper.update(frame.scan, pose2d_compose(pose, self.camera))
+        if depth_due:
+            self._update_depth(stamp, pose)
         for event in frame.bumper_events:
             if event.state == BumperState.RELEASED:
                 self._held.discard(int(event.bumper))
@@ -298,10 +322,12 @@ class ContestSession:
                 base_xy = bump_point(event.contact, event.bumper, cfg.limits.robot_radius)
                 bx, by = to_world(pose, *base_xy)
                 record.bumps.append((stamp, bx, by, int(event.bumper)))
-        self._grid_changed = frame.scan is not None or bool(frame.bumper_events)
+        self._grid_changed = frame.scan is not None or bool(frame.bumper_events) or depth_due
         if self._grid_changed:
             self.grid_msg = mapper.to_msg(stamp)
             self.referee.after_map_update()
+            if self._low_unseen:
+                self._note_low_obstacles(stamp)
         clock.lap("mapping")
         true_pose = sim.true_pose()
         self.referee.check_pose(true_pose, stamp)
@@ -332,6 +358,27 @@ class ContestSession:
         return Observation(
             stamp, self.last_scan, frame.bumper_events, odom, self.grid_msg, self.camera
         )
+
+    def _update_depth(self, stamp: float, pose: Pose2D) -> None:
+        """Render the depth image's lower rows and integrate them from the camera's pose
+        in the map (the corrected base pose, the camera's mount)."""
+        assert self._depth is not None
+        self._depth_n += 1
+        image = self._depth.render(stamp)
+        height, pitch = self._camera_mount
+        position, rotation = camera_pose(pose2d_compose(pose, self.camera), height, pitch)
+        self.mapper.update_depth(image, position, rotation, self.cfg.depth_layer)
+
+    def _note_low_obstacles(self, stamp: float) -> None:
+        """Record the low obstacles the map marks for the first time, and by what."""
+        unseen = []
+        for name, cells in self._low_unseen:
+            by = self.mapper.marked_by(cells)
+            if by is None:
+                unseen.append((name, cells))
+            else:
+                self.record.low_obstacles_seen.append((name, float(stamp), by))
+        self._low_unseen = unseen
 
     def strategy_observation(self, obs: Observation) -> Observation:
         """``obs`` as the strategy gets it: its own copies of the scan, the map and the
@@ -571,6 +618,8 @@ def run_contest(
         progress=progress,
         realtime=realtime,
         observers=observers,
+        # random-walk is the original team's controller: scan and bumpers only
+        depth_layer=f"{cls.__module__}:{cls.__qualname__}" != BUILTIN["random-walk"],
     )
     merged = {**cfg.strategy_params, **(params or {})}
     ctx = StrategyContext(

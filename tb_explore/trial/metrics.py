@@ -6,7 +6,9 @@
   obstacles that do not border the start's free region (outside the arena) are not scored;
 - false-free: mapped-free cells inside the footprint of an obstacle tall enough for the scan,
   as a share of all mapped-free cells;
-- low obstacles found: obstacles under the scan plane, found the same way (only bumpers can).
+- low obstacles found: obstacles under the scan plane, found the same way (by the bumpers,
+  or the depth layer when it is on); ``low_cells`` lets the run note when and by what each
+  was first marked.
 
 Thin walls (``ObstacleTruth.partners``): a cell that only a thin shape's centre line marks is
 not false-free when its partner across the shape is mapped occupied (the map has the wall
@@ -84,6 +86,12 @@ class Scorer:
             self._near.append((obstacle, credited))
         self.skipped_obstacles = tuple(
             o.name for o in truth.obstacles if all(o is not n[0] for n in self._near)
+        )
+        # (name, flat map indices of the cells credited to it) of each scored low obstacle
+        self.low_cells: tuple[tuple[str, np.ndarray], ...] = tuple(
+            (o.name, np.unique(self._lookup[near][self._lookup[near] >= 0]))
+            for o, near in self._near
+            if not o.tall
         )
         tall_count = np.zeros(truth.occupied.shape, np.int32)
         for o in truth.obstacles:

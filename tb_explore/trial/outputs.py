@@ -138,6 +138,11 @@ def summary_dict(record: RunRecord) -> dict[str, Any]:
         "key_obstacles_total": s.key_obstacles_total,
         "low_obstacles_found": s.low_obstacles_found,
         "low_obstacles_total": s.low_obstacles_total,
+        # each low obstacle the map marked: when first, and by what (depth, bumper, scan)
+        "low_obstacles_seen": [
+            {"name": name, "time_s": round(t, 3), "by": by}
+            for name, t, by in getattr(record, "low_obstacles_seen", ())
+        ],
         "false_free": round(s.false_free, 5),
         "distance_m": round(record.distance, 3),
         "bumper_events": record.bumper_events,

@@ -44,6 +44,7 @@ from tb_explore.msgs import (
 )
 
 SAME = "same"  # the previous tick's scan or map object, unchanged
+COMPILING = b"C"  # a reply head: numba started compiling in the strategy's process
 _FRAME = struct.Struct("!QQ")
 _PLAIN = frozenset((float, int, str, bool, type(None)))
 _NUMERIC_KINDS = frozenset("biuf")

@@ -11,6 +11,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 if TYPE_CHECKING:
+    from tb_explore.core.grid import OccupancyMapper
     from tb_explore.trial.loop import RunRecord
     from tb_explore.world.truth import GroundTruth
 
@@ -76,6 +77,28 @@ def draw_robot(ax: Axes, x: float, y: float, yaw: float, radius: float = 0.178) 
     ax.plot([x, x + radius * np.cos(yaw)], [y, y + radius * np.sin(yaw)], color="tab:green")
 
 
+def draw_depth_marks(ax: Axes, mapper: OccupancyMapper) -> None:
+    """Outline the occupied cells only the depth obstacle layer marked (no scan endpoint
+    ever landed there): the low obstacles it saw."""
+    depth = getattr(mapper, "depth", None)
+    if depth is None or not depth.any():
+        return
+    marked = depth & ~mapper.scan_hit & mapper.occupied_mask()
+    if not marked.any():
+        return
+    x, y = mapper.cell_to_world(*np.nonzero(marked))
+    ax.plot(
+        x,
+        y,
+        "s",
+        markersize=2.5,
+        markerfacecolor="none",
+        markeredgecolor="tab:cyan",
+        markeredgewidth=0.6,
+        label="depth-seen obstacle",
+    )
+
+
 def map_figure(record: RunRecord) -> Figure:
     """The final map of a run with the truth outlines, trajectory, bumps, start and end."""
     assert record.mapper is not None and record.scores is not None
@@ -92,6 +115,7 @@ def map_figure(record: RunRecord) -> Figure:
         draw_robot(ax, last[1], last[2], last[3])
         ax.plot(last[1], last[2], "s", color="tab:red", markersize=6, label="end")
     ax.plot(record.start.x, record.start.y, "o", color="tab:green", markersize=7, label="start")
+    draw_depth_marks(ax, record.mapper)
     if record.bumps:
         bumps = np.array([(b[1], b[2]) for b in record.bumps])
         ax.plot(bumps[:, 0], bumps[:, 1], "x", color="magenta", markersize=6, label="bumper hit")

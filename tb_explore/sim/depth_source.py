@@ -1,0 +1,102 @@
+"""The depth image's lower rows: what the Kinect sees of the floor and of low obstacles.
+
+The scan uses ten rows around the optical centre (``sim.camera``); everything lower than
+the camera (0.28 m) is below it. This source renders the rows under the scan band at a
+lower resolution (a whole decimation of the camera image: every ``k``-th column and row,
+with the pinhole figures scaled to match) and only when asked, with TinyRenderer and the
+same camera pose as the scan. The image it returns is the ROS-shaped ``DepthImage`` whose
+``CameraInfo`` is the decimated camera's, and whose ``row_offset`` says which rows of that
+camera's image it holds.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from tb_explore.config import CameraConfig, DepthLayerConfig
+from tb_explore.core.depth import buffer_to_depth
+from tb_explore.msgs import CameraInfo, DepthImage, Header
+from tb_explore.sim.camera import FRAME_ID, projection_matrix, view_matrix
+from tb_explore.sim.culling import BandCuller
+from tb_explore.sim.pybullet_gateway import captured, pybullet
+
+# A camera pose: world position [m] and rotation (columns forward, left, up).
+PoseFn = Callable[[], tuple[np.ndarray, np.ndarray]]
+
+
+def decimated_info(cam: CameraConfig, width: int) -> CameraInfo:
+    """The CameraInfo of the camera's image binned to ``width`` columns.
+
+    Each output pixel stands for a ``k x k`` block (``k = cam.width / width``); its centre
+    lies at full-image coordinate ``k u + (k - 1)/2``, so the principal point is
+    ``(c - (k - 1)/2) / k`` and the focal lengths are divided by ``k``.
+    """
+    k = cam.width // width
+    half = (k - 1) / 2.0
+    return CameraInfo(
+        width=width,
+        height=cam.height // k,
+        fx=cam.fx / k,
+        fy=cam.fy / k,
+        cx=(cam.cx - half) / k,
+        cy=(cam.cy - half) / k,
+    )
+
+
+class DepthSource:
+    """Renders the lower ``layer.rows`` rows of the decimated depth image on request.
+
+    ``pose`` gives the camera's world pose as the scan renders it; ``culler`` (the band
+    culler, if any) is told to draw everything first, since the band's culling hides what
+    only the lower rows see (the floor, low obstacles).
+    """
+
+    def __init__(
+        self,
+        client: int,
+        cam: CameraConfig,
+        layer: DepthLayerConfig,
+        pose: PoseFn,
+        culler: BandCuller | None = None,
+        verbose: bool = False,
+    ) -> None:
+        self.client = client
+        self.cam = cam
+        self.info = decimated_info(cam, layer.width)
+        self.rows = int(layer.rows)  # [rows] rendered
+        self.row_offset = self.info.height - self.rows  # first rendered row of the image
+        self._proj = projection_matrix(
+            self.info, cam.clip_near, cam.clip_far, self.row_offset, self.rows
+        )
+        self._pose = pose
+        self._culler = culler
+        self._verbose = verbose
+        self.renders = 0  # images rendered so far
+        self.wall_time = 0.0  # [s] spent rendering and converting them
+
+    def render(self, stamp: float) -> DepthImage:
+        """The lower rows from the camera's current pose, stamped ``stamp`` [s]."""
+        t0 = time.perf_counter()
+        position, rotation = self._pose()
+        with captured(self._verbose):
+            if self._culler is not None:
+                self._culler.show_all()
+            img = pybullet.getCameraImage(
+                self.info.width,
+                self.rows,
+                viewMatrix=view_matrix(position, rotation),
+                projectionMatrix=self._proj,
+                shadow=0,
+                renderer=pybullet.ER_TINY_RENDERER,
+                flags=pybullet.ER_NO_SEGMENTATION_MASK,
+                physicsClientId=self.client,
+            )
+        buf = np.asarray(img[3], dtype=np.float64).reshape(self.rows, self.info.width)
+        cam = self.cam
+        depth = buffer_to_depth(buf, cam.clip_near, cam.clip_far, cam.min_depth, cam.max_depth)
+        self.renders += 1
+        self.wall_time += time.perf_counter() - t0
+        return DepthImage(Header(float(stamp), FRAME_ID), self.info, depth, self.row_offset)

@@ -1,0 +1,244 @@
+"""The depth obstacle layer: the lower rows rendered, projected and marked in the map."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from conftest import arena_world, box_model
+
+from tb_explore.config import Config, DepthLayerConfig, config_from_dict
+from tb_explore.core.depth_points import camera_pose, project_depth, seen_through
+from tb_explore.core.geometry import pose2d_compose
+from tb_explore.core.grid import OccupancyMapper
+from tb_explore.errors import ConfigError
+from tb_explore.msgs import Pose2D
+from tb_explore.sim.camera import mount_rotation
+from tb_explore.sim.culling import Shortcuts
+from tb_explore.sim.depth_source import DepthSource, decimated_info
+from tb_explore.sim.pybullet_gateway import pybullet
+from tb_explore.sim.simulation import Simulation
+from tb_explore.trial.loop import run_contest
+from tb_explore.trial.outputs import summary_dict
+from tb_explore.viz.plots import map_figure
+from tb_explore.world.sdf import load_world
+
+ON = Config(depth_layer=DepthLayerConfig(enabled=True))
+LAYER = ON.depth_layer
+BOX_HEIGHT = 0.1  # [m]
+BOX_DEPTH = 0.2  # [m] along x
+BOX_WIDTH = 0.6  # [m] along y
+
+
+def _camera(sim: Simulation, base: Pose2D, pitch: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The camera's world pose for a base pose (the mount's tilt plus ``pitch`` [rad])."""
+    cam = pose2d_compose(base, sim.camera_offset())
+    return camera_pose(cam, sim.robot.camera_z, sim.robot.camera_pitch + pitch)
+
+
+def _integrate(sim: Simulation, mapper: OccupancyMapper, base: Pose2D) -> tuple[int, int]:
+    image = sim.depth_source().render(sim.time)
+    position, rotation = _camera(sim, base)
+    return mapper.update_depth(image, position, rotation, LAYER)
+
+
+def _occupied_xy(mapper: OccupancyMapper, inner: float = 2.8) -> np.ndarray:
+    """World centres (N, 2) [m] of the occupied cells inside the arena's walls."""
+    x, y = mapper.cell_to_world(*np.nonzero(mapper.occupied_mask()))
+    xy = np.column_stack([x, y])
+    return xy[(np.abs(xy[:, 0]) < inner) & (np.abs(xy[:, 1]) < inner)]
+
+
+def test_decimated_camera_and_rows():
+    """80 px wide is every 8th pixel: the principal point of the binned pixels, 28 rows
+    counted up from the bottom of a 60-row image."""
+    info = decimated_info(ON.camera, 80)
+    assert (info.width, info.height) == (80, 60)
+    assert info.fx == pytest.approx(554.2563 / 8)
+    assert info.cx == pytest.approx((320.5 - 3.5) / 8)
+    assert info.cy == pytest.approx((240.5 - 3.5) / 8)
+
+
+@pytest.mark.parametrize("distance", [0.6, 1.0, 2.0])
+def test_low_box_is_mapped_where_it_is(make_sim, distance):
+    """A 0.1 m high box whose near face is ``distance`` in front of the robot is marked in
+    the map within one cell of its footprint, its near face within one cell, and nothing
+    else inside the arena is marked."""
+    x0 = distance  # [m] near face, from the base's centre
+    box = box_model("brick", x0 + BOX_DEPTH / 2, 0.0, BOX_DEPTH, BOX_WIDTH, BOX_HEIGHT)
+    sim = make_sim(arena_world(3.0, (box,)), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    marked, _ = _integrate(sim, mapper, Pose2D())
+    image = sim.depth_source().render(sim.time)
+    assert image.data.shape == (LAYER.rows, LAYER.width)
+    assert image.row_offset == image.info.height - LAYER.rows
+    assert marked > 0
+    xy = _occupied_xy(mapper)
+    res = mapper.resolution
+    assert len(xy) > 0
+    inside = (
+        (xy[:, 0] > x0 - res)
+        & (xy[:, 0] < x0 + BOX_DEPTH + res)
+        & (np.abs(xy[:, 1]) < BOX_WIDTH / 2 + res)
+    )
+    assert inside.all(), xy[~inside]
+    assert abs(xy[:, 0].min() - res / 2 - x0) <= res  # the near face's cell
+    assert mapper.depth[mapper.occupied_mask()].all()
+
+
+def test_empty_floor_stays_free_also_when_the_base_leans(make_sim):
+    """In an empty arena no cell inside the walls is marked, from the level robot and from
+    one tipped forward 3 deg (the source renders the camera as the scan does)."""
+    sim = make_sim(arena_world(3.0), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    _integrate(sim, mapper, Pose2D())
+    pos, orn = pybullet.getBasePositionAndOrientation(sim.body, physicsClientId=sim.client)
+    tipped = pybullet.multiplyTransforms(
+        pos, orn, [0, 0, 0], pybullet.getQuaternionFromEuler([0.0, math.radians(3.0), 0.0])
+    )
+    pybullet.resetBasePositionAndOrientation(sim.body, *tipped, physicsClientId=sim.client)
+    _integrate(sim, mapper, Pose2D())
+    assert len(_occupied_xy(mapper)) == 0
+    assert mapper.depth[np.abs(mapper.cell_to_world(*np.indices(mapper.shape))[0]) < 2.8].sum() == 0
+
+
+def test_a_pitched_camera_needs_its_pitch(make_sim):
+    """Rendered from a camera pitched 2 deg further down, the floor stays floor when the
+    projection uses that pitch, and rises into obstacles ahead when it assumes the mount's."""
+    sim = make_sim(arena_world(3.0), start=Pose2D(), config=ON, shortcuts=Shortcuts.none())
+    pitch = math.radians(2.0)
+    position, rotation = _camera(sim, Pose2D(), pitch)
+    source = DepthSource(sim.client, ON.camera, LAYER, lambda: (position, rotation))
+    image = source.render(0.0)
+    args = (LAYER.floor_margin, LAYER.max_height, LAYER.max_range)
+    right = project_depth(image, position, rotation, *args)
+    interior = np.abs(right.points[:, :2]).max(axis=1) < 2.8
+    assert right.floor[interior].sum() > 500
+    assert not right.obstacle[interior].any()
+    assert np.abs(right.points[interior & right.floor, 2]).max() < 1e-3
+    level = _camera(sim, Pose2D())
+    wrong = project_depth(image, *level, *args)
+    assert wrong.obstacle[interior].sum() > 50
+
+
+def test_marks_are_cleared_when_the_floor_shows_through(make_sim):
+    """A box marked and then taken away: the next image's rays reach the floor behind
+    where it stood, so its marks are cleared and the cells are no longer occupied."""
+    box = box_model("brick", 1.1, 0.0, BOX_DEPTH, BOX_WIDTH, BOX_HEIGHT)
+    sim = make_sim(arena_world(3.0, (box,)), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    _integrate(sim, mapper, Pose2D())
+    n = int(mapper.depth.sum())
+    assert n > 0 and len(_occupied_xy(mapper)) > 0
+    marked, cleared = _integrate(sim, mapper, Pose2D())  # box still there: marks stay
+    assert int(mapper.depth.sum()) >= n and len(_occupied_xy(mapper)) > 0
+    body = next(b for b, name in sim.built.names.items() if name.startswith("brick"))
+    pybullet.resetBasePositionAndOrientation(
+        body, [1.1, 0.0, -5.0], [0, 0, 0, 1], physicsClientId=sim.client
+    )
+    marked, cleared = _integrate(sim, mapper, Pose2D())
+    assert marked == 0 and cleared >= n
+    assert not mapper.depth.any() and len(_occupied_xy(mapper)) == 0
+    assert np.isinf(mapper.depth_height).all()
+
+
+def test_seen_through_tells_passed_from_blocked(make_sim):
+    """A point in mid-air before the floor is seen through; a point behind a box is not;
+    a point behind the camera is not in view."""
+    box = box_model("brick", 1.1, 0.0, BOX_DEPTH, BOX_WIDTH, BOX_HEIGHT)
+    sim = make_sim(arena_world(3.0, (box,)), start=Pose2D(), config=ON)
+    image = sim.depth_source().render(0.0)
+    position, rotation = _camera(sim, Pose2D())
+    pts = np.array([[0.9, 0.0, 0.05], [1.3, 0.0, 0.05], [-1.0, 0.0, 0.05], [0.9, 0.5, 0.05]])
+    visible, through = seen_through(image, position, rotation, pts)
+    assert visible.tolist() == [True, True, False, True]
+    assert through.tolist() == [True, False, False, True]
+
+
+def test_scans_do_not_clear_depth_marks(make_sim):
+    """The scan passes over a low box: its depth marks survive scans."""
+    box = box_model("brick", 1.1, 0.0, BOX_DEPTH, BOX_WIDTH, BOX_HEIGHT)
+    sim = make_sim(arena_world(3.0, (box,)), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    _integrate(sim, mapper, Pose2D())
+    before = _occupied_xy(mapper)
+    scan, _ = sim.scan_now()
+    for _ in range(20):
+        mapper.update(scan, pose2d_compose(Pose2D(), sim.camera_offset()))
+    assert len(before) > 0
+    np.testing.assert_array_equal(_occupied_xy(mapper), before)
+
+
+def _practice_run(cfg: Config, strategy: str, time_limit: float):
+    world = load_world("practice")
+    start = world.start or Pose2D()
+    with Simulation(world, cfg, start=start) as sim:
+        record = run_contest(sim, world, cfg, strategy, 0, start, time_limit)
+        built = sim._depth_source is not None
+    return record, built
+
+
+def test_layer_off_renders_nothing_and_other_keys_change_nothing():
+    """Off: no depth source is built, no cell is depth-marked, and the layer's other keys
+    leave the run bit for bit as it was."""
+    a, built_a = _practice_run(Config(), "frontier", 8.0)
+    other = DepthLayerConfig(rate_hz=10.0, width=160, rows=50, max_range=2.0)
+    b, built_b = _practice_run(dataclasses.replace(Config(), depth_layer=other), "frontier", 8.0)
+    assert not built_a and not built_b
+    assert a.rows == b.rows
+    assert a.mapper is not None and b.mapper is not None
+    assert not a.mapper.depth.any()
+    np.testing.assert_array_equal(a.mapper.to_msg(0.0).data, b.mapper.to_msg(0.0).data)
+
+
+def test_random_walk_keeps_the_scan_only_map():
+    """random-walk is the original team's controller: the layer switched on changes nothing."""
+    a, _ = _practice_run(Config(), "random-walk", 8.0)
+    b, built = _practice_run(ON, "random-walk", 8.0)
+    assert not built
+    assert a.rows == b.rows
+    assert a.mapper is not None and b.mapper is not None
+    np.testing.assert_array_equal(a.mapper.log_odds, b.mapper.log_odds)
+
+
+def test_frontier_with_the_layer_sees_the_low_wall_and_says_so():
+    """On the practice arena the depth layer maps the low brick wall within seconds; the
+    summary says when and by what, and map.png draws the depth-seen cells."""
+    record, built = _practice_run(ON, "frontier", 8.0)
+    assert built
+    s = summary_dict(record)
+    assert s["low_obstacles_found"] == s["low_obstacles_total"] == 1
+    (seen,) = s["low_obstacles_seen"]
+    assert seen["by"] == "depth" and 0.0 <= seen["time_s"] <= 8.0
+    assert seen["name"] in s["found_obstacles"]
+    labels = map_figure(record).axes[0].get_legend_handles_labels()[1]
+    assert "depth-seen obstacle" in labels
+    off, _ = _practice_run(Config(), "frontier", 8.0)
+    assert summary_dict(off)["low_obstacles_seen"] == []
+
+
+@pytest.mark.parametrize(
+    ("section", "match"),
+    [
+        ({"width": 100}, "depth_layer.width"),
+        ({"rows": 61}, "depth_layer.rows"),
+        ({"floor_margin": 0.1, "max_height": 0.05}, "depth_layer.floor_margin"),
+        ({"floor_margin": 0.2}, "depth_layer.floor_margin"),
+        ({"rate_hz": 0}, "depth_layer.rate_hz"),
+        ({"enable": True}, "did you mean 'depth_layer.enabled'"),
+    ],
+)
+def test_bad_depth_layer_keys_are_one_line(section, match):
+    """Each bad value of the section is a one-line ConfigError naming the key."""
+    with pytest.raises(ConfigError, match=match) as exc:
+        config_from_dict({"depth_layer": section})
+    assert "\n" not in str(exc.value)
+
+
+def test_mount_rotation_and_camera_pose_agree():
+    """core's camera pose is the simulator's mount rotation (yaw, pitch down)."""
+    pos, rot = camera_pose(Pose2D(1.0, 2.0, 0.7), 0.28, 0.1)
+    np.testing.assert_allclose(rot, mount_rotation(0.7, 0.1), atol=1e-15)
+    np.testing.assert_allclose(pos, [1.0, 2.0, 0.28])
