@@ -290,3 +290,23 @@ def test_a_bump_the_map_shows_adds_no_virtual_wall() -> None:
     low.step(obs_at(0.0, free_pose, grid))
     low.step(obs_at(0.1, free_pose, grid, hit))
     assert low.event == "bump" and low.costmap.bump_marks.any()
+
+
+def test_go_to_along_a_wall_at_the_near_obstacle_speed_arrives() -> None:
+    """3 m along a wall at 0.1 m/s (the governor's near-obstacle cap): the plan shrinks by
+    about 0.1 m between the 1 s replans, which must add up to progress, not reset it."""
+    data = room(100)
+    nav = Navigator()
+    start = Pose2D(1.0, 0.35, 0.0)  # its edge 0.12 m from the wall along y = 0.025 m
+    nav.go_to(4.0, 0.35)
+    pose, stamp, stamp0 = start, 0.0, 0.0
+    grid = grid_of(data)
+    while stamp <= 120.0:
+        cmd = nav.step(obs_at(stamp, pose, grid))
+        if nav.status != "active":
+            break
+        capped = Twist.from_vw(min(cmd.v, 0.1), cmd.w)  # what the governor lets through
+        pose = kinematic(pose, capped)
+        stamp = round(stamp + DT, 6)
+    assert nav.status == "arrived", (nav.status, nav.reason, stamp - stamp0, pose)
+    assert math.hypot(pose.x - 4.0, pose.y - 0.35) <= Config().frontier.goal_tolerance + 0.03

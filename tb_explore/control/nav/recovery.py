@@ -224,13 +224,15 @@ class Watchdog:
 
 class ProgressMeter:
     """Whether a goal is still being approached: progress is a plan ``PROGRESS_DISTANCE``
-    shorter than the shortest so far, or ``PROGRESS_CELLS`` newly known map cells; it
-    stalls after ``timeout`` [s] without any."""
+    shorter than the plan at the last progress (``best_remaining``), or ``PROGRESS_CELLS``
+    newly known map cells; it stalls after ``timeout`` [s] without any. The mark moves only
+    when progress counts, so gains smaller than ``PROGRESS_DISTANCE`` between two replans
+    add up (a robot held to 0.1 m/s near a wall gains about that much per 1 s replan)."""
 
     def __init__(self, timeout: float) -> None:
         self.timeout = float(timeout)  # [s]
         self.since: float | None = None  # [s] when progress was last made (None: not started)
-        self.best_remaining = math.inf  # [m] shortest plan seen
+        self.best_remaining = math.inf  # [m] the plan's length at the last progress
         self.known = 0  # known map cells at the last progress
 
     def reset(self) -> None:
@@ -244,12 +246,10 @@ class ProgressMeter:
 
     def update(self, stamp: float, remaining: float, known: int) -> None:
         """A new plan of ``remaining`` [m] at ``stamp`` [s], with ``known`` map cells."""
-        if (
-            remaining < self.best_remaining - PROGRESS_DISTANCE
-            or known > self.known + PROGRESS_CELLS
-        ):
+        if remaining < self.best_remaining - PROGRESS_DISTANCE:
+            self.since, self.known, self.best_remaining = stamp, known, remaining
+        elif known > self.known + PROGRESS_CELLS:
             self.since, self.known = stamp, known
-        self.best_remaining = min(self.best_remaining, remaining)
 
     def stalled(self, stamp: float) -> bool:
         """True once ``timeout`` passed since the last progress."""
