@@ -13,7 +13,9 @@ Rules (all three kinds count: a type-only import still ties one layer to another
 1. ``tb_explore.core`` and ``tb_explore.msgs`` import neither ``tb_explore.sim``,
    ``tb_explore.viz``, ``tb_explore.trial`` nor pybullet / matplotlib;
 2. ``tb_explore.control`` imports neither ``tb_explore.sim``, ``tb_explore.viz``,
-   ``tb_explore.world.truth`` nor ``tb_explore.trial``;
+   ``tb_explore.world.truth`` nor ``tb_explore.trial``; its navigation stack,
+   ``tb_explore.control.nav`` (move_base's half), imports neither the exploration
+   (``tb_explore.control.explore``) nor the strategies (``tb_explore.control.strategies``);
 3. only ``tb_explore.sim`` imports pybullet (``pybullet``, ``pybullet_data``,
    ``pybullet_utils``);
 4. only ``tb_explore.viz`` imports matplotlib (``matplotlib``, ``mpl_toolkits``).
@@ -61,6 +63,7 @@ FORBIDDEN: dict[str, tuple[str, ...]] = {
         "tb_explore.world.truth",
         "tb_explore.trial",
     ),
+    "tb_explore.control.nav": ("tb_explore.control.explore", "tb_explore.control.strategies"),
 }
 ONLY_IN: dict[str, str] = {  # third-party package -> the one layer that may import it
     "pybullet": "tb_explore.sim",
@@ -442,6 +445,26 @@ PLANTED = [
             )
         },
         "tb_explore.control.motion:2 imports tb_explore.trial.loop (module): tb_explore.control",
+    ),
+    (
+        "navigation imports exploration",
+        {
+            "control/nav/__init__.py": "",
+            "control/nav/navigator.py": "def f():\n    from ..explore import goals\n",
+            "control/explore/__init__.py": "",
+            "control/explore/goals.py": "",
+        },
+        "tb_explore.control.nav.navigator:2 imports tb_explore.control.explore.goals (function)",
+    ),
+    (
+        "navigation imports a strategy",
+        {
+            "control/nav/__init__.py": "",
+            "control/nav/costmap.py": "from tb_explore.control.strategies import frontier\n",
+            "control/strategies/__init__.py": "",
+            "control/strategies/frontier.py": "",
+        },
+        "tb_explore.control.nav.costmap:1 imports tb_explore.control.strategies.frontier",
     ),
     (
         "pybullet outside sim",
