@@ -194,12 +194,17 @@ class DepthLayerConfig:
     uses it)."""
 
     enabled: bool = False  # render the lower rows and mark what they see in the map
-    rate_hz: float = bounded(5.0, DEPTH_RATE)  # [Hz] renders per simulated second
+    rate_hz: float = bounded(2.0, DEPTH_RATE)  # [Hz] renders per simulated second
     width: int = 80  # [px] image width; must divide camera.width (80: every 8th pixel)
-    rows: int = 28  # [rows] of that decimated image rendered, counted up from its bottom
+    # [rows] of that image rendered, from the first one wholly below the scan band (23 at
+    # 80 px: full rows 248-431; lower, the Kinect sees the robot's own plate)
+    rows: int = 23
     floor_margin: float = bounded(0.04, FLOOR_MARGIN)  # [m] points at or below: the floor
     max_height: float = 0.41  # [m] points above (the robot passes under them) are dropped
     max_range: float = 3.0  # [m] points farther from the camera (along the floor) are dropped
+    # [m] a point with a scan return at most this far beyond it (same bearing) is the
+    # scan's to map (the foot of a wall), not the layer's
+    scan_margin: float = 0.1
     l_mark: float = 2.0  # log-odds a depth-marked cell is raised to (at least)
 
 

@@ -10,12 +10,13 @@ import pytest
 from conftest import arena_world, box_model
 
 from tb_explore.config import Config, DepthLayerConfig, config_from_dict
+from tb_explore.core.depth import scan_rows
 from tb_explore.core.depth_points import camera_pose, project_depth, seen_through
 from tb_explore.core.geometry import pose2d_compose
 from tb_explore.core.grid import OccupancyMapper
 from tb_explore.errors import ConfigError
-from tb_explore.msgs import Pose2D
-from tb_explore.sim.camera import mount_rotation
+from tb_explore.msgs import Pose2D, Twist
+from tb_explore.sim.camera import camera_info, mount_rotation
 from tb_explore.sim.culling import Shortcuts
 from tb_explore.sim.depth_source import DepthSource, decimated_info
 from tb_explore.sim.pybullet_gateway import pybullet
@@ -38,10 +39,14 @@ def _camera(sim: Simulation, base: Pose2D, pitch: float = 0.0) -> tuple[np.ndarr
     return camera_pose(cam, sim.robot.camera_z, sim.robot.camera_pitch + pitch)
 
 
-def _integrate(sim: Simulation, mapper: OccupancyMapper, base: Pose2D) -> tuple[int, int]:
+def _integrate(
+    sim: Simulation, mapper: OccupancyMapper, base: Pose2D, with_scan: bool = True
+) -> tuple[int, int]:
+    """Render the lower rows (and the scan) where the robot is and integrate them."""
     image = sim.depth_source().render(sim.time)
     position, rotation = _camera(sim, base)
-    return mapper.update_depth(image, position, rotation, LAYER)
+    scan = sim.scan_now()[0] if with_scan else None
+    return mapper.update_depth(image, position, rotation, LAYER, scan)
 
 
 def _occupied_xy(mapper: OccupancyMapper, inner: float = 2.8) -> np.ndarray:
@@ -51,9 +56,9 @@ def _occupied_xy(mapper: OccupancyMapper, inner: float = 2.8) -> np.ndarray:
     return xy[(np.abs(xy[:, 0]) < inner) & (np.abs(xy[:, 1]) < inner)]
 
 
-def test_decimated_camera_and_rows():
-    """80 px wide is every 8th pixel: the principal point of the binned pixels, 28 rows
-    counted up from the bottom of a 60-row image."""
+def test_decimated_camera():
+    """80 px wide is every 8th pixel: a 60-row image, the principal point of the binned
+    pixels."""
     info = decimated_info(ON.camera, 80)
     assert (info.width, info.height) == (80, 60)
     assert info.fx == pytest.approx(554.2563 / 8)
@@ -73,7 +78,8 @@ def test_low_box_is_mapped_where_it_is(make_sim, distance):
     marked, _ = _integrate(sim, mapper, Pose2D())
     image = sim.depth_source().render(sim.time)
     assert image.data.shape == (LAYER.rows, LAYER.width)
-    assert image.row_offset == image.info.height - LAYER.rows
+    _, band_last = scan_rows(camera_info(ON.camera), ON.scan)  # 244
+    assert (image.row_offset - 1) * 8 <= band_last < image.row_offset * 8  # first row below
     assert marked > 0
     xy = _occupied_xy(mapper)
     res = mapper.resolution
@@ -104,13 +110,42 @@ def test_empty_floor_stays_free_also_when_the_base_leans(make_sim):
     assert mapper.depth[np.abs(mapper.cell_to_world(*np.indices(mapper.shape))[0]) < 2.8].sum() == 0
 
 
+class _DashAndStop:
+    """Drives ahead as fast as allowed for 4 s, then commands a stop (the base rocks
+    forward as it brakes)."""
+
+    def __init__(self, ctx: object) -> None:
+        pass
+
+    def step(self, obs: object) -> Twist:
+        return Twist.from_vw(0.25 if obs.stamp < 4.0 else 0.0, 0.0)  # type: ignore[attr-defined]
+
+
+def test_a_run_that_brakes_hard_marks_no_floor(make_sim):
+    """Through the run loop (the pose from odometry and scan matching, the base rocking as
+    it brakes), the floor gets no depth mark and no occupied cell: only the low box off
+    to the side is marked."""
+    box = box_model("brick", 1.5, 0.8, BOX_DEPTH, BOX_WIDTH, BOX_HEIGHT)
+    start = Pose2D(-0.5, 0.0, 0.0)
+    sim = make_sim(arena_world(3.0, (box,)), start=start, config=ON)
+    record = run_contest(sim, sim.world, ON, _DashAndStop, 0, start, 7.0)
+    assert record.mapper is not None and record.distance > 0.35
+    assert sim.depth_source().renders == 15  # 2 Hz over 7 s, the first at t = 0
+    x, y = record.mapper.cell_to_world(*np.nonzero(record.mapper.depth))
+    assert len(x) > 5
+    near_box = (np.abs(x - 1.5) < BOX_DEPTH / 2 + 0.05) & (np.abs(y - 0.8) < BOX_WIDTH / 2 + 0.05)
+    assert near_box.all()
+    xy = _occupied_xy(record.mapper, inner=2.7)
+    assert ((np.abs(xy[:, 0] - 1.5) < 0.15) & (np.abs(xy[:, 1] - 0.8) < 0.35)).all()
+
+
 def test_a_pitched_camera_needs_its_pitch(make_sim):
     """Rendered from a camera pitched 2 deg further down, the floor stays floor when the
     projection uses that pitch, and rises into obstacles ahead when it assumes the mount's."""
     sim = make_sim(arena_world(3.0), start=Pose2D(), config=ON, shortcuts=Shortcuts.none())
     pitch = math.radians(2.0)
     position, rotation = _camera(sim, Pose2D(), pitch)
-    source = DepthSource(sim.client, ON.camera, LAYER, lambda: (position, rotation))
+    source = DepthSource(sim.client, ON.camera, LAYER, ON.scan, lambda: (position, rotation))
     image = source.render(0.0)
     args = (LAYER.floor_margin, LAYER.max_height, LAYER.max_range)
     right = project_depth(image, position, rotation, *args)
@@ -118,14 +153,32 @@ def test_a_pitched_camera_needs_its_pitch(make_sim):
     assert right.floor[interior].sum() > 500
     assert not right.obstacle[interior].any()
     assert np.abs(right.points[interior & right.floor, 2]).max() < 1e-3
+    start, ends = right.rays(right.floor)  # the rays clearing would follow
+    np.testing.assert_array_equal(start, position)
+    assert len(ends) == int(right.floor.sum()) and np.abs(ends[:, 2]).max() < 0.04
     level = _camera(sim, Pose2D())
     wrong = project_depth(image, *level, *args)
     assert wrong.obstacle[interior].sum() > 50
 
 
+def test_the_foot_of_a_wall_is_left_to_the_scan(make_sim):
+    """A 0.5 m high box reaches the scan plane: with the scan the layer marks none of it,
+    without the scan it marks its face."""
+    box = box_model("crate", 1.6, 0.0, BOX_DEPTH, BOX_WIDTH, 0.5)
+    sim = make_sim(arena_world(3.0, (box,)), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    marked, _ = _integrate(sim, mapper, Pose2D())
+    assert marked == 0 and not mapper.depth.any()
+    marked, _ = _integrate(sim, mapper, Pose2D(), with_scan=False)
+    assert marked > 0
+    x, _ = mapper.cell_to_world(*np.nonzero(mapper.depth))
+    assert (np.abs(x - 1.5 - mapper.resolution / 2) < 0.01).all()  # the face's cells
+
+
 def test_marks_are_cleared_when_the_floor_shows_through(make_sim):
     """A box marked and then taken away: the next image's rays reach the floor behind
-    where it stood, so its marks are cleared and the cells are no longer occupied."""
+    where it stood, so its marks are cleared, the cells are no longer occupied, and the
+    scans free them."""
     box = box_model("brick", 1.1, 0.0, BOX_DEPTH, BOX_WIDTH, BOX_HEIGHT)
     sim = make_sim(arena_world(3.0, (box,)), start=Pose2D(), config=ON)
     mapper = OccupancyMapper(ON.mapper)
@@ -138,10 +191,15 @@ def test_marks_are_cleared_when_the_floor_shows_through(make_sim):
     pybullet.resetBasePositionAndOrientation(
         body, [1.1, 0.0, -5.0], [0, 0, 0, 1], physicsClientId=sim.client
     )
+    was = mapper.depth.copy()
     marked, cleared = _integrate(sim, mapper, Pose2D())
     assert marked == 0 and cleared >= n
     assert not mapper.depth.any() and len(_occupied_xy(mapper)) == 0
     assert np.isinf(mapper.depth_height).all()
+    scan, _ = sim.scan_now()  # the scans decide the cleared cells again: free floor
+    for _ in range(10):
+        mapper.update(scan, pose2d_compose(Pose2D(), sim.camera_offset()))
+    assert mapper.free_mask()[was].all()
 
 
 def test_seen_through_tells_passed_from_blocked(make_sim):
@@ -235,6 +293,15 @@ def test_bad_depth_layer_keys_are_one_line(section, match):
     with pytest.raises(ConfigError, match=match) as exc:
         config_from_dict({"depth_layer": section})
     assert "\n" not in str(exc.value)
+
+
+def test_rows_past_the_image_bottom_are_refused_when_the_source_is_built(make_sim):
+    """Rows counted from below the scan band must fit in the image: one line naming the key,
+    when the run builds its source (before the first tick)."""
+    cfg = config_from_dict({"depth_layer": {"enabled": True, "width": 40, "rows": 30}})
+    sim = make_sim(arena_world(3.0), start=Pose2D(), config=cfg)
+    with pytest.raises(ConfigError, match="depth_layer.rows': 30 rows from row 16"):
+        sim.depth_source()
 
 
 def test_mount_rotation_and_camera_pose_agree():

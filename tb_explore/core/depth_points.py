@@ -11,17 +11,20 @@ lands above or below zero (1 deg of pitch is 3.5 cm at 2 m).
 Points at or below ``floor_margin`` are floor, points above it up to ``max_height`` (the
 robot's height) are obstacles; points farther than ``max_range`` from the camera along the
 floor, and higher ones, are neither. ``seen_through`` is the clearing test: whether the ray
-of the pixel a world point falls in passed that point and ended beyond it.
+of the pixel a world point falls in passed that point and ended beyond it. ``scan_explains``
+tells the points the scan also sees (a wall's face below the scan plane) from the ones it
+passes over (a low obstacle).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.msgs import CameraInfo, DepthImage, Pose2D
+from tb_explore.msgs import CameraInfo, DepthImage, LaserScan, Pose2D
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,16 +52,18 @@ def camera_pose(camera: Pose2D, height: float, pitch: float = 0.0) -> tuple[np.n
     return np.array([camera.x, camera.y, float(height)]), rz @ ry
 
 
+@functools.lru_cache(maxsize=8)
 def pixel_directions(info: CameraInfo, row_offset: int, rows: int) -> np.ndarray:
     """Camera-frame directions (rows, width, 3) (forward 1, left, up) of the pixels of rows
     ``row_offset .. row_offset + rows - 1``: a pixel of z-depth ``z`` saw ``z`` times its
-    direction."""
+    direction. Cached per image geometry (read-only)."""
     u = np.arange(info.width, dtype=np.float64)
     v = np.arange(row_offset, row_offset + rows, dtype=np.float64)
     out = np.empty((rows, info.width, 3))
     out[..., 0] = 1.0
     out[..., 1] = -(u[None, :] - info.cx) / info.fx
     out[..., 2] = -(v[:, None] - info.cy) / info.fy
+    out.setflags(write=False)
     return out
 
 
@@ -115,3 +120,39 @@ def seen_through(
     visible = inside & np.isfinite(measured)
     through = visible & (np.where(visible, measured, 0.0) > f + tolerance)
     return visible, through
+
+
+def scan_explains(
+    points: np.ndarray,
+    position: np.ndarray,
+    yaw: float,
+    scan: LaserScan,
+    margin: float,
+    spread: int = 2,
+) -> np.ndarray:
+    """Per world point (N, 2 or 3) [m], whether ``scan`` (taken from the camera at
+    ``position``, heading ``yaw`` [rad]) has a return at most ``margin`` [m] beyond the
+    point's distance on the floor plane, in one of the beams within ``spread`` of its
+    bearing: something the scan sees stands there or in front (a wall whose foot the depth
+    image sees). NaN and out-of-range beams explain nothing."""
+    pts = np.asarray(points, dtype=np.float64)
+    dx = pts[:, 0] - position[0]
+    dy = pts[:, 1] - position[1]
+    reach = np.hypot(dx, dy)
+    bearing = np.arctan2(dy, dx) - yaw
+    bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi
+    ranges = np.asarray(scan.ranges, dtype=np.float64)
+    nb = ranges.size
+    if nb == 0 or pts.shape[0] == 0:
+        return np.zeros(pts.shape[0], bool)
+    # the beam a pixel at this bearing feeds (depthimage_to_laserscan truncates)
+    beam = np.floor((bearing - scan.angle_min) / scan.angle_increment).astype(np.int64)
+    usable = (ranges >= scan.range_min) & (ranges <= scan.range_max)  # NaN: False
+    ranged = np.where(usable, ranges, np.inf)
+    explained = np.zeros(pts.shape[0], bool)
+    for k in range(-spread, spread + 1):
+        b = beam + k
+        ok = (b >= 0) & (b < nb)
+        r = np.where(ok, ranged[np.clip(b, 0, nb - 1)], np.inf)
+        explained |= r <= reach + margin
+    return explained

@@ -24,10 +24,11 @@ lie under the scan plane and every later scan would otherwise erase them.
 
 Depth marks (``update_depth``, the depth obstacle layer): points of the depth image's lower
 rows between the floor margin and the robot's height raise their cell to ``l_mark`` and
-flag it in ``depth``; scans never clear such cells (they pass over what is under them).
-A depth mark is cleared, and its cell set back to unknown for the scans to decide, when a
-later depth image's ray passes through the cell's centre below the lowest point that
-marked it and ends beyond.
+flag it in ``depth``, unless the same image saw through the cell's centre; scans never
+clear such cells (they pass over what is under them). A depth mark is cleared, and its
+cell set back to unknown for the scans to decide, when a later depth image's rays pass
+through the cell's centre (at the floor margin and at the lowest point that marked it)
+and end beyond.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ import numpy as np
 from tb_explore.config import DepthLayerConfig, MapperConfig
 from tb_explore.core import announce_kernel_compile
 from tb_explore.core._endpoint_kernel import cell_max_weights, center_push, push_and_weight
-from tb_explore.core.depth_points import project_depth, seen_through
+from tb_explore.core.depth_points import project_depth, scan_explains, seen_through
 from tb_explore.core.geometry import to_world_array
 from tb_explore.msgs import DepthImage, Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
 
@@ -501,44 +502,81 @@ class OccupancyMapper:
         position: np.ndarray,
         rotation: np.ndarray,
         layer: DepthLayerConfig,
+        scan: LaserScan | None = None,
     ) -> tuple[int, int]:
         """Integrate one depth image seen from the camera's world ``position`` [m] and
         ``rotation`` (columns forward, left, up): clear the depth marks its rays pass
-        through, then mark its obstacle points. Returns (cells marked, marks cleared).
+        through, then mark the cells of its obstacle points. Returns (cells marked, marks
+        cleared).
 
-        A mark is tested at its cell's centre at the floor margin and at the height of the
-        lowest point that marked it: it is cleared when every test point in view was seen
-        through and at least one was in view. An obstacle point is marked ``hit_push``
-        beyond where it lies along its ray (on the floor plane), so a face on a cell
-        border marks the cell behind it.
+        With ``scan`` (taken from the same pose), points the scan explains (a return in
+        their direction at most ``layer.scan_margin`` beyond them: the foot of a wall) are
+        left to it, so the layer marks what the scan passes over.
+
+        A cell's column is tested at its centre, at the floor margin and at the height of
+        the lowest point that marked it (``_centre_seen_through``). A mark is cleared when
+        the test sees through it; a cell with obstacle points is marked only when the test
+        does not (a wall face that crosses a cell in front of the cell's centre leaves the
+        cell free, as the scan's centre rule does). A point is taken ``hit_push`` (half a
+        cell) further along its ray on the floor plane: a face square to the ray then marks
+        exactly the cells whose centres lie behind it.
         """
         cleared = self._clear_depth(image, position, rotation, layer)
         pts = project_depth(
             image, position, rotation, layer.floor_margin, layer.max_height, layer.max_range
         )
         hit = pts.points[pts.obstacle]
+        if scan is not None and hit.shape[0]:
+            yaw = math.atan2(float(rotation[1][0]), float(rotation[0][0]))
+            hit = hit[~scan_explains(hit, pts.origin, yaw, scan, layer.scan_margin)]
         if hit.shape[0] == 0:
             return 0, cleared
         d = hit[:, :2] - pts.origin[:2]
         d *= (self.cfg.hit_push / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9))[:, None]
-        r, c = self.world_to_cell(hit[:, 0] + d[:, 0], hit[:, 1] + d[:, 1])
+        d += hit[:, :2]
+        r, c = self.world_to_cell(d[:, 0], d[:, 1])
         ok = self.in_bounds(r, c)
         flat = r[ok] * self.width + c[ok]
         if flat.size == 0:
             return 0, cleared
-        idx = np.unique(flat)
-        z = hit[ok, 2].astype(np.float32)
+        idx, where = np.unique(flat, return_inverse=True)
         lowest = np.full(idx.size, np.inf, np.float32)
-        np.minimum.at(lowest, np.searchsorted(idx, flat), z)
+        np.minimum.at(lowest, where, hit[ok, 2].astype(np.float32))
+        keep = ~self._centre_seen_through(idx, lowest, image, position, rotation, layer)
+        idx, lowest = idx[keep], lowest[keep]
+        if idx.size == 0:
+            return 0, cleared
         lo = self.log_odds.ravel()
         lo[idx] = np.maximum(lo[idx], np.float32(min(layer.l_mark, self.cfg.l_max)))
         heights = self.depth_height.ravel()
         heights[idx] = np.minimum(heights[idx], lowest)
         self.observed.ravel()[idx] = True
         self.depth.ravel()[idx] = True
-        self._depth_cells = np.flatnonzero(self.depth)
+        self._depth_cells = np.union1d(self._depth_cells, idx)  # (sorted, as flatnonzero)
         self._refresh(idx)
         return int(idx.size), cleared
+
+    def _centre_seen_through(
+        self,
+        cells: np.ndarray,
+        heights: np.ndarray,
+        image: DepthImage,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        layer: DepthLayerConfig,
+    ) -> np.ndarray:
+        """Per flat cell, whether ``image`` saw through its column: the test points at its
+        centre, at the floor margin and at ``heights`` [m] (the lowest point seen there),
+        were each passed by their pixel's ray or out of view, and one was in view."""
+        x, y = self.cell_to_world(cells // self.width, cells % self.width)
+        low = np.full(cells.size, float(layer.floor_margin))
+        top = np.maximum(np.asarray(heights, np.float64), low)
+        test = np.concatenate([np.column_stack([x, y, low]), np.column_stack([x, y, top])])
+        visible, through = seen_through(image, position, rotation, test)
+        n = cells.size
+        seen = visible[:n] | visible[n:]
+        blocked = (visible[:n] & ~through[:n]) | (visible[n:] & ~through[n:])
+        return seen & ~blocked
 
     def _clear_depth(
         self,
@@ -547,33 +585,25 @@ class OccupancyMapper:
         rotation: np.ndarray,
         layer: DepthLayerConfig,
     ) -> int:
-        """Clear the depth marks ``image`` sees through (see ``update_depth``); how many."""
+        """Clear the depth marks within ``max_range`` that ``image`` sees through; how many.
+        A cleared cell goes back to unknown (log-odds at most 0) for the scans to decide."""
         cells = self._depth_cells
         if cells.size == 0:
             return 0
         x, y = self.cell_to_world(cells // self.width, cells % self.width)
-        origin = np.asarray(position, dtype=np.float64)
-        near = np.hypot(x - origin[0], y - origin[1]) <= layer.max_range
-        if not near.any():
+        near = np.hypot(x - position[0], y - position[1]) <= layer.max_range
+        cells = cells[near]
+        if cells.size == 0:
             return 0
-        cells, x, y = cells[near], x[near], y[near]
-        top = self.depth_height.ravel()[cells].astype(np.float64)
-        low = np.full(cells.size, float(layer.floor_margin))
-        test = np.concatenate(
-            [np.column_stack([x, y, low]), np.column_stack([x, y, np.maximum(top, low)])]
-        )
-        visible, through = seen_through(image, position, rotation, test)
-        n = cells.size
-        seen = visible[:n] | visible[n:]
-        blocked = (visible[:n] & ~through[:n]) | (visible[n:] & ~through[n:])
-        gone = cells[seen & ~blocked]
+        heights = self.depth_height.ravel()[cells]
+        gone = cells[self._centre_seen_through(cells, heights, image, position, rotation, layer)]
         if gone.size == 0:
             return 0
         lo = self.log_odds.ravel()
         lo[gone] = np.minimum(lo[gone], np.float32(0.0))
         self.depth.ravel()[gone] = False
         self.depth_height.ravel()[gone] = np.inf
-        self._depth_cells = np.flatnonzero(self.depth)
+        self._depth_cells = np.setdiff1d(self._depth_cells, gone, assume_unique=True)
         self._refresh(gone)
         return int(gone.size)
 

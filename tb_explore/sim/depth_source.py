@@ -1,12 +1,13 @@
 """The depth image's lower rows: what the Kinect sees of the floor and of low obstacles.
 
 The scan uses ten rows around the optical centre (``sim.camera``); everything lower than
-the camera (0.28 m) is below it. This source renders the rows under the scan band at a
-lower resolution (a whole decimation of the camera image: every ``k``-th column and row,
-with the pinhole figures scaled to match) and only when asked, with TinyRenderer and the
-same camera pose as the scan. The image it returns is the ROS-shaped ``DepthImage`` whose
-``CameraInfo`` is the decimated camera's, and whose ``row_offset`` says which rows of that
-camera's image it holds.
+the camera (0.28 m) is below it. This source renders ``rows`` rows from the first one
+wholly under the scan band, at a lower resolution (a whole decimation of the camera image:
+every ``k``-th column and row, with the pinhole figures scaled to match), and only when
+asked, with TinyRenderer and the same camera pose as the scan. The robot is drawn: the
+bottom of the Kinect's view is its own plate. The image it returns is the ROS-shaped
+``DepthImage`` whose ``CameraInfo`` is the decimated camera's, and whose ``row_offset``
+says which rows of that camera's image it holds.
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from tb_explore.config import CameraConfig, DepthLayerConfig
-from tb_explore.core.depth import buffer_to_depth
+from tb_explore.config import CameraConfig, DepthLayerConfig, ScanConfig
+from tb_explore.core.depth import buffer_to_depth, scan_rows
+from tb_explore.errors import ConfigError
 from tb_explore.msgs import CameraInfo, DepthImage, Header
-from tb_explore.sim.camera import FRAME_ID, projection_matrix, view_matrix
+from tb_explore.sim.camera import FRAME_ID, camera_info, projection_matrix, view_matrix
 from tb_explore.sim.culling import BandCuller
 from tb_explore.sim.pybullet_gateway import captured, pybullet
 
@@ -59,6 +61,7 @@ class DepthSource:
         client: int,
         cam: CameraConfig,
         layer: DepthLayerConfig,
+        scan: ScanConfig,
         pose: PoseFn,
         culler: BandCuller | None = None,
         verbose: bool = False,
@@ -66,8 +69,16 @@ class DepthSource:
         self.client = client
         self.cam = cam
         self.info = decimated_info(cam, layer.width)
+        k = cam.width // layer.width
+        _, band_last = scan_rows(camera_info(cam), scan)
+        self.row_offset = band_last // k + 1  # the first row wholly below the scan band
         self.rows = int(layer.rows)  # [rows] rendered
-        self.row_offset = self.info.height - self.rows  # first rendered row of the image
+        if self.row_offset + self.rows > self.info.height:
+            raise ConfigError(
+                f"config key 'depth_layer.rows': {layer.rows} rows from row {self.row_offset} "
+                f"(the first below the scan band) run past the {self.info.height} rows of a "
+                f"{layer.width} px wide image"
+            )
         self._proj = projection_matrix(
             self.info, cam.clip_near, cam.clip_far, self.row_offset, self.rows
         )

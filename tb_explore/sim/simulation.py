@@ -506,6 +506,7 @@ class Simulation:
                 self._client,
                 self.config.camera,
                 self.config.depth_layer,
+                self.config.scan,
                 self._camera_pose,
                 self._culler,
                 self.verbose,

@@ -361,13 +361,15 @@ class ContestSession:
 
     def _update_depth(self, stamp: float, pose: Pose2D) -> None:
         """Render the depth image's lower rows and integrate them from the camera's pose
-        in the map (the corrected base pose, the camera's mount)."""
+        in the map (the corrected base pose, the camera's mount), with the scan taken at
+        the same moment (the tick's)."""
         assert self._depth is not None
         self._depth_n += 1
         image = self._depth.render(stamp)
         height, pitch = self._camera_mount
         position, rotation = camera_pose(pose2d_compose(pose, self.camera), height, pitch)
-        self.mapper.update_depth(image, position, rotation, self.cfg.depth_layer)
+        layer = self.cfg.depth_layer
+        self.mapper.update_depth(image, position, rotation, layer, self.last_scan)
 
     def _note_low_obstacles(self, stamp: float) -> None:
         """Record the low obstacles the map marks for the first time, and by what."""
