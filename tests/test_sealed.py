@@ -446,11 +446,13 @@ def test_every_stop_reason_has_its_own_documented_exit_code():
 
 
 def test_the_guide_documents_the_contract_and_the_whole_navigator():
-    """docs/writing_strategies.md names every member of the contract and every public
-    method, property and tolerance of the Navigator."""
+    """docs/writing_strategies.md names every member of the contract, docs/navigator.md
+    every public method, property and tolerance of the Navigator."""
     guide = (ROOT / "docs" / "writing_strategies.md").read_text(encoding="utf-8")
     for member in contract.MEMBERS:
         assert f"`{member}" in guide, member
+    assert "navigator.md" in guide
+    guide = (ROOT / "docs" / "navigator.md").read_text(encoding="utf-8")
     public = [n for n in vars(Navigator) if not n.startswith("_") and n != "from_context"]
     tolerances = ["goal_tolerance", "yaw_tolerance", "replan_period", "no_progress_timeout"]
     for name in [*public, *tolerances, "path_check_distance", "costmap"]:

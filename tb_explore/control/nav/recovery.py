@@ -29,7 +29,7 @@ RECOVERY_EXTRA = 0.05  # [m] a recovery backs off this much more than a bump's b
 COMMANDING_LINEAR = 0.02  # [m/s] commands above these count as asking for motion
 COMMANDING_ANGULAR = 0.05  # [rad/s]
 WATCHDOG_NEW_CELLS = 20  # map cells that must become known to count as progress
-PROGRESS_DISTANCE = 0.1  # [m] a plan this much shorter than the best so far is progress
+PROGRESS_DISTANCE = 0.1  # [m] a plan this much shorter than at the last progress is progress
 PROGRESS_CELLS = 20  # newly known map cells that count as progress towards a goal
 
 
