@@ -339,6 +339,20 @@ class RunConfig:
     strategy_start_timeout: float = 60.0
 
 
+# [s] the ROS clock's "0" for a bag: 2000-01-01T00:00:00Z. tf and rosbag tools read a stamp of
+# 0 as "unset"; ROS 2's Time.sec is a 32-bit integer, hence the upper bound (2038)
+_BAG_EPOCH = Bounds(
+    "must be from 0 up to 2**31 - 1e6 s", low=0.0, high=2**31 - 1e6, low_closed=True
+)
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """ROS 2 bags (``--record``)."""
+
+    epoch: float = bounded(946684800.0, _BAG_EPOCH)  # [s] Unix time of simulated time 0
+
+
 @dataclass(frozen=True)
 class Config:
     """Everything a run needs to know beyond the world, seed and start pose."""
@@ -355,6 +369,7 @@ class Config:
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     run: RunConfig = field(default_factory=RunConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
     # a user strategy's own parameters (ctx.params): names and values are the strategy's
     strategy_params: dict[str, Any] = field(default_factory=dict)
 

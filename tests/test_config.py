@@ -118,6 +118,9 @@ def _numeric_keys() -> list[str]:
 
 # Every key whose range is not the default (positive), and its range.
 EXPECTED_BOUNDS = {
+    "record.epoch": Bounds(
+        "must be from 0 up to 2**31 - 1e6 s", low=0.0, high=2**31 - 1e6, low_closed=True
+    ),
     "sim.wheel_ramp": NON_NEGATIVE,
     "limits.linear_deadband": NON_NEGATIVE,
     "limits.angular_deadband": NON_NEGATIVE,

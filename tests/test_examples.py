@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 import tb_explore
+from tb_explore.config import Config
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -70,3 +71,31 @@ def test_compare_sweep_runs_both_strategies(tmp_path):
     names = sorted(r["strategy"].rpartition(":")[2] for r in rows)
     assert names == ["WallFollower", "frontier"]
     assert all(r["status"] == "ok" for r in rows)
+
+
+@pytest.mark.slow
+def test_keep_out_layer_example_explores_around_its_zone():
+    """60 s in the practice arena: the plain Navigator explorer drives through the example's
+    default zone; the keep-out explorer's base never enters it, and it still explores."""
+    zone = (-0.4, -1.2, 0.4, -0.6)  # [m] the example's DEFAULT_ZONE
+    radius = Config().limits.robot_radius - 0.03  # [m] less a little for the odometry drift
+
+    def inside(res):
+        x, y = res.trajectory["true_x"].astype(float), res.trajectory["true_y"].astype(float)
+        return (
+            (x > zone[0] - radius)
+            & (x < zone[2] + radius)
+            & (y > zone[1] - radius)
+            & (y < zone[3] + radius)
+        )
+
+    plain = tb_explore.run(
+        "practice", f"{EXAMPLES / 'navigator_explorer.py'}:NavigatorExplorer", time_limit=60
+    )
+    assert inside(plain).any()
+    res = tb_explore.run(
+        "practice", f"{EXAMPLES / 'keep_out_layer.py'}:KeepOutExplorer", time_limit=60
+    )
+    assert res.error is None and not inside(res).any()
+    assert res.summary["distance_m"] > 3.0
+    assert res.summary["coverage"] > 0.3

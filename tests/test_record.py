@@ -21,7 +21,7 @@ pytest.importorskip("rosbags")
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
-from tb_explore.config import Config  # noqa: E402
+from tb_explore.config import Config, RecordConfig, config_from_dict  # noqa: E402
 from tb_explore.msgs import Bumper, BumperEvent, BumperState  # noqa: E402
 from tb_explore.record import TOPICS, BagRecorder  # noqa: E402
 from tb_explore.record import messages as ros  # noqa: E402
@@ -60,12 +60,18 @@ def recorded(tmp_path_factory) -> tuple[Path, Capture]:
     return path, capture
 
 
-def decoded(path: Path, topics: list[str]) -> list[tuple[str, int, object]]:
-    """(topic, log time [ns], decoded message) in log-time order."""
+EPOCH_NS = round(RecordConfig().epoch * 1e9)  # [ns] the bags' stamp of simulated time 0
+
+
+def decoded(
+    path: Path, topics: list[str], epoch_ns: int = EPOCH_NS
+) -> list[tuple[str, int, object]]:
+    """(topic, simulated log time [ns]: the bag's minus the epoch, decoded message) in
+    log-time order."""
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         return [
-            (ch.topic, msg.log_time, dec)
+            (ch.topic, msg.log_time - epoch_ns, dec)
             for _, ch, msg, dec in reader.iter_decoded_messages(topics=topics)
         ]
 
@@ -137,7 +143,7 @@ def test_decoded_scans_equal_the_runs_scans(recorded) -> None:
         for name in ("angle_min", "angle_max", "angle_increment", "range_min", "range_max"):
             assert getattr(msg, name) == np.float32(getattr(scan, name))
         assert msg.header.frame_id == scan.header.frame_id == "camera_depth_frame"
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec - EPOCH_NS
         assert ns == log_time == round(scan.header.stamp * 1e9)
 
 
@@ -156,6 +162,25 @@ def test_tf_chain_gives_the_runs_map_pose(recorded) -> None:
         y = a.transform.translation.y + math.sin(yaw_a) * bx + math.cos(yaw_a) * by
         assert x == pytest.approx(tick.pose.x, abs=1e-9)
         assert y == pytest.approx(tick.pose.y, abs=1e-9)
+
+
+def test_stamps_start_at_the_configured_epoch_not_1970(recorded, tmp_path) -> None:
+    """Bag stamps are simulated time + record.epoch (2000-01-01 by default: tf and rosbag
+    read 0 as unset); the metadata says the epoch; record.epoch 0 gives simulated time."""
+    path, _ = recorded
+    raw = decoded(path, ["/scan", "/odom"], epoch_ns=0)
+    assert min(t for _, t, _ in raw) == EPOCH_NS == 946_684_800 * 10**9
+    _, _, first_scan = raw[0]
+    assert first_scan.header.stamp.sec >= 946_684_800
+    with open(path, "rb") as fh:
+        meta = {r.name: r.metadata for r in make_reader(fh).iter_metadata()}
+    assert meta["tb_explore"]["epoch_ns"] == str(EPOCH_NS)
+    from tb_explore.trial.job import simulate
+
+    zero = tmp_path / "zero.mcap"
+    cfg = config_from_dict({"record": {"epoch": 0}})
+    simulate("maze.sdf", cfg, "frontier", time_limit=0.5, observers=[BagRecorder(zero)])
+    assert min(t for _, t, _ in decoded(zero, ["/odom"], epoch_ns=0)) == 0
 
 
 def test_static_tf_puts_the_camera_where_the_urdf_does(recorded) -> None:

@@ -158,6 +158,7 @@ class BagRecorder:
         self._next_map = 0.0  # [s] simulated time of the next 1 Hz /map
         self._last_grid: OccupancyGrid | None = None
         self._last_stamp = 0.0
+        self._epoch_ns = 0  # [ns] record.epoch: bag stamps are simulated time + this
         self._meta: dict[str, str] = {}
         self._warned_depth = False
         self._state: str | None = None
@@ -186,8 +187,12 @@ class BagRecorder:
             raise TbExploreError(f"cannot write the bag '{self.path}': {exc.strerror}") from None
         if self.depth_source is None:
             self.depth_source = getattr(run, "render_depth", None)
+        config = getattr(run, "config", None)
+        epoch_s = config.record.epoch if config is not None else 0.0
+        self._epoch_ns = int(round(epoch_s * ros.NS_PER_S))
         try:
-            self._start(run, Writer(self._fh, compression=CompressionType.ZSTD))
+            with ros.epoch(self._epoch_ns):
+                self._start(run, Writer(self._fh, compression=CompressionType.ZSTD))
         except Exception as exc:  # a full disk at the first write: the run goes on
             self.error = f"{type(exc).__name__}: {exc} (at the start)"
             log.error("recording stopped: %s", self.error)
@@ -219,6 +224,7 @@ class BagRecorder:
             "map_origin": f"{run.map_origin[0]!r} {run.map_origin[1]!r}",
             "map_resolution": repr(run.map_resolution),
             "map_shape": f"{run.map_shape[0]} {run.map_shape[1]}",
+            "epoch_ns": str(self._epoch_ns),  # bag stamps = simulated time + this [ns]
         }
         # written at once (outside the chunks): a bag cut by a kill still names its run
         self._writer.add_metadata(START_METADATA, self._meta)
@@ -232,7 +238,8 @@ class BagRecorder:
             return
         t0 = time.perf_counter()
         try:
-            self._tick(tick)
+            with ros.epoch(self._epoch_ns):
+                self._tick(tick)
         except Exception as exc:
             self.error = f"{type(exc).__name__}: {exc} (at t={tick.stamp:.1f} s)"
             log.error("recording stopped: %s", self.error)
@@ -272,17 +279,8 @@ class BagRecorder:
         t0 = time.perf_counter()
         try:
             if self._writer is not None and self.error is None:
-                stamp = float(getattr(record, "sim_time", self._last_stamp))
-                mapper = getattr(record, "mapper", None)
-                grid = mapper.to_msg(stamp) if mapper is not None else self._last_grid
-                if grid is not None:
-                    self._write("/map", stamp, ros.occupancy_grid(grid, stamp))
-                self._meta["strategy"] = str(getattr(record, "strategy", ""))
-                self._meta["strategy_name"] = str(getattr(record, "strategy_name", "") or "")
-                self._meta["seed"] = str(getattr(record, "seed", ""))
-                self._meta.update(self._ending(record))
-                self._meta["sim_time"] = repr(stamp)
-                self._writer.add_metadata("tb_explore", self._meta)
+                with ros.epoch(self._epoch_ns):
+                    self._finish(record)
             self.close()  # a bag that stopped early is closed with what it has
         except Exception as exc:  # a failed bag must not fail the run's other outputs
             if self.error is None:
@@ -294,6 +292,20 @@ class BagRecorder:
                     self._fh.close()
                 self._fh = None
         self.write_time += time.perf_counter() - t0
+
+    def _finish(self, record: Any) -> None:
+        """The final /map and the run's metadata."""
+        stamp = float(getattr(record, "sim_time", self._last_stamp))
+        mapper = getattr(record, "mapper", None)
+        grid = mapper.to_msg(stamp) if mapper is not None else self._last_grid
+        if grid is not None:
+            self._write("/map", stamp, ros.occupancy_grid(grid, stamp))
+        self._meta["strategy"] = str(getattr(record, "strategy", ""))
+        self._meta["strategy_name"] = str(getattr(record, "strategy_name", "") or "")
+        self._meta["seed"] = str(getattr(record, "seed", ""))
+        self._meta.update(self._ending(record))
+        self._meta["sim_time"] = repr(stamp)
+        self._writer.add_metadata("tb_explore", self._meta)
 
     def _ending(self, record: Any) -> dict[str, str]:
         """The stop reason for the metadata (and what aborted the run, if something did)."""

@@ -12,6 +12,9 @@ Every converter takes the simulated stamp [s] and returns a rosbags message obje
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from functools import cache, lru_cache
 from typing import Any
 
@@ -75,9 +78,28 @@ def deserialize(data: bytes, typename: str) -> Any:
     return typestore().deserialize_cdr(data, typename)
 
 
+# [ns] what simulated time 0 is in the bag's clock (record.epoch); set by the recorder
+_EPOCH_NS: ContextVar[int] = ContextVar("tb_explore_bag_epoch_ns", default=0)
+
+
+@contextmanager
+def epoch(epoch_ns: int) -> Iterator[None]:
+    """Within the block, every stamp written is simulated time + ``epoch_ns`` [ns]."""
+    token = _EPOCH_NS.set(int(epoch_ns))
+    try:
+        yield
+    finally:
+        _EPOCH_NS.reset(token)
+
+
 def stamp_ns(stamp: float) -> int:
-    """A simulated time [s] as whole nanoseconds."""
-    return int(round(stamp * NS_PER_S))
+    """A simulated time [s] as whole nanoseconds of the bag's clock (the epoch added)."""
+    return int(round(stamp * NS_PER_S)) + _EPOCH_NS.get()
+
+
+def simulated_seconds(ns: int, epoch_ns: int) -> float:
+    """The simulated time [s] of a bag stamp ``ns`` [ns] written with ``epoch_ns``."""
+    return (int(ns) - int(epoch_ns)) / NS_PER_S
 
 
 @cache

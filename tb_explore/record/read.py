@@ -79,13 +79,14 @@ def _compose(a: Pose2D, b: Pose2D) -> Pose2D:
     return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, a.theta + b.theta)
 
 
-def _seconds(stamp: Any) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+def _seconds(stamp: Any, epoch_ns: int) -> float:
+    """The simulated time [s] of a builtin_interfaces/Time written with ``epoch_ns``."""
+    return ros.simulated_seconds(int(stamp.sec) * ros.NS_PER_S + int(stamp.nanosec), epoch_ns)
 
 
-def _scan(msg: Any) -> LaserScan:
+def _scan(msg: Any, epoch_ns: int) -> LaserScan:
     return LaserScan(
-        header=Header(_seconds(msg.header.stamp), msg.header.frame_id),
+        header=Header(_seconds(msg.header.stamp, epoch_ns), msg.header.frame_id),
         angle_min=float(msg.angle_min),
         angle_max=float(msg.angle_max),
         angle_increment=float(msg.angle_increment),
@@ -97,13 +98,24 @@ def _scan(msg: Any) -> LaserScan:
     )
 
 
-def _grid(msg: Any) -> OccupancyGrid:
+def _grid(msg: Any, epoch_ns: int) -> OccupancyGrid:
     info = msg.info
     o = info.origin
     origin = Pose2D(float(o.position.x), float(o.position.y), _yaw(o.orientation))
     data = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
     meta = MapMetaData(float(info.resolution), int(info.width), int(info.height), origin)
-    return OccupancyGrid(Header(_seconds(msg.header.stamp), msg.header.frame_id), meta, data)
+    header = Header(_seconds(msg.header.stamp, epoch_ns), msg.header.frame_id)
+    return OccupancyGrid(header, meta, data)
+
+
+def bag_epoch_ns(meta: dict[str, str]) -> int:
+    """[ns] the bag's stamp of simulated time 0 (its metadata's ``epoch_ns``; 0 for bags
+    written before there was one)."""
+    try:
+        return int(meta.get("epoch_ns", "0"))
+    except ValueError:
+        text = f"{meta['epoch_ns']!r:.40}"
+        raise TbExploreError(f"bag metadata epoch_ns is not an integer: {text}") from None
 
 
 def bag_file(path: Path) -> Path:
@@ -177,6 +189,7 @@ def _frames(
     camera_chain: dict[tuple[str, str], Pose2D] = {}
     map_to_odom: Pose2D | None = None  # from /tf; the metadata's start pose without it
     current: ReplayFrame | None = None
+    epoch_ns = bag_epoch_ns(meta)
     for schema, channel, message in messages:
         topic = channel.topic
         if schema is None or schema.encoding != "ros2msg":
@@ -184,7 +197,7 @@ def _frames(
         if topic not in _WANTED and topic not in BUMPER_TOPICS:
             continue
         msg = ros.deserialize(message.data, schema.name)
-        t = message.log_time / 1e9
+        t = ros.simulated_seconds(message.log_time, epoch_ns)
         if topic == "/tf_static":
             for tf in msg.transforms:
                 key = (tf.header.frame_id, tf.child_frame_id)
@@ -210,14 +223,14 @@ def _frames(
             pending_bumps.clear()
             frames.append(current)
         elif topic == "/scan":
-            pending_scans.append(_scan(msg))
+            pending_scans.append(_scan(msg, epoch_ns))
         elif topic in BUMPER_TOPICS:
             if int(msg.state) == 1:
                 pending_bumps.append(int(msg.bumper))
         elif current is None:
             continue
         elif topic == "/map":
-            current.grid = _grid(msg)
+            current.grid = _grid(msg, epoch_ns)
         elif topic == "/cmd_vel":
             current.v, current.w = float(msg.linear.x), float(msg.angular.z)
         elif topic == "/ground_truth/pose":

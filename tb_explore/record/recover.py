@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from tb_explore.errors import TbExploreError
+from tb_explore.record.bag import START_METADATA
 
 RECOVERY_METADATA = "tb_explore_recovery"  # what the rewritten bag says of its recovery
 
@@ -46,7 +47,10 @@ class Salvage:
 
     def describe_cut(self) -> str:
         """One phrase: where the bag was cut and what was kept."""
-        last = max((m.log_time for m in self.messages), default=0) / 1e9
+        epoch = self.metadata_named(START_METADATA).get("epoch_ns", "0")
+        epoch_ns = int(epoch) if epoch.isdigit() else 0
+        last_ns = max((m.log_time for m in self.messages), default=epoch_ns)
+        last = (last_ns - epoch_ns) / 1e9  # [s] simulated
         return (
             f"'{self.path}' was cut ({self.problem}): read {len(self.messages)} messages up "
             f"to t={last:.1f} s, its last complete chunk"

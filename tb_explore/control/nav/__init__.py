@@ -13,6 +13,14 @@ from tb_explore.control.nav.follower import (
     away_from_contact,
     turn_rate,
 )
+from tb_explore.control.nav.layers import (
+    BumperLayer,
+    InflationLayer,
+    Layer,
+    ObstacleMemoryLayer,
+    StaticMapLayer,
+    Window,
+)
 from tb_explore.control.nav.navigator import FULL_TURN, STATUSES, Navigator
 from tb_explore.control.nav.planner import (
     cells_length,
@@ -36,16 +44,22 @@ __all__ = [
     "FULL_TURN",
     "STATUSES",
     "BackOff",
+    "BumperLayer",
     "Costmap",
     "CostmapView",
     "FollowerParams",
+    "InflationLayer",
     "InflationParams",
+    "Layer",
     "Navigator",
+    "ObstacleMemoryLayer",
     "PathFollower",
     "ProgressMeter",
     "RecoveryParams",
+    "StaticMapLayer",
     "StuckDetector",
     "Watchdog",
+    "Window",
     "arc_blocked",
     "away_from_contact",
     "cells_length",

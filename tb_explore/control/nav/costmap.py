@@ -1,20 +1,13 @@
 """The navigation costmap: the robot's own map plus obstacle memory and bump marks, inflated.
 
-Layers, all on the map's cells (``[row, col]``, row = y index, world frame = the map's):
-
-- the **map** layer: the latest :class:`~tb_explore.msgs.OccupancyGrid`; a cell is occupied
-  at values >= ``100 * mapper.occupied_threshold`` and free below
-  ``100 * mapper.free_threshold`` (map_saver's rule), unknown otherwise;
-- the **obstacle memory**: a cell once occupied stays an obstacle until its probability
-  drops below the level of log-odds ``-obstacle_memory`` (the camera's dead zone hides what
-  is close, so an obstacle that left the view must not vanish);
-- the **bump marks**: short virtual walls where the bumpers hit (low obstacles exist only
-  there); they live in the costmap, never in the map, and are forgotten under the base; a
-  mark is a guess, not a face, so the base keeps ``robot_radius + lethal_padding`` from it;
-- the **inflation** (:func:`inflation_cost`): per-cell traversal cost with the robot's true
-  footprint (:mod:`tb_explore.core.footprint`): lethal only where the base would touch a
-  face, which the mapper puts up to half a cell in front of its occupied cells' centres; a
-  graded cost beyond. It is one replaceable function (``Costmap.cost_rule``).
+The costmap is a stack of layers (:mod:`tb_explore.control.nav.layers`, combined by the rule
+its docstring states), all on the map's cells (``[row, col]``, row = y index, world frame =
+the map's): :class:`~tb_explore.control.nav.layers.StaticMapLayer` (the latest
+:class:`~tb_explore.msgs.OccupancyGrid`, map_saver's thresholds; the mapper's depth marks
+arrive in it), :class:`~tb_explore.control.nav.layers.ObstacleMemoryLayer`,
+:class:`~tb_explore.control.nav.layers.BumperLayer`, any layers a user adds
+(:meth:`Costmap.add_layer`), and last :class:`~tb_explore.control.nav.layers.InflationLayer`
+(the footprint cost rule, ``Costmap.cost_rule``).
 
 :meth:`Costmap.crop` cuts the known part of the layers around the robot into a
 :class:`CostmapView`, what the planner and the frontier search work on. A *tight* crop
@@ -26,116 +19,138 @@ then passable, to be tried when nothing else is left.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections.abc import Iterable
 
 import numpy as np
 
+from tb_explore.config import Config
 from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.control.nav.escape import open_escape
+from tb_explore.control.nav.layers import (
+    BumperLayer,
+    BumperParams,
+    CostRule,
+    InflationLayer,
+    InflationParams,
+    Layer,
+    ObstacleMemoryLayer,
+    ObstacleMemoryParams,
+    StaticMapLayer,
+    StaticMapParams,
+    Window,
+    inflation_cost,
+)
 from tb_explore.control.nav.view import Cell, CostmapView
-from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.geometry import to_world
-from tb_explore.core.grid import bump_patch, bump_point, map_value
-from tb_explore.core.proximity import value_near_points
+from tb_explore.core.grid import bump_point
 from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
+
+__all__ = ["Costmap", "CostRule", "InflationParams", "inflation_cost"]
 
 ESCAPE_COST = 40.0  # cost of lethal cells around the robot, so it can plan its way out
 CROP_PAD = 12  # [cells] margin kept around the known area and the robot by a crop
 SIGNATURE_RADIUS = 1.0  # [m] half-side of the window a cell signature counts
 
 
-@dataclass(frozen=True)
-class InflationParams:
-    """Distances [m] and costs of the inflation rule (see :func:`inflation_cost`)."""
-
-    robot_radius: float = 0.178  # [m] the base's radius
-    lethal_padding: float = 0.03  # [m] added to the radius around bump marks (and escapes)
-    inflation_margin: float = 0.07  # [m] beyond the lethal zone: expensive (a narrow place)
-    wall_falloff: float = 0.3  # [m] beyond the margin: a penalty falling to 0
-    unknown_cost: float | None = 4.0  # extra cost of an unknown cell (None: blocked)
-
-
-def inflation_cost(
-    obstacles: np.ndarray, unknown: np.ndarray, resolution: float, params: InflationParams
-) -> np.ndarray:
-    """Per-cell traversal cost (>= 1, inf = lethal) of a cropped window.
-
-    Lethal where no point of a cell keeps the base (``robot_radius``) off the faces, taken
-    half a cell in front of the obstacle cells' centres; cost 20 within ``inflation_margin``
-    beyond, then a penalty falling linearly to 0 over ``wall_falloff``; unknown cells add
-    ``unknown_cost`` (see :func:`tb_explore.core.footprint.footprint_costmap`).
-    ``resolution`` [m/cell]. This is the one cost rule of the costmap: replace
-    ``Costmap.cost_rule`` to change it.
-    """
-    return footprint_costmap(
-        obstacles,
-        unknown,
-        resolution=resolution,
-        robot_radius=params.robot_radius,
-        margin=params.inflation_margin,
-        falloff=params.wall_falloff,
-        unknown_cost=params.unknown_cost,
-    )
-
-
-CostRule = Callable[[np.ndarray, np.ndarray, float, InflationParams], np.ndarray]
-
-
 class Costmap:
     """The layered costmap of one robot (see the module docstring).
 
-    ``occupied_value`` / ``free_value``: the map's probability thresholds (0..1);
-    ``obstacle_memory``: log-odds below ``-obstacle_memory`` forget a remembered obstacle;
-    ``bump_halfwidth`` / ``bump_depth`` [m]: size of a bump mark; ``inflation``: the cost
-    rule's distances.
+    ``config`` (default ``Config()``) gives every layer's settings; the keywords override
+    them: ``occupied_threshold`` / ``free_threshold``: the map's probability thresholds
+    (0..1); ``obstacle_memory``: log-odds below ``-obstacle_memory`` forget a remembered
+    obstacle; ``bump_halfwidth`` / ``bump_depth`` [m]: size of a bump mark; ``inflation``:
+    the cost rule's distances. ``layers``: a user's own layers, placed after the bumper
+    layer and before the inflation.
     """
 
     def __init__(
         self,
+        config: Config | None = None,
         *,
-        occupied_threshold: float = 0.65,
-        free_threshold: float = 0.196,
-        obstacle_memory: float = 1.0,
-        bump_halfwidth: float = 0.2,
-        bump_depth: float = 0.1,
+        occupied_threshold: float | None = None,
+        free_threshold: float | None = None,
+        obstacle_memory: float | None = None,
+        bump_halfwidth: float | None = None,
+        bump_depth: float | None = None,
         inflation: InflationParams | None = None,
+        layers: Iterable[Layer] = (),
     ) -> None:
-        self.occupied_value = map_value(occupied_threshold)
-        self.free_value = map_value(free_threshold)  # free: value < this
-        self.obstacle_memory = float(obstacle_memory)
-        self.bump_halfwidth = float(bump_halfwidth)  # [m]
-        self.bump_depth = float(bump_depth)  # [m]
-        self.inflation = inflation or InflationParams()
-        self.cost_rule: CostRule = inflation_cost
-        self.grid: OccupancyGrid | None = None
-        self.memory: np.ndarray | None = None  # remembered obstacles (map shape)
-        self.bump_marks: np.ndarray | None = None  # virtual obstacles where bumpers hit
+        cfg = config or Config()
+        smp = StaticMapParams.from_config(cfg)
+        occ = smp.occupied_threshold if occupied_threshold is None else occupied_threshold
+        free = smp.free_threshold if free_threshold is None else free_threshold
+        mem = cfg.frontier.obstacle_memory if obstacle_memory is None else obstacle_memory
+        self.inflation = inflation or InflationParams.from_config(cfg)
+        bp = BumperParams.from_config(cfg)
+        bump = BumperParams(
+            bp.halfwidth if bump_halfwidth is None else float(bump_halfwidth),
+            bp.depth if bump_depth is None else float(bump_depth),
+            self.inflation.robot_radius,
+            self.inflation.lethal_padding,
+        )
+        self.static = StaticMapLayer(StaticMapParams(occ, free))
+        self.memory_layer = ObstacleMemoryLayer(ObstacleMemoryParams(float(mem), occ))
+        self.bumper = BumperLayer(bump)
+        self.inflation_layer = InflationLayer(self.inflation)
+        self.occupied_value = self.static.occupied_value
+        self.free_value = self.static.free_value  # free: value < this
+        self.obstacle_memory = self.memory_layer.params.obstacle_memory  # log-odds
+        self.bump_halfwidth = bump.halfwidth  # [m]
+        self.bump_depth = bump.depth  # [m]
+        self.layers: list[Layer] = [self.static, self.memory_layer, self.bumper]
+        for layer in layers:
+            self.add_layer(layer)
         self.explained_hits: list[tuple[float, float]] = []  # [m] hits the map explained
         self.resolution = 0.0  # [m/cell] (the grid's, once one arrived)
         self.origin = (0.0, 0.0)  # [m]
         self._known: int | None = None
-        self._caches = CropCaches()  # crop results reused while few obstacle cells change
+        self._caches = CropCaches()  # obstacle distances reused while few cells change
 
     # ----------------------------------------------------------------- layers
+    def add_layer(self, layer: Layer) -> None:
+        """Add a layer after the others (the inflation stays last); it sees the next map."""
+        if not isinstance(layer, Layer):
+            raise TypeError(f"a costmap layer must subclass Layer, got {type(layer).__name__}")
+        self.layers.append(layer)
+        if self.grid is not None:
+            layer.update(self.grid)
+
+    @property
+    def grid(self) -> OccupancyGrid | None:
+        """The latest map message (None before the first)."""
+        return self.static.grid
+
+    @property
+    def memory(self) -> np.ndarray | None:
+        """The obstacle memory layer's cells (map shape; None before a map)."""
+        return self.memory_layer.memory
+
+    @property
+    def bump_marks(self) -> np.ndarray | None:
+        """The bumper layer's marks (map shape; None before a map)."""
+        return self.bumper.marks
+
+    @property
+    def cost_rule(self) -> CostRule:
+        """The inflation layer's cost rule (replaceable)."""
+        return self.inflation_layer.rule
+
+    @cost_rule.setter
+    def cost_rule(self, rule: CostRule) -> None:
+        self.inflation_layer.rule = rule
+
     def update(self, grid: OccupancyGrid) -> None:
-        """Take a new map: it becomes the map layer and refreshes the obstacle memory."""
-        self.grid = grid
+        """Take a new map: every layer updates from it, in order."""
         self.resolution = float(grid.info.resolution)
         self.origin = (float(grid.info.origin.x), float(grid.info.origin.y))
         self._known = None
-        data = np.asarray(grid.data)
-        if self.memory is None or self.memory.shape != data.shape:
-            self.memory = np.zeros(data.shape, bool)
-            self.bump_marks = np.zeros(data.shape, bool)
-        forget = 100.0 / (1.0 + math.exp(self.obstacle_memory))  # p at -obstacle_memory
-        self.memory |= data >= self.occupied_value
-        if data.dtype == np.int8 and 0.0 < forget <= 127.0:
-            # known and below ``forget`` <=> 0 <= value < ceil(forget): one unsigned compare
-            # (-1 and every other negative value read >= 128 as uint8)
-            self.memory &= data.view(np.uint8) >= math.ceil(forget)
-        else:
-            self.memory &= ~((data >= 0) & (data < forget))
+        for layer in self.layers:
+            layer.update(grid)
+
+    def observe(self, stamp: float, pose: Pose2D, events: tuple[BumperEvent, ...]) -> None:
+        """Hand this tick's stamp [s], pose and bumper events to every layer, in order."""
+        for layer in self.layers:
+            layer.observe(stamp, pose, events)
 
     @property
     def ready(self) -> bool:
@@ -151,15 +166,9 @@ class Costmap:
         bumpers (low ones, or ones in the camera's dead zone) are usually wider than the
         contact, and every repeated hit costs odometry.
         """
-        if self.grid is None or self.bump_marks is None:
+        if self.grid is None:
             return
-        point = bump_point(event.contact, event.bumper, robot_radius)
-        pts = bump_patch(pose, point, self.bump_halfwidth, self.bump_depth, self.resolution)
-        h, w = self.bump_marks.shape
-        for x, y in pts:
-            r, c = self.cell(float(x), float(y))
-            if 0 <= r < h and 0 <= c < w:
-                self.bump_marks[r, c] = True
+        self.bumper.mark(pose, event, robot_radius, self.cell, self.resolution)
 
     def explains(self, pose: Pose2D, event: BumperEvent, robot_radius: float) -> bool:
         """Whether the map already shows what a bumper hit, the first time: an occupied
@@ -196,23 +205,16 @@ class Costmap:
         """Forget bump marks whose cell centres lie inside the base (radius less one cell):
         where the robot stands there is no obstacle (a mark there is an over-wide patch or
         an old one shifted by odometry)."""
-        if self.grid is None or self.bump_marks is None:
+        marks = self.bump_marks
+        if self.grid is None or marks is None:
             return
         res = self.resolution
         rad = robot_radius - res  # [m] cell centres well inside the footprint
         k = int(math.ceil(rad / res)) + 1
         r, c = self.cell(pose.x, pose.y)
-        h, w = self.bump_marks.shape
-        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-        if r0 >= r1 or c0 >= c1:
-            return
-        win = self.bump_marks[r0:r1, c0:c1]
-        if not win.any():
-            return
-        rr, cc = np.mgrid[r0:r1, c0:c1]
-        x = self.origin[0] + (cc + 0.5) * res - pose.x
-        y = self.origin[1] + (rr + 0.5) * res - pose.y
-        win[x * x + y * y < rad * rad] = False
+        h, w = marks.shape
+        win = self._window(r - k, r + k + 1, c - k, c + k + 1, h, w)
+        self.bumper.clear(pose, rad, win)
 
     # ----------------------------------------------------------------- cells
     def cell(self, x: float, y: float) -> Cell:
@@ -284,13 +286,25 @@ class Costmap:
     def path_blocked(self, points: np.ndarray, robot_radius: float) -> bool:
         """True if an occupied map cell lies closer than ``robot_radius`` [m] to one of the
         world points (N, 2) [m] (cell-centre distances)."""
-        if self.grid is None or len(points) == 0:
-            return False
-        return value_near_points(
-            self.grid.data, self.occupied_value, points, self.origin, self.resolution, robot_radius
-        )
+        return self.static.path_blocked(points, self.origin, self.resolution, robot_radius)
 
     # ----------------------------------------------------------------- crop
+    def _window(
+        self, r0: int, r1: int, c0: int, c1: int, h: int, w: int, tight: bool = False
+    ) -> Window:
+        """The :class:`Window` of map rows r0..r1, columns c0..c1 clipped to an h x w map."""
+        r0, r1, c0, c1 = max(r0, 0), min(r1, h), max(c0, 0), min(c1, w)
+        return Window(r0, r1, c0, c1, self.resolution, self.origin, tight)
+
+    def _combined(self, win: Window) -> np.ndarray:
+        """The combining rule's first step: every layer's obstacle cells ORed, in order."""
+        out: np.ndarray | None = None
+        for layer in self.layers:
+            cells = layer.obstacles(win)
+            if cells is not None:
+                out = cells.copy() if out is None else out | cells
+        return np.zeros((win.r1 - win.r0, win.c1 - win.c0), bool) if out is None else out
+
     def crop(
         self, pose: Pose2D, include: tuple[tuple[float, float], ...] = (), tight: bool = False
     ) -> CostmapView | None:
@@ -320,38 +334,19 @@ class Costmap:
         for x, y in include:
             pr, pc = self.cell(x, y)
             lo_r, hi_r, lo_c, hi_c = min(lo_r, pr), max(hi_r, pr), min(lo_c, pc), max(hi_c, pc)
-        r0 = max(lo_r - pad, 0)
-        r1 = min(hi_r + pad + 1, h)
-        c0 = max(lo_c - pad, 0)
-        c1 = min(hi_c + pad + 1, w)
         if not (0 <= rr < h and 0 <= cc < w):
             return None
-        win = data[r0:r1, c0:c1]
-        occ = win >= self.occupied_value
-        free = (win >= 0) & (win < self.free_value)
-        unknown = ~(occ | free)
-        obstacles = self.memory[r0:r1, c0:c1] | occ
-        if self.bump_marks is not None:
-            obstacles |= self.bump_marks[r0:r1, c0:c1]
+        win = self._window(lo_r - pad, hi_r + pad + 1, lo_c - pad, hi_c + pad + 1, h, w, tight)
+        r0, c0, res = win.r0, win.c0, self.resolution
+        free = self.static.free(win)
+        unknown = ~((self.static.values(win) >= self.occupied_value) | free)
+        obstacles = self._combined(win)
         free &= ~obstacles
-        res = self.resolution
-        params = self.inflation
-        if tight:  # faces on the centres, and only through known free space
-            params = replace(
-                params, robot_radius=params.robot_radius - 0.5 * res, unknown_cost=None
-            )
-        place = (r0, c0, res)
-        if self.cost_rule is inflation_cost:  # the same values as calling the rule
-            cost = self._caches.footprint_cost(inflation_cost, obstacles, unknown, params, place)
-        else:
-            cost = self.cost_rule(obstacles, unknown, res, params)
-        if self.bump_marks is not None:
-            # a bump mark is a guess a bumper's width wide, not a face the camera placed:
-            # the base keeps robot_radius + lethal_padding from its cells' centres
-            marks = self.bump_marks[r0:r1, c0:c1]
-            if marks.any():
-                keep = (self.inflation.robot_radius + self.inflation.lethal_padding) / res
-                cost[self._caches.within(marks, keep, place)] = np.inf
+        cost = self.inflation_layer.cost(obstacles, unknown, win)
+        for layer in self.layers:
+            keep_out = layer.keep_out(win)
+            if keep_out is not None:
+                cost[keep_out] = np.inf
         robot = (rr - r0, cc - c0)
         escaped = not math.isfinite(cost[robot])
         if escaped:
@@ -359,6 +354,8 @@ class Costmap:
             reach = int(math.ceil((p.robot_radius + p.lethal_padding) / res)) + 1
             open_escape(cost, obstacles, robot, reach, ESCAPE_COST)
         passable = np.isfinite(cost) & free
+        params = self.inflation_layer.window_params(win)
+        place = win.place
         return CostmapView(
             r0,
             c0,
@@ -378,17 +375,13 @@ class Costmap:
         )
 
     def obstacle_window(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
-        """Bool obstacle cells (memory, occupied map cells, bump marks) of map rows
-        r0..r1 and columns c0..c1 (clipped to the map; empty without a map)."""
+        """Bool obstacle cells of every layer (memory, occupied map cells, bump marks, a
+        user's) of map rows r0..r1 and columns c0..c1 (clipped to the map; empty without a
+        map)."""
         if self.grid is None or self.memory is None:
             return np.zeros((0, 0), bool)
         h, w = self.memory.shape
-        r0, r1, c0, c1 = max(r0, 0), min(r1, h), max(c0, 0), min(c1, w)
-        if r0 >= r1 or c0 >= c1:
+        win = self._window(r0, r1, c0, c1, h, w)
+        if win.r0 >= win.r1 or win.c0 >= win.c1:
             return np.zeros((0, 0), bool)
-        win = self.memory[r0:r1, c0:c1] | (
-            np.asarray(self.grid.data)[r0:r1, c0:c1] >= self.occupied_value
-        )
-        if self.bump_marks is not None:
-            win |= self.bump_marks[r0:r1, c0:c1]
-        return win
+        return self._combined(win)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,6 +32,7 @@ import numpy as np
 from tb_explore.config import Config
 from tb_explore.control.base import Observation
 from tb_explore.control.nav.follower import PathFollower
+from tb_explore.control.nav.layers import Layer
 from tb_explore.control.nav.planner import plan_to
 from tb_explore.control.nav.recovery import BackOff, ProgressMeter, StuckDetector, Watchdog
 from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
@@ -81,17 +83,24 @@ class Navigator:
     """Plan and drive to goals on the robot's own map (see the module docstring).
 
     ``config``: the run's configuration (default ``Config()``); ``rng``: the random source of
-    the recovery turns (default: seeded with 0).
+    the recovery turns (default: seeded with 0); ``layers``: a user's own costmap layers
+    (:class:`~tb_explore.control.nav.layers.Layer`), also ``costmap.add_layer``.
     """
 
-    def __init__(self, config: Config | None = None, *, rng: np.random.Generator | None = None):
+    def __init__(
+        self,
+        config: Config | None = None,
+        *,
+        rng: np.random.Generator | None = None,
+        layers: Iterable[Layer] = (),
+    ):
         cfg = config or Config()
         fc, lim = cfg.frontier, cfg.limits
         self.config = cfg
         self.limits = lim
         self.rng = rng if rng is not None else np.random.default_rng(0)
         load_compiled_kernels()
-        self.costmap = costmap_from_config(cfg)
+        self.costmap = costmap_from_config(cfg, layers)
         self.follower = PathFollower(follower_params(cfg))
         rp = recovery_params(cfg)
         self.recovery = BackOff(rp)
@@ -317,6 +326,7 @@ class Navigator:
         self.costmap.clear_under(pose, radius)
         for event in unseen:
             self.costmap.mark_bump(pose, event, radius)
+        self.costmap.observe(obs.stamp, pose, obs.bumper_events)
         mode = self.mode
         self._event = None
         if pressed and mode not in ("backoff", "recover"):

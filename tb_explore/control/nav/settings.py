@@ -8,30 +8,19 @@ a user's Navigator and the frontier strategy's behave the same.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 from tb_explore.config import Config
-from tb_explore.control.nav.costmap import Costmap, InflationParams
+from tb_explore.control.nav.costmap import Costmap
 from tb_explore.control.nav.follower import FollowerParams
+from tb_explore.control.nav.layers import Layer
 from tb_explore.control.nav.recovery import RecoveryParams
 
 
-def costmap_from_config(cfg: Config) -> Costmap:
-    """An empty costmap with the configuration's thresholds, memory, bump marks and inflation."""
-    fc = cfg.frontier
-    return Costmap(
-        occupied_threshold=cfg.mapper.occupied_threshold,
-        free_threshold=cfg.mapper.free_threshold,
-        obstacle_memory=fc.obstacle_memory,
-        bump_halfwidth=fc.bump_mark_halfwidth,
-        bump_depth=fc.bump_mark_depth,
-        inflation=InflationParams(
-            robot_radius=cfg.limits.robot_radius,
-            lethal_padding=fc.lethal_padding,
-            inflation_margin=fc.inflation_margin,
-            wall_falloff=fc.wall_falloff,
-            unknown_cost=fc.unknown_cost,
-        ),
-    )
+def costmap_from_config(cfg: Config, layers: Iterable[Layer] = ()) -> Costmap:
+    """An empty costmap with the configuration's layers (thresholds, memory, bump marks,
+    inflation), then a user's ``layers`` before the inflation."""
+    return Costmap(cfg, layers=layers)
 
 
 def follower_params(cfg: Config) -> FollowerParams:
