@@ -2,8 +2,9 @@
 
 ``KeepOutLayer`` marks the cells whose centres lie in a world-frame rectangle as obstacles;
 the inflation layer then keeps the whole base out of it, as it does with walls.
-``KeepOutExplorer`` adds the layer to its Navigator (``nav.costmap.add_layer``) and drives to
-the nearest frontier cell outside the zone, again and again. The zone is the strategy
+``KeepOutExplorer`` is ``navigator_explorer.py``'s explorer (a strategy file may import a
+module beside it) with the layer added to its Navigator (``nav.costmap.add_layer``) and its
+goals kept away from the zone. The zone is the strategy
 parameter ``zone`` = ``"x0,y0,x1,y1"`` [m] (map frame). Run:
 python -m tb_explore --world practice --strategy examples/keep_out_layer.py:KeepOutExplorer
 """
@@ -13,8 +14,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from navigator_explorer import NavigatorExplorer  # beside this file
 
-from tb_explore import Observation, StrategyContext, Twist
+from tb_explore import StrategyContext
 from tb_explore.control.nav import Layer, Window
 
 DEFAULT_ZONE = "-0.4,-1.2,0.4,-0.6"  # [m] x0, y0, x1, y1: across the first way out in practice
@@ -42,56 +44,19 @@ class KeepOutLayer(Layer):
         return x0 <= x <= x1 and y0 <= y <= y1
 
 
-class KeepOutExplorer:
-    """A nearest-frontier explorer whose Navigator never plans through the keep-out zone."""
+class KeepOutExplorer(NavigatorExplorer):
+    """The nearest-frontier explorer of ``navigator_explorer.py`` (imported from beside this
+    file) with the keep-out layer in its Navigator and no goals near the zone."""
 
     def __init__(self, ctx: StrategyContext) -> None:
         zone = [float(v) for v in str(ctx.params.get("zone", DEFAULT_ZONE)).split(",")]
         if len(zone) != 4:
             raise ValueError(f"zone must be 'x0,y0,x1,y1', got {ctx.params.get('zone')!r}")
+        super().__init__(ctx)
         self.layer = KeepOutLayer(*zone)
-        self.nav = ctx.navigator()
         self.nav.costmap.add_layer(self.layer)
-        self.nav.spin()  # a first look around
-        self.free_below = 100.0 * ctx.config.mapper.free_threshold  # map values below: free
-        self.failed: list[tuple[float, float]] = []  # [m] goals the navigator gave up on
-        self.goal: tuple[float, float] | None = None  # [m]
-        self.done = False
 
-    @property
-    def state(self) -> str:  # recorded in trajectory.csv
-        return self.nav.mode
-
-    def nearest_frontier(self, obs: Observation) -> tuple[float, float] | None:
-        """The known-free cell beside unknown space nearest the robot (>= 0.6 m away),
-        outside the zone and away from failed goals; None when there is none."""
-        assert obs.grid is not None
-        data, info, pose = obs.grid.data, obs.grid.info, obs.odom.pose2d
-        unknown, edge = data < 0, np.zeros(data.shape, bool)
-        edge[1:] |= unknown[:-1]
-        edge[:-1] |= unknown[1:]
-        edge[:, 1:] |= unknown[:, :-1]
-        edge[:, :-1] |= unknown[:, 1:]
-        rows, cols = np.nonzero((data >= 0) & (data < self.free_below) & edge)
-        x = info.origin.x + (cols + 0.5) * info.resolution  # [m]
-        y = info.origin.y + (rows + 0.5) * info.resolution
+    def allowed(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Candidate goals at least 0.3 m [m] outside the zone."""
         x0, y0, x1, y1 = self.layer.box
-        ok = np.hypot(x - pose.x, y - pose.y) >= 0.6
-        ok &= ~((x >= x0 - 0.3) & (x <= x1 + 0.3) & (y >= y0 - 0.3) & (y <= y1 + 0.3))
-        for fx, fy in self.failed:
-            ok &= np.hypot(x - fx, y - fy) > 0.5
-        if not ok.any():
-            return None
-        k = np.flatnonzero(ok)[np.argmin(np.hypot(x[ok] - pose.x, y[ok] - pose.y))]
-        return float(x[k]), float(y[k])
-
-    def step(self, obs: Observation) -> Twist:
-        """A new goal whenever the last one ended; the navigator's command."""
-        if self.nav.status == "failed" and self.goal is not None:
-            self.failed.append(self.goal)
-        if obs.grid is not None and self.nav.status in ("arrived", "failed"):
-            self.goal = self.nearest_frontier(obs)
-            self.done = self.goal is None
-            if self.goal is not None:
-                self.nav.go_to(*self.goal)
-        return self.nav.step(obs)
+        return ~((x >= x0 - 0.3) & (x <= x1 + 0.3) & (y >= y0 - 0.3) & (y <= y1 + 0.3))

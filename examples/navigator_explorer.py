@@ -29,6 +29,10 @@ class NavigatorExplorer:
     def state(self) -> str:  # recorded in trajectory.csv
         return self.nav.mode
 
+    def allowed(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Which candidate goals at world points x, y [m] may be chosen (all, here)."""
+        return np.ones(x.shape, bool)
+
     def nearest_frontier(self, obs: Observation) -> tuple[float, float] | None:
         data, info, pose = obs.grid.data, obs.grid.info, obs.odom.pose2d
         unknown, edge = data < 0, np.zeros(data.shape, bool)  # edge: an unknown 4-neighbour
@@ -40,7 +44,7 @@ class NavigatorExplorer:
         x = info.origin.x + (cols + 0.5) * info.resolution  # [m] world frame
         y = info.origin.y + (rows + 0.5) * info.resolution
         d = np.hypot(x - pose.x, y - pose.y)
-        ok = d >= self.min_distance
+        ok = (d >= self.min_distance) & self.allowed(x, y)
         for fx, fy in self.failed:
             ok &= np.hypot(x - fx, y - fy) > 0.5
         k = np.flatnonzero(ok)[np.argmin(d[ok])] if ok.any() else None

@@ -4,10 +4,9 @@ changing the Navigator's plans (examples/keep_out_layer.py)."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 from pathlib import Path
-from types import ModuleType
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -45,12 +44,13 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "keep_out_layer.py"
 RES = 0.05  # [m/cell]
 
 
-def _example() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("keep_out_layer", EXAMPLE)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def _example() -> SimpleNamespace:
+    """The example module, loaded as the strategy loader loads a file (its folder
+    importable while it loads: it imports navigator_explorer from beside it)."""
+    from tb_explore.trial.registry import resolve_strategy
+
+    explorer = resolve_strategy(f"{EXAMPLE}:KeepOutExplorer")
+    return SimpleNamespace(**explorer.__init__.__globals__)  # the module's namespace
 
 
 def _room(n: int = 80) -> OccupancyGrid:
