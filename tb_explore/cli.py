@@ -263,9 +263,11 @@ def run_main(args: argparse.Namespace) -> int:
         when = s.get("strategy_error_time_s")
         when = s["sim_time_s"] if when is None else when
         what = "raised" if reason == STRATEGY_ERROR else "timed out:"
+        error = str(s.get("strategy_error"))
+        at = "" if " at t=" in error else f" at t={when:.1f} s"  # said once
         sys.stderr.write(
-            f"{PROG}: error: strategy '{label}' {what} {s.get('strategy_error')} at "
-            f"t={when:.1f} s; outputs written to {out_dir}\n"
+            f"{PROG}: error: strategy '{label}' {what} {error}{at}; outputs written to "
+            f"{out_dir}\n"
         )
         return code
     if reason == TAMPERING:

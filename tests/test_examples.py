@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -54,19 +55,20 @@ def test_compare_sweep_runs_both_strategies(tmp_path):
     """The example sweep file, cut to one world, one seed and 5 s, runs both strategies."""
     spec = yaml.safe_load((EXAMPLES / "compare_sweep.yaml").read_text())
     spec.update(worlds=["practice"], seeds=[0], time_limit=5)
-    sweep = EXAMPLES / "_test_sweep.yaml"  # beside the examples: strategy paths are relative
+    # the sweep's strategy files are relative to it: copy them beside the cut-down copy
+    for name in ("wall_follower.py",):
+        shutil.copy(EXAMPLES / name, tmp_path / name)
+    sweep = tmp_path / "sweep.yaml"
     sweep.write_text(yaml.safe_dump(spec))
-    try:
-        proc = subprocess.run(
-            [sys.executable, "-m", "tb_explore", "sweep", str(sweep), "--out", str(tmp_path)],
-            capture_output=True,
-            text=True,
-            timeout=600,
-        )
-    finally:
-        sweep.unlink()
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "tb_explore", "sweep", str(sweep), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
-    with open(tmp_path / "results.csv", encoding="utf-8") as fh:
+    with open(out / "results.csv", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     names = sorted(r["strategy"].rpartition(":")[2] for r in rows)
     assert names == ["WallFollower", "frontier"]

@@ -15,8 +15,10 @@ gym = pytest.importorskip("gymnasium")
 
 from gymnasium.error import ResetNeeded  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
+from gymnasium.wrappers import TimeLimit  # noqa: E402
 
-from tb_explore.envs import ENV_ID, register_envs  # noqa: E402
+from tb_explore.envs import ENV_ID, default_max_episode_steps, register_envs  # noqa: E402
+from tb_explore.envs.summary import EpisodeSummary  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gym_random_policy.py"
 
@@ -349,3 +351,144 @@ def test_a_failed_reset_leaves_no_episode_to_step(make_env):
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     env.step(np.zeros(2, np.float32))
+
+
+def sb3_would_warn(space) -> bool:
+    """stable-baselines3's check_env condition for its action-space warnings: a Box must be
+    symmetric, exactly [-1, 1] and float32 (SB3 itself is not a test dependency)."""
+    return bool(
+        np.any(np.abs(space.low) != np.abs(space.high))
+        or np.any(space.low != -1)
+        or np.any(space.high != 1)
+        or space.dtype != np.dtype(np.float32)
+    )
+
+
+def test_registered_step_limit_is_the_default_time_limit(make_env):
+    """max_episode_steps is 900 s x 10 Hz, the env's own default limit: the env's truncation
+    and TimeLimit's fall on the same step. gym.make puts EpisodeSummary outside TimeLimit."""
+    from tb_explore.config import Config
+
+    cfg = Config()
+    assert default_max_episode_steps() == 9000 == cfg.run.time_limit * cfg.sim.control_hz
+    assert gym.spec(ENV_ID).max_episode_steps == 9000
+    env = make_env()
+    assert env.spec.max_episode_steps == env.unwrapped.max_steps == 9000
+    assert isinstance(env, EpisodeSummary) and isinstance(env.env, TimeLimit)
+    remade = gym.make(env.spec)  # the spec round trip applies the wrapper once
+    try:
+        assert isinstance(remade, EpisodeSummary) and not isinstance(remade.env, EpisodeSummary)
+    finally:
+        remade.close()
+
+
+def test_env_and_time_limit_truncate_together_with_summary(make_env):
+    """time_limit 2 s and max_episode_steps 20 (the default's case, scaled down): the 20th
+    step is truncated by both, with the env's own summary."""
+    env = make_env(time_limit=2.0, max_episode_steps=20)
+    env.reset(seed=1)
+    for _ in range(20):
+        _, _, terminated, truncated, info = env.step(np.zeros(2, np.float32))
+    assert truncated and not terminated
+    assert info["summary"]["stop_reason"] == "time_limit"
+    assert info["summary"]["sim_time_s"] == info["summary"]["time_limit_s"] == 2.0
+
+
+def test_shorter_max_episode_steps_ends_with_summary(make_env):
+    """max_episode_steps=15 under the env's 900 s: Gymnasium's TimeLimit truncates step 15
+    and that step's info carries the summary of a 1.5 s run; no warning for a chosen limit."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = make_env(max_episode_steps=15)
+    env.reset(seed=3)
+    flags = [env.step(np.array([0.1, 0.3], np.float32))[2:] for _ in range(15)]
+    assert all(not t and not tr and "summary" not in i for t, tr, i in flags[:-1])
+    terminated, truncated, info = flags[-1]
+    assert truncated and not terminated
+    summary = info["summary"]
+    assert summary["stop_reason"] == "time_limit" and summary["seed"] == 3
+    assert summary["sim_time_s"] == summary["time_limit_s"] == 1.5
+    assert summary["coverage"] == round(info["coverage"], 4) and summary["distance_m"] > 0.0
+    assert len(env.unwrapped.session.record.rows) == 16  # ticks 0..15, as at a time limit
+    assert env.unwrapped.end_episode() == summary  # the ended episode's summary, again
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros(2, np.float32))
+    env.reset(seed=3)
+    assert "summary" not in env.step(np.zeros(2, np.float32))[4]
+
+
+def test_time_limit_longer_than_registered_steps_warns(make_env):
+    """A time_limit past 900 s under the registered max_episode_steps warns how to lift it;
+    a matching max_episode_steps does not."""
+    with pytest.warns(UserWarning, match="max_episode_steps=10000"):
+        make_env(time_limit=1000.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = make_env(time_limit=1000.0, max_episode_steps=10000)
+    assert env.spec.max_episode_steps == env.unwrapped.max_steps == 10000
+
+
+def test_episode_summary_wrapper_by_hand():
+    """EpisodeSummary outside a hand-made TimeLimit adds the summary; it refuses other envs;
+    end_episode needs an episode."""
+    from tb_explore.envs import ExploreEnv
+
+    inner = ExploreEnv(world="practice")
+    with pytest.raises(ResetNeeded):
+        inner.end_episode()
+    env = EpisodeSummary(TimeLimit(inner, 5))
+    try:
+        env.reset(seed=0)
+        infos = [env.step(np.zeros(2, np.float32))[4] for _ in range(5)]
+        assert "summary" not in infos[3]
+        assert infos[4]["summary"]["sim_time_s"] == 0.5
+    finally:
+        env.close()
+    with pytest.raises(TypeError, match="ExploreEnv"):
+        EpisodeSummary(gym.make("CartPole-v1"))
+
+
+def test_normalized_actions_scale_to_the_caps(make_env):
+    """normalize_actions: Box(-1, 1, (2,), float32), which SB3's check accepts (the default
+    box it would not); an action times (max_linear, max_angular) is the physical action:
+    the same observations, rewards and commands as the default env given the scaled one."""
+    plain = make_env(time_limit=10.0)
+    unit = make_env(time_limit=10.0, normalize_actions=True)
+    space = unit.action_space
+    assert space == gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    assert not sb3_would_warn(space) and sb3_would_warn(plain.action_space)
+    assert np.array_equal(unit.unwrapped.action_scale, [0.25, math.pi / 6])
+    rng = np.random.default_rng(2)
+    actions = rng.uniform(-1.0, 1.0, (40, 2))
+    actions[0] = (1.0, -1.0)
+    actions[1] = (2.0, 0.0)  # beyond the box: twice the cap, which the governor caps
+    unit.reset(seed=0)
+    plain.reset(seed=0)
+    for a in actions:
+        out_u = unit.step(a.astype(np.float32))
+        out_p = plain.step(a.astype(np.float32).astype(np.float64) * [0.25, math.pi / 6])
+        assert same_observations([out_u[0]], [out_p[0]]) and out_u[1:] == out_p[1:]
+        assert abs(out_u[4]["cmd_v"]) <= 0.25
+    assert out_u[4]["distance"] > 0.05
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.simplefilter("ignore", ResourceWarning)
+        check_env(make_env(time_limit=5.0, normalize_actions=True).unwrapped)
+    with pytest.raises(ValueError, match="fractions of the caps"):
+        unit.step([np.inf, 0.0])
+
+
+@pytest.mark.slow
+def test_default_episode_ends_at_step_9000_with_summary(make_env):
+    """gym.make with no limits: a whole 900 s episode (about 25 s of CPU), truncated on step
+    9,000 by the env and TimeLimit together, with the summary."""
+    env = make_env()
+    env.reset(seed=0)
+    action = np.zeros(2, np.float32)
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(action)
+        steps += 1
+    assert steps == 9000 and truncated and not terminated
+    assert info["summary"]["stop_reason"] == "time_limit"
+    assert info["summary"]["sim_time_s"] == info["summary"]["time_limit_s"] == 900.0

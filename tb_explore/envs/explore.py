@@ -5,7 +5,8 @@ exactly as a strategy's command is capped, runs one control period of physics an
 what a strategy would see: the scan, odometry in the map frame, the bumpers' states and,
 with ``include_map``, the robot's own map. Ground truth only scores the map: the reward is
 the growth of the truly free area the map marks free, less a penalty per bumper press, and
-the episode terminates once that coverage reaches ``explored_coverage``.
+the episode terminates once that coverage reaches ``explored_coverage``. With
+``normalize_actions`` the action is a pair of fractions of the speed caps instead.
 
 Spaces, reward, termination and seeding are described for users in docs/gym.md.
 """
@@ -86,7 +87,9 @@ class ExploreEnv(gym.Env):
     (x, y, yaw) or Pose2D; ``"random"``: drawn from the seeded generator at each reset),
     ``include_map`` (add the robot's map to the observation), ``explored_coverage``,
     ``bump_penalty`` [m2], ``no_return`` [m] (the scan value of a beam without a return),
-    ``render_mode`` (None or ``"rgb_array"``), ``render_scale`` [px per map cell].
+    ``render_mode`` (None or ``"rgb_array"``), ``render_scale`` [px per map cell],
+    ``normalize_actions`` (the action space is Box(-1, 1, (2,)): fractions of
+    ``limits.max_linear`` and ``limits.max_angular``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -105,6 +108,7 @@ class ExploreEnv(gym.Env):
         no_return: float = NO_RETURN,
         render_mode: str | None = None,
         render_scale: int = 4,
+        normalize_actions: bool = False,
     ) -> None:
         super().__init__()
         self.cfg = _as_config(config, params)
@@ -117,6 +121,7 @@ class ExploreEnv(gym.Env):
                 f"({1.0 / cfg.sim.control_hz:g} s), got {time_limit!r}"
             )
         self.time_limit = limit
+        self.max_steps = int(round(limit * cfg.sim.control_hz))  # steps to the time limit
         self._start_option = _as_start(start)
         if not 0.0 < float(explored_coverage) <= 1.0:
             raise ValueError(f"explored_coverage must be in (0, 1], got {explored_coverage!r}")
@@ -144,11 +149,21 @@ class ExploreEnv(gym.Env):
         self.default_start = self.world.start or Pose2D()
         self._random_cells: np.ndarray | None = None  # (N, 2) cell centres [m] for "random"
         lim = cfg.limits
-        self.action_space = spaces.Box(
-            low=np.array([-lim.max_linear, -lim.max_angular], np.float32),
-            high=np.array([lim.max_linear, lim.max_angular], np.float32),
-            dtype=np.float32,
+        self.normalize_actions = bool(normalize_actions)
+        # [m/s, rad/s] per action unit: an action times this is the command (v, w)
+        self.action_scale = (
+            np.array([lim.max_linear, lim.max_angular], np.float64)
+            if self.normalize_actions
+            else np.ones(2, np.float64)
         )
+        if self.normalize_actions:
+            self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        else:
+            self.action_space = spaces.Box(
+                low=np.array([-lim.max_linear, -lim.max_angular], np.float32),
+                high=np.array([lim.max_linear, lim.max_angular], np.float32),
+                dtype=np.float32,
+            )
         n_beams = cfg.camera.width
         xmin, xmax, ymin, ymax = self.truth.extent
         half = cfg.mapper.size / 2.0 + POSITION_MARGIN
@@ -179,6 +194,7 @@ class ExploreEnv(gym.Env):
         self._region_cells = 0
         self._cell_area = cfg.mapper.resolution**2  # [m2]
         self._last_msg: Any = None
+        self._summary: dict[str, Any] | None = None  # the ended episode's summary
 
     # ------------------------------------------------------------------ episode
     def reset(
@@ -214,8 +230,9 @@ class ExploreEnv(gym.Env):
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """One control tick: cap ``action`` with the governor, advance 0.1 s, observe.
 
-        Actions outside the action space are not clipped here: the governor caps them, as
-        it caps every strategy's command.
+        With ``normalize_actions`` the action is first scaled by ``action_scale``. Actions
+        outside the action space are not clipped here: the governor caps them, as it caps
+        every strategy's command.
         """
         if self._done or self.session is None:
             raise ResetNeeded("the episode has ended: call reset() before step()")
@@ -224,9 +241,9 @@ class ExploreEnv(gym.Env):
         except (TypeError, ValueError):
             a = np.full(1, np.nan)
         if a.shape != (2,) or not np.isfinite(a).all():
-            raise ValueError(
-                f"action must be two finite numbers (v [m/s], w [rad/s]), got {action!r}"
-            )
+            units = "fractions of the caps" if self.normalize_actions else "v [m/s], w [rad/s]"
+            raise ValueError(f"action must be two finite numbers ({units}), got {action!r}")
+        a = a * self.action_scale  # [m/s, rad/s]
         session = self.session
         applied = session.command(Twist.from_vw(a[0], a[1]), STATE_LABEL)
         session.advance(applied)
@@ -240,16 +257,29 @@ class ExploreEnv(gym.Env):
         terminated = coverage >= self.explored_coverage
         truncated = bool(session.at_limit and not terminated)
         info = self._info(msg, presses, applied)
-        if terminated or truncated:
-            session.command(Twist(), STATE_LABEL)  # the last row, as run_contest records it
-            if terminated:
-                session.stop("explored")
-                session.record.explored_time = msg.stamp
-            else:
-                session.stop("time_limit")
-            info["summary"] = self._summary()
-            self._done = True
+        if terminated:
+            session.record.explored_time = msg.stamp
+            info["summary"] = self._end("explored")
+        elif truncated:
+            info["summary"] = self._end("time_limit")
         return self._observation(msg), float(reward), bool(terminated), truncated, info
+
+    def end_episode(self) -> dict[str, Any]:
+        """End the episode at the last step's time, as its time limit would, and return its
+        summary (the dict the last step's ``info["summary"]`` holds).
+
+        For a limit kept outside the environment, such as Gymnasium's ``TimeLimit``
+        wrapper: the run's ``time_limit_s`` becomes the time it ended at. An episode that
+        has already ended returns the summary it ended with; ``ResetNeeded`` without one.
+        """
+        if self.session is None:
+            raise ResetNeeded("call reset() before end_episode()")
+        if not self._done:
+            self.session.record.time_limit = float(self._last_msg.stamp)
+            self._end("time_limit")
+        if self._summary is None:
+            raise ResetNeeded("the environment was closed: call reset() first")
+        return dict(self._summary)
 
     def render(self) -> np.ndarray | None:
         """The robot's map with its path and pose (uint8 H x W x 3) in ``"rgb_array"`` mode."""
@@ -389,15 +419,22 @@ class ExploreEnv(gym.Env):
             "zone": str(self.session.governor.zone),  # the speed zone of the last action
         }
 
-    def _summary(self) -> dict[str, Any]:
+    def _end(self, reason: str) -> dict[str, Any]:
+        """Record the last row (as run_contest does), stop with ``reason``; the summary."""
         from tb_explore.trial.outputs import summary_dict
 
-        return summary_dict(self.session.finish())
+        session = self.session
+        session.command(Twist(), STATE_LABEL)
+        session.stop(reason)
+        self._summary = summary_dict(session.finish())
+        self._done = True
+        return self._summary
 
     def _forget_episode(self) -> None:
         """Drop the last episode's session and observation (its simulator is closed)."""
         self.session = None
         self._last_msg = None
+        self._summary = None
         self._done = True
 
     def _close_sim(self) -> None:
