@@ -266,8 +266,7 @@ def run_main(args: argparse.Namespace) -> int:
         error = str(s.get("strategy_error"))
         at = "" if " at t=" in error else f" at t={when:.1f} s"  # said once
         sys.stderr.write(
-            f"{PROG}: error: strategy '{label}' {what} {error}{at}; outputs written to "
-            f"{out_dir}\n"
+            f"{PROG}: error: strategy '{label}' {what} {error}{at}; outputs written to {out_dir}\n"
         )
         return code
     if reason == TAMPERING:
