@@ -87,7 +87,7 @@ def build_run_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog=PROG,
         description="Explore and map an unknown world with a simulated TurtleBot 2 "
-        "(MIE443 Contest 1 rules). Other commands: bench, worlds, sweep.",
+        "(MIE443 Contest 1 rules). Other commands: bench, worlds, sweep, replay, bag, strategies.",
     )
     p.add_argument(
         "--world", required=True, help="SDF/.world file, bundled world name or map_server map.yaml"
