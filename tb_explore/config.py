@@ -257,61 +257,164 @@ class RandomWalkConfig:
 
 
 @dataclass(frozen=True)
-class FrontierConfig:
-    """Frontier exploration."""
+class CostmapConfig:
+    """The Navigator's costmap (``nav.costmap``): obstacle memory, bump marks and inflation
+    (the occupancy thresholds are the map's, ``mapper.*``)."""
 
-    min_frontier_size: float = 0.15  # [m] frontiers shorter than this are dropped
-    replan_period: float = 1.0  # [s] frontier search and goal choice
-    distance_weight: float = 1.0  # cost per metre of path
-    gain_weight: float = 0.6  # reward per metre of frontier
-    turn_weight: float = 0.3  # cost per radian of initial turn
-    commit_ratio: float = bounded(0.7, FRACTION)  # a new goal's cost must be below this share
-    inflation_margin: float = 0.07  # [m] added to the robot radius in the costmap
-    goal_tolerance: float = 0.25  # [m]
-    no_progress_timeout: float = 20.0  # [s] a goal without progress is blacklisted
-    blacklist_radius: float = 0.5  # [m]
-    lookahead: float = 0.35  # [m] pure-pursuit lookahead
     obstacle_memory: float = 1.0  # log-odds kept above which cells stay obstacles
-    stuck_timeout: float = 8.0  # [s] no motion while commanding motion
-    goal_radius: float = 0.35  # [m] a frontier's goal cell lies at most this far from it
-    unknown_cost: float = 4.0  # extra cost per unknown cell crossed by a plan
-    wall_falloff: float = 0.3  # [m] beyond the margin, plans pay less the farther from walls
-    # (0.3: the penalty reaches past the governor's 0.1 m/s zone, 0.3 m from the robot's
-    # edge, so plans keep to the 0.25 m/s lane where there is room)
-    max_gain: float = 3.0  # [m] frontier length counted at most in the goal cost
-    switch_margin: float = 0.3  # [m] a new goal must also beat the current one by this
-    backoff_distance: float = 0.15  # [m] reverse this far after a bumper hit
-    backoff_speed: float = 0.1  # [m/s]
-    backoff_timeout: float = 3.0  # [s] give up reversing after this long
-    turn_in_place_deg: float = 60.0  # [deg] heading error above which the robot turns in place
-    face_tolerance_deg: float = 10.0  # [deg] facing a frontier this well is enough
-    spin_unknown_fraction: float = 0.3  # unknown share near the robot that pays for a spin
-    spin_radius: float = 1.5  # [m] disc in which that share is measured
-    spin_min_interval: float = 30.0  # [s] between opportunistic spins
-    max_bumps_per_goal: int = 2  # bumper hits before a goal is blacklisted
-    max_arrivals_per_goal: int = 2  # arrivals at one frontier before it is blacklisted
-    blacklist_change_cells: int = 15  # map cells changing class that lift a blacklist entry
-    stuck_distance: float = 0.05  # [m] less motion than this ...
-    stuck_rotation: float = 0.15  # [rad] ... and less rotation than this counts as stuck
-    recovery_turn_deg: float = 90.0  # [deg] turn after a stuck back-off
-    path_check_distance: float = 0.6  # [m] path ahead re-checked for obstacles every tick
-    candidates_planned: int = 3  # best frontiers given an A* plan per replan
     lethal_padding: float = 0.03  # [m] added to the robot radius around bump marks, and to
     # the window around the robot where an escape from lethal cells is planned
     bump_mark_halfwidth: float = 0.2  # [m] virtual wall either side of a bumper hit
     bump_mark_depth: float = 0.1  # [m] and this deep beyond the robot's edge
-    bump_turn_deg: float = 45.0  # [deg] turn away from a hit when there is no room behind
-    watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
-    watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
+    inflation_margin: float = 0.07  # [m] added to the robot radius in the costmap
+    # [m] beyond the margin, plans pay less the farther from walls (0.3: the penalty reaches
+    # past the governor's 0.1 m/s zone, 0.3 m from the robot's edge, so plans keep to the
+    # 0.25 m/s lane where there is room)
+    wall_falloff: float = 0.3
+    unknown_cost: float = 4.0  # extra cost per unknown cell crossed by a plan
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """The Navigator's planning (``nav.planner``)."""
+
+    replan_period: float = 1.0  # [s] go_to replans (and the frontier search runs) this often
+    path_check_distance: float = 0.6  # [m] path ahead re-checked for obstacles every tick
+
+
+@dataclass(frozen=True)
+class FollowerConfig:
+    """The Navigator's path follower (``nav.follower``); speeds and radius are ``limits.*``."""
+
+    lookahead: float = 0.35  # [m] pure-pursuit lookahead
+    turn_in_place_deg: float = 60.0  # [deg] heading error above which the robot turns in place
     arc_check_time: float = 0.6  # [s] the followed arc is checked this far ahead (0: off)
     arc_clearance: float = 0.02  # [m] gap to a remembered obstacle the arc must keep
+    contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """The Navigator's recovery behaviours (``nav.recovery``): back-off, turns, the stuck
+    detector and the watchdog."""
+
+    backoff_distance: float = 0.15  # [m] reverse this far after a bumper hit
+    backoff_speed: float = 0.1  # [m/s]
+    backoff_timeout: float = 3.0  # [s] give up reversing after this long
+    bump_turn_deg: float = 45.0  # [deg] turn away from a hit when there is no room behind
+    recovery_turn_deg: float = 90.0  # [deg] turn after a stuck back-off
+    stuck_timeout: float = 8.0  # [s] no motion while commanding motion
+    stuck_distance: float = 0.05  # [m] less motion than this ...
+    stuck_rotation: float = 0.15  # [rad] ... and less rotation than this counts as stuck
+    watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
+    watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
+
+
+@dataclass(frozen=True)
+class GoalConfig:
+    """The Navigator's go_to task (``nav.goal``): arrival and progress."""
+
+    goal_tolerance: float = 0.25  # [m] go_to arrives this close
+    face_tolerance_deg: float = 10.0  # [deg] facing this well is enough
+    no_progress_timeout: float = 20.0  # [s] a goal without progress fails (is blacklisted)
+    progress_distance: float = 0.1  # [m] a plan this much shorter than at the last progress
+    progress_cells: int = 20  # newly known map cells that count as progress towards a goal
+
+
+@dataclass(frozen=True)
+class NavConfig:
+    """The Navigator's sections (tb_explore/control/nav)."""
+
+    costmap: CostmapConfig = field(default_factory=CostmapConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    follower: FollowerConfig = field(default_factory=FollowerConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    goal: GoalConfig = field(default_factory=GoalConfig)
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    """The frontier goal choice (``explore``, tb_explore/control/explore): which frontier to
+    drive to, when to switch, what to blacklist."""
+
+    min_frontier_size: float = 0.15  # [m] frontiers shorter than this are dropped
+    goal_radius: float = 0.35  # [m] a frontier's goal cell lies at most this far from it
+    distance_weight: float = 1.0  # cost per metre of path
+    gain_weight: float = 0.6  # reward per metre of frontier
+    turn_weight: float = 0.3  # cost per radian of initial turn
+    max_gain: float = 3.0  # [m] frontier length counted at most in the goal cost
+    commit_ratio: float = bounded(0.7, FRACTION)  # a new goal's cost must be below this share
+    switch_margin: float = 0.3  # [m] a new goal must also beat the current one by this
+    candidates_planned: int = 3  # best frontiers given an A* plan per replan
+    blacklist_radius: float = 0.5  # [m]
+    blacklist_change_cells: int = 15  # map cells changing class that lift a blacklist entry
+    max_bumps_per_goal: int = 2  # bumper hits before a goal is blacklisted
+    max_arrivals_per_goal: int = 2  # arrivals at one frontier before it is blacklisted
     interior_clearance: float = 0.3  # [m] unknown cells this near obstacles are "inside" them
     interior_depth: float = 0.5  # [m] how far behind a frontier the unknown space is examined
     interior_penalty: float = 8.0  # [m] cost added to a frontier leading only inside obstacles
     # ... and obstacles make at least this share of the known cells around that space (0: the
     # share is not required)
     interior_share: float = bounded(0.0, SHARE)
-    contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
+
+
+@dataclass(frozen=True)
+class FrontierConfig:
+    """The frontier strategy's own keys (``frontier``): its opportunistic spins."""
+
+    spin_unknown_fraction: float = 0.3  # unknown share near the robot that pays for a spin
+    spin_radius: float = 1.5  # [m] disc in which that share is measured
+    spin_min_interval: float = 30.0  # [s] between opportunistic spins
+
+
+# Keys that moved out of ``frontier`` into the sections above (issue 30, decisions.md
+# D-133): old dotted key -> new one, so that the refusal names the new key exactly
+MOVED_KEYS: dict[str, str] = {
+    "frontier.obstacle_memory": "nav.costmap.obstacle_memory",
+    "frontier.lethal_padding": "nav.costmap.lethal_padding",
+    "frontier.bump_mark_halfwidth": "nav.costmap.bump_mark_halfwidth",
+    "frontier.bump_mark_depth": "nav.costmap.bump_mark_depth",
+    "frontier.inflation_margin": "nav.costmap.inflation_margin",
+    "frontier.wall_falloff": "nav.costmap.wall_falloff",
+    "frontier.unknown_cost": "nav.costmap.unknown_cost",
+    "frontier.replan_period": "nav.planner.replan_period",
+    "frontier.path_check_distance": "nav.planner.path_check_distance",
+    "frontier.lookahead": "nav.follower.lookahead",
+    "frontier.turn_in_place_deg": "nav.follower.turn_in_place_deg",
+    "frontier.arc_check_time": "nav.follower.arc_check_time",
+    "frontier.arc_clearance": "nav.follower.arc_clearance",
+    "frontier.contact_turn_timeout": "nav.follower.contact_turn_timeout",
+    "frontier.backoff_distance": "nav.recovery.backoff_distance",
+    "frontier.backoff_speed": "nav.recovery.backoff_speed",
+    "frontier.backoff_timeout": "nav.recovery.backoff_timeout",
+    "frontier.bump_turn_deg": "nav.recovery.bump_turn_deg",
+    "frontier.recovery_turn_deg": "nav.recovery.recovery_turn_deg",
+    "frontier.stuck_timeout": "nav.recovery.stuck_timeout",
+    "frontier.stuck_distance": "nav.recovery.stuck_distance",
+    "frontier.stuck_rotation": "nav.recovery.stuck_rotation",
+    "frontier.watchdog_timeout": "nav.recovery.watchdog_timeout",
+    "frontier.watchdog_distance": "nav.recovery.watchdog_distance",
+    "frontier.goal_tolerance": "nav.goal.goal_tolerance",
+    "frontier.face_tolerance_deg": "nav.goal.face_tolerance_deg",
+    "frontier.no_progress_timeout": "nav.goal.no_progress_timeout",
+    "frontier.min_frontier_size": "explore.min_frontier_size",
+    "frontier.goal_radius": "explore.goal_radius",
+    "frontier.distance_weight": "explore.distance_weight",
+    "frontier.gain_weight": "explore.gain_weight",
+    "frontier.turn_weight": "explore.turn_weight",
+    "frontier.max_gain": "explore.max_gain",
+    "frontier.commit_ratio": "explore.commit_ratio",
+    "frontier.switch_margin": "explore.switch_margin",
+    "frontier.candidates_planned": "explore.candidates_planned",
+    "frontier.blacklist_radius": "explore.blacklist_radius",
+    "frontier.blacklist_change_cells": "explore.blacklist_change_cells",
+    "frontier.max_bumps_per_goal": "explore.max_bumps_per_goal",
+    "frontier.max_arrivals_per_goal": "explore.max_arrivals_per_goal",
+    "frontier.interior_clearance": "explore.interior_clearance",
+    "frontier.interior_depth": "explore.interior_depth",
+    "frontier.interior_penalty": "explore.interior_penalty",
+    "frontier.interior_share": "explore.interior_share",
+}
 
 
 @dataclass(frozen=True)
@@ -366,6 +469,8 @@ class Config:
     scan_match: ScanMatchConfig = field(default_factory=ScanMatchConfig)
     depth_layer: DepthLayerConfig = field(default_factory=DepthLayerConfig)
     random_walk: RandomWalkConfig = field(default_factory=RandomWalkConfig)
+    nav: NavConfig = field(default_factory=NavConfig)
+    explore: ExploreConfig = field(default_factory=ExploreConfig)
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     run: RunConfig = field(default_factory=RunConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -384,6 +489,11 @@ def _suggest(key: str, valid: list[str], prefix: str = "") -> str:
     if close:
         return f"; did you mean '{prefix}{close[0]}'?"
     return f"; valid keys: {', '.join(prefix + v for v in valid)}"
+
+
+def _moved(path: str) -> str:
+    """'; did you mean ...' with the new name of a key that moved (``MOVED_KEYS``), else ''."""
+    return f"; did you mean '{MOVED_KEYS[path]}'?" if path in MOVED_KEYS else ""
 
 
 def _coerce(path: str, value: Any, annotation: Any, bounds: Bounds) -> Any:
@@ -432,12 +542,15 @@ def field_bounds(f: dataclasses.Field[Any]) -> Bounds:
 
 
 def key_bounds(dotted: str) -> Bounds:
-    """The bounds of the numeric config key ``dotted`` (``'mapper.l_free'``)."""
-    section, _, name = dotted.partition(".")
-    cls = typing.get_type_hints(Config).get(section)
+    """The bounds of the numeric config key ``dotted`` (``'mapper.l_free'``,
+    ``'nav.follower.lookahead'``)."""
+    *sections, name = dotted.split(".")
+    cls: Any = Config
+    for section in sections:
+        cls = typing.get_type_hints(cls).get(section) if dataclasses.is_dataclass(cls) else None
     fields = {f.name: f for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else {}
-    if name not in fields or typing.get_type_hints(cls)[name] not in (float, int):
-        raise ConfigError(f"no numeric config key '{dotted}'")
+    if not sections or name not in fields or typing.get_type_hints(cls)[name] not in (float, int):
+        raise ConfigError(f"no numeric config key '{dotted}'{_moved(dotted)}")
     return field_bounds(fields[name])
 
 
@@ -452,7 +565,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         path = f"{prefix}.{key}" if prefix else str(key)
         if key not in fields:
             hint = _suggest(str(key), sorted(fields), f"{prefix}." if prefix else "")
-            raise ConfigError(f"unknown config key '{path}'{hint}")
+            raise ConfigError(f"unknown config key '{path}'{_moved(path) or hint}")
         hint = hints[key]
         if typing.get_origin(hint) is dict:
             kwargs[key] = _strategy_params(path, value)
@@ -640,10 +753,10 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
             continue
         for part in parts[:-1]:
             if part not in node or not isinstance(node[part], dict):
-                raise ConfigError(f"unknown config key '{dotted}'")
+                raise ConfigError(f"unknown config key '{dotted}'{_moved(dotted)}")
             node = node[part]
         if parts[-1] not in node:
             hint = _suggest(parts[-1], sorted(node), ".".join(parts[:-1]) + ".")
-            raise ConfigError(f"unknown config key '{dotted}'{hint}")
+            raise ConfigError(f"unknown config key '{dotted}'{_moved(dotted) or hint}")
         node[parts[-1]] = value
     return config_from_dict(data)

@@ -57,7 +57,7 @@ def test_yaml_overrides_nested_keys(tmp_path):
         ({"limits": {"max_linear": -1}}, "must be positive"),
         ({"limits": {"max_linear": float("nan")}}, "finite"),
         ({"random_walk": {"scan_chance": 1.5}}, "above 0 and at most 1"),
-        ({"frontier": {"interior_share": 1.5}}, "between 0 and 1"),
+        ({"explore": {"interior_share": 1.5}}, "between 0 and 1"),
         ({"mapper": {"l_free": 0.0}}, "'mapper.l_free': must be negative"),
         ({"mapper": {"grazing_from": 90.0}}, "'mapper.grazing_from': must be from 0 up to"),
         ({"random_walk": {"scan_steps": 2.5}}, "integer"),
@@ -85,8 +85,8 @@ def test_bad_yaml_and_missing_file(tmp_path):
 
 def test_dotted_overrides_are_validated():
     """Sweep parameters use dotted keys, validated like the YAML."""
-    cfg = with_overrides(Config(), {"frontier.gain_weight": 0.9})
-    assert cfg.frontier.gain_weight == 0.9
+    cfg = with_overrides(Config(), {"explore.gain_weight": 0.9})
+    assert cfg.explore.gain_weight == 0.9
     with pytest.raises(ConfigError, match="did you mean 'random_walk.scan_chance'"):
         with_overrides(Config(), {"random_walk.scan_chanse": 0.2})
 
@@ -94,9 +94,9 @@ def test_dotted_overrides_are_validated():
 def test_exponent_numbers_yaml_reads_as_strings_are_accepted(tmp_path):
     """YAML 1.1 reads 1e-3 (no dot) as a string: float keys accept it; words stay errors."""
     path = tmp_path / "c.yaml"
-    path.write_text("frontier:\n  interior_penalty: 1e-3\nlimits:\n  linear_accel: 5E-1\n")
+    path.write_text("explore:\n  interior_penalty: 1e-3\nlimits:\n  linear_accel: 5E-1\n")
     cfg = load_config(path)
-    assert cfg.frontier.interior_penalty == 1e-3 and cfg.limits.linear_accel == 0.5
+    assert cfg.explore.interior_penalty == 1e-3 and cfg.limits.linear_accel == 0.5
     with pytest.raises(ConfigError, match="expected a number"):
         config_from_dict({"limits": {"max_linear": "1e"}})
 
@@ -138,8 +138,8 @@ EXPECTED_BOUNDS = {
     "random_walk.scan_chance": FRACTION,
     "random_walk.min_deflection_deg": FINITE,
     "random_walk.deflection_weight": FINITE,
-    "frontier.commit_ratio": FRACTION,
-    "frontier.interior_share": SHARE,
+    "explore.commit_ratio": FRACTION,
+    "explore.interior_share": SHARE,
     "depth_layer.rate_hz": DEPTH_RATE,
     "depth_layer.floor_margin": FLOOR_MARGIN,
 }
@@ -192,7 +192,7 @@ class _Other:
 
     gain: float = 0.5  # like scan_match.gain (a fraction there)
     l_free: float = 1.0  # like mapper.l_free (negative there)
-    interior_share: float = 2.0  # like frontier.interior_share (0 to 1 there)
+    interior_share: float = 2.0  # like explore.interior_share (0 to 1 there)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -222,3 +222,38 @@ def test_yaml_reader_and_shorten_are_public(tmp_path):
         config.read_yaml_file(tmp_path / "nope.yaml", "sweep file")
     assert config.shorten("a\n  b\tc") == "a b c"
     assert config.shorten("x" * 50, 10) == "xxxxxxx..."
+
+
+@pytest.mark.parametrize("old", sorted(config.MOVED_KEYS))
+def test_a_moved_key_is_refused_naming_its_new_key(old: str) -> None:
+    """Every key that moved out of ``frontier`` (issue 30) is refused in one line that
+    names its new key exactly, from a YAML mapping and as a dotted override."""
+    new = config.MOVED_KEYS[old]
+    want = f"unknown config key '{old}'; did you mean '{new}'?"
+    section, name = old.split(".")
+    with pytest.raises(ConfigError) as exc:
+        config_from_dict({section: {name: 1}})
+    assert str(exc.value) == want
+    with pytest.raises(ConfigError) as exc:
+        with_overrides(Config(), {old: 1})
+    assert str(exc.value) == want
+    with pytest.raises(ConfigError, match=f"did you mean '{new}'"):
+        key_bounds(old)
+    # the new key exists and keeps the old default
+    node: typing.Any = Config()
+    for part in new.split("."):
+        node = getattr(node, part)
+    assert isinstance(node, (int, float))
+
+
+def test_the_navigator_and_explore_sections_are_nested_keys() -> None:
+    """``nav.*`` sections take dotted overrides, YAML mappings and bounds like any other."""
+    cfg = with_overrides(Config(), {"nav.follower.lookahead": 0.5, "explore.gain_weight": 1.0})
+    assert cfg.nav.follower.lookahead == 0.5 and cfg.explore.gain_weight == 1.0
+    assert (
+        config_from_dict({"nav": {"goal": {"goal_tolerance": 0.3}}}).nav.goal.goal_tolerance == 0.3
+    )
+    with pytest.raises(ConfigError, match="did you mean 'nav.follower.lookahead'"):
+        config_from_dict({"nav": {"follower": {"lookahed": 0.5}}})
+    assert key_bounds("nav.follower.lookahead") == POSITIVE
+    assert key_bounds("explore.commit_ratio") == FRACTION

@@ -3,7 +3,6 @@ changing the Navigator's plans (examples/keep_out_layer.py)."""
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.util
 import math
 from pathlib import Path
@@ -12,7 +11,7 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from tb_explore.config import Config
+from tb_explore.config import Config, with_overrides
 from tb_explore.control.base import Observation
 from tb_explore.control.nav import (
     Costmap,
@@ -135,7 +134,7 @@ def test_bumper_layer_marks_keeps_out_and_clears() -> None:
     keep = layer.keep_out(win)
     assert keep is not None
     dist = distance_transform(marks, max_dist=20.0) * RES  # [m]
-    reach = cfg.limits.robot_radius + cfg.frontier.lethal_padding
+    reach = cfg.limits.robot_radius + cfg.nav.costmap.lethal_padding
     assert keep[dist < reach - 1e-6].all() and not keep[dist > reach + 1e-6].any()
     before = int(marks.sum())
     cm.clear_under(Pose2D(float(xs.mean()), 2.0, 0.0), cfg.limits.robot_radius)
@@ -166,9 +165,10 @@ def test_layer_settings_come_from_the_config() -> None:
     cfg = Config()
     assert InflationParams() == InflationParams.from_config(cfg)
     assert Costmap().inflation == InflationParams.from_config(cfg)
-    assert BumperParams.from_config(cfg).halfwidth == cfg.frontier.bump_mark_halfwidth
-    frontier = dataclasses.replace(cfg.frontier, obstacle_memory=2.5, bump_mark_depth=0.2)
-    other = dataclasses.replace(cfg, frontier=frontier)
+    assert BumperParams.from_config(cfg).halfwidth == cfg.nav.costmap.bump_mark_halfwidth
+    other = with_overrides(
+        cfg, {"nav.costmap.obstacle_memory": 2.5, "nav.costmap.bump_mark_depth": 0.2}
+    )
     cm = Costmap(other)
     assert cm.memory_layer.params.obstacle_memory == 2.5
     assert cm.bumper.params.depth == 0.2

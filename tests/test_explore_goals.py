@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from tb_explore.config import FrontierConfig
+from tb_explore.config import Config, ExploreConfig
 from tb_explore.control.explore import (
     NONE,
     OK,
@@ -36,7 +36,7 @@ def chooser(data: np.ndarray, **kw: float) -> tuple[FrontierGoals, Costmap]:
     cm = Costmap()
     h, w = data.shape
     cm.update(OccupancyGrid(Header(), MapMetaData(RES, w, h, Pose2D()), data))
-    return FrontierGoals(FrontierConfig(**kw), cm), cm
+    return FrontierGoals(Config(explore=ExploreConfig(**kw)), cm), cm
 
 
 def choose(goals: FrontierGoals, cm: Costmap, pose: Pose2D, stamp=0.0, force=True) -> str:

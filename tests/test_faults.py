@@ -319,7 +319,7 @@ def test_spec_hash_covers_what_defines_a_run(tmp_path):
     (tmp_path / "base.yaml").write_text("limits:\n  max_linear: 0.2\n")
     text = (
         "worlds: [w.sdf]\nstrategies: [frontier, s.py:S]\ntime_limit: 30\nconfig: base.yaml\n"
-        "params: {frontier.gain_weight: [0.6]}\nstrategy_params: {k: [1]}\n"
+        "params: {explore.gain_weight: [0.6]}\nstrategy_params: {k: [1]}\n"
     )
     path = _write(tmp_path / "sweep.yaml", text)
     out = tmp_path / "out"
@@ -420,7 +420,7 @@ def test_results_temporary_files_are_unique(tmp_path):
 def test_resume_reruns_a_changed_spec_and_keeps_the_rest(tmp_path):
     """A re-run skips finished runs; a changed time limit or config value runs again."""
     base = tmp_path / "base.yaml"
-    base.write_text("frontier:\n  gain_weight: 0.6\n")
+    base.write_text("explore:\n  gain_weight: 0.6\n")
     text = "worlds: [maze]\nseeds: [0]\ntime_limit: 2\nconfig: base.yaml\n"
     path = _write(tmp_path / "s.yaml", text)
     out = tmp_path / "o"
@@ -434,7 +434,7 @@ def test_resume_reruns_a_changed_spec_and_keeps_the_rest(tmp_path):
     assert float(again[0]["sim_time_s"]) == pytest.approx(3.0)
     assert [float(r["sim_time_s"]) for r in _rows(out / "results.csv")] == [3.0]
     stamp = summary.stat().st_mtime_ns
-    base.write_text("frontier:\n  gain_weight: 0.7\n")
+    base.write_text("explore:\n  gain_weight: 0.7\n")
     run_sweep(load_sweep(path, out), out, workers=1, progress=False)
     assert summary.stat().st_mtime_ns != stamp  # the config changed: run again
 

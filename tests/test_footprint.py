@@ -19,8 +19,8 @@ from tb_explore.core.planning import astar
 
 RES = 0.05  # [m/cell]
 RADIUS = 0.178  # [m] Kobuki base
-MARGIN = 0.07  # [m] FrontierConfig.inflation_margin
-FALLOFF = 0.3  # [m] FrontierConfig.wall_falloff
+MARGIN = 0.07  # [m] nav.costmap.inflation_margin
+FALLOFF = 0.3  # [m] nav.costmap.wall_falloff
 N = 60  # cells: a 3 x 3 m grid
 
 

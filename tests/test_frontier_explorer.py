@@ -9,7 +9,17 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
-from tb_explore.config import Config, FrontierConfig, LimitsConfig, MapperConfig
+from tb_explore.config import (
+    MOVED_KEYS,
+    Config,
+    CostmapConfig,
+    ExploreConfig,
+    FollowerConfig,
+    LimitsConfig,
+    MapperConfig,
+    RecoveryConfig,
+    with_overrides,
+)
 from tb_explore.control.base import Observation
 from tb_explore.control.explore import frontier_cost, initial_turn, interior_flags, lower_bound
 from tb_explore.control.nav import arc_blocked, free_behind, plan_cells
@@ -103,7 +113,9 @@ def drive(
 
 
 def make(seed: int = 0, **kw: float) -> FrontierExplorer:
-    cfg = Config(frontier=FrontierConfig(**kw))
+    cfg = with_overrides(
+        Config(), {MOVED_KEYS.get(f"frontier.{k}", f"frontier.{k}"): v for k, v in kw.items()}
+    )
     return FrontierExplorer(StrategyContext.create(cfg, seed=seed))
 
 
@@ -343,7 +355,7 @@ def test_bump_backs_off_then_replans() -> None:
         cmd = ex.step(Observation(stamp, None, (), odom(pose), grid, CAM))
         stamp = round(stamp + DT, 6)
     backed = math.hypot(pose.x - start.x, pose.y - start.y)
-    assert backed == pytest.approx(FrontierConfig().backoff_distance, abs=0.02)
+    assert backed == pytest.approx(RecoveryConfig().backoff_distance, abs=0.02)
     assert ex.state == "navigate"
 
 
@@ -364,7 +376,7 @@ def test_stuck_robot_recovers_and_blacklists_goal() -> None:
         if ex.state == "recover":
             break
     assert ex.state == "recover"
-    assert stamp >= FrontierConfig().stuck_timeout
+    assert stamp >= RecoveryConfig().stuck_timeout
     assert len(ex.goals.blacklist) >= 1
 
 
@@ -480,7 +492,7 @@ def test_bump_with_wall_behind_turns_instead_of_reversing() -> None:
     hit = (BumperEvent(Bumper.LEFT, BumperState.PRESSED, 0.1),)
     assert (
         free_behind(ex.nav.costmap, pose, 0.15, LimitsConfig().robot_radius)
-        < 0.5 * FrontierConfig().backoff_distance
+        < 0.5 * RecoveryConfig().backoff_distance
     )
     cmds = [ex.step(Observation(0.1, None, hit, odom(pose), grid, CAM))]
     xs = [pose.x]
@@ -514,8 +526,8 @@ def test_bump_leaves_a_virtual_wall_in_the_planner_only() -> None:
     rr, cc = np.nonzero(marks)
     xs, ys = (cc + 0.5) * RES, (rr + 0.5) * RES
     assert xs.min() >= pose.x + 0.178 - 1e-9  # all ahead of the bumper
-    assert xs.max() <= pose.x + 0.178 + FrontierConfig().bump_mark_depth + 2 * RES
-    half = FrontierConfig().bump_mark_halfwidth
+    assert xs.max() <= pose.x + 0.178 + CostmapConfig().bump_mark_depth + 2 * RES
+    half = CostmapConfig().bump_mark_halfwidth
     assert ys.max() - ys.min() >= 2 * half - 2 * RES  # as wide as configured
     assert ys.max() - ys.min() <= 2 * half + 2 * RES
 
@@ -529,14 +541,14 @@ def test_watchdog_fires_when_neither_pose_nor_map_change() -> None:
     nav.observe(Observation(0.0, None, (), odom(pose), grid, CAM))
     nav.spin(None)
     t = 0.0
-    while t < FrontierConfig().watchdog_timeout - 0.5:  # turning only: no progress
+    while t < RecoveryConfig().watchdog_timeout - 0.5:  # turning only: no progress
         assert (
             nav.observe(Observation(t, None, (), odom(Pose2D(pose.x, pose.y, t)), grid, CAM))
             is None
         )
         nav.emit(0.0, 0.0)  # commanding nothing: never stuck
         t += 1.0
-    timeout = FrontierConfig().watchdog_timeout + 0.1
+    timeout = RecoveryConfig().watchdog_timeout + 0.1
     assert nav.observe(Observation(timeout, None, (), odom(pose), grid, CAM)) == "watchdog"
     assert nav.mode == "recover"
     # motion resets it
@@ -581,7 +593,7 @@ def test_obstacle_memory_keeps_occupied_until_clearly_free() -> None:
     from tb_explore.msgs import Header, MapMetaData, OccupancyGrid
 
     rng = np.random.default_rng(8)
-    cfg = FrontierConfig()
+    cfg = CostmapConfig()
     forget = 100.0 / (1.0 + math.exp(cfg.obstacle_memory))
     for dtype in (np.int8, np.int16):
         ex = make()
@@ -629,12 +641,12 @@ def test_lower_bound_never_exceeds_the_planned_cost() -> None:
             continue
         f = Frontier(np.array([[r, c]]), int(rng.integers(1, 80)), (r, c), (r, c), 0.0, (r, c), 0.0)
         target = (r - maps.r0, c - maps.c0)
-        bound = lower_bound(ex.cfg, f, target, maps.robot, RES)
+        bound = lower_bound(ex.explore, f, target, maps.robot, RES)
         path = plan_cells(maps, maps.robot, target)
         if path is not None:
             pts = np.array([maps.to_world(*p) for p in path[:40]])
-            turn = initial_turn(pose, pts, ex.cfg.lookahead) if len(pts) > 1 else 0.0
-            cost = frontier_cost(ex.cfg, f, RES, path_length(path) * RES, turn)
+            turn = initial_turn(pose, pts, ex.goals.lookahead) if len(pts) > 1 else 0.0
+            cost = frontier_cost(ex.explore, f, RES, path_length(path) * RES, turn)
             assert bound <= cost + 1e-9
             checked += 1
     assert checked >= 10
@@ -666,7 +678,7 @@ def test_frontier_into_an_obstacle_interior_is_flagged() -> None:
     ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
     maps = ex.nav.costmap.crop(pose)
     assert maps is not None
-    flags = interior_flags(maps, ex.last_frontiers, ex.cfg)
+    flags = interior_flags(maps, ex.last_frontiers, ex.explore)
     where = ["gap" if f.centroid[1] + maps.c0 > 60 else "hole" for f in ex.last_frontiers]
     assert dict(zip(where, flags, strict=True)) == {"hole": True, "gap": False}
     # a box too wide to be an obstacle's inside (a room seen through a door) is not flagged
@@ -674,7 +686,7 @@ def test_frontier_into_an_obstacle_interior_is_flagged() -> None:
     wide.nav.costmap.update(grid)
     maps = wide.nav.costmap.crop(pose)
     assert maps is not None
-    assert not any(interior_flags(maps, ex.last_frontiers, wide.cfg))
+    assert not any(interior_flags(maps, ex.last_frontiers, wide.explore))
 
 
 def test_unknown_sliver_between_free_cells_is_not_an_interior() -> None:
@@ -685,13 +697,13 @@ def test_unknown_sliver_between_free_cells_is_not_an_interior() -> None:
     free[38:41, 30:33] = False
     free[39, 33:40] = False  # the strip (unknown), 0.35 m long
     pose = pose_at(25, 40)
-    for share in (FrontierConfig().interior_share, 0.5):
+    for share in (ExploreConfig().interior_share, 0.5):
         ex = make(interior_share=share)
         ex._state = "plan"
         ex.step(Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM))
         maps = ex.nav.costmap.crop(pose)
         assert maps is not None and len(ex.last_frontiers) == 1
-        assert interior_flags(maps, ex.last_frontiers, ex.cfg) == [False]
+        assert interior_flags(maps, ex.last_frontiers, ex.explore) == [False]
     # a slot between two walls, open at its end only, is the inside of an obstacle: flagged
     occ, free = room()
     occ[36:43, 30:33] = True
@@ -702,7 +714,7 @@ def test_unknown_sliver_between_free_cells_is_not_an_interior() -> None:
     ex.step(Observation(0.0, None, (), odom(pose), grid_msg(occ, free), CAM))
     maps = ex.nav.costmap.crop(pose)
     assert maps is not None and len(ex.last_frontiers) == 1
-    assert interior_flags(maps, ex.last_frontiers, ex.cfg) == [True]
+    assert interior_flags(maps, ex.last_frontiers, ex.explore) == [True]
 
 
 def test_interior_frontier_is_visited_only_after_real_ones() -> None:
@@ -712,13 +724,13 @@ def test_interior_frontier_is_visited_only_after_real_ones() -> None:
     grid = grid_msg(occ, free)
     pose = pose_at(44, 44, -math.pi / 2)
     goals = {}
-    for penalty in (FrontierConfig().interior_penalty, 1e-3):
+    for penalty in (ExploreConfig().interior_penalty, 1e-3):
         ex = make(interior_penalty=penalty)
         ex._state = "plan"
         ex.step(Observation(0.0, None, (), odom(pose), grid, CAM))
         assert ex.goals.goal is not None
         goals[penalty] = ex.goals.goal.centroid[0]
-    assert goals[FrontierConfig().interior_penalty] > 60 * RES  # the wall gap (x ~ 3.5 m)
+    assert goals[ExploreConfig().interior_penalty] > 60 * RES  # the wall gap (x ~ 3.5 m)
     assert goals[1e-3] < 50 * RES  # the hole in the box (x ~ 2.25 m)
 
 
@@ -766,7 +778,7 @@ def test_held_bumper_turns_away_instead_of_driving_on() -> None:
     for bumper, sign in ((Bumper.LEFT, -1.0), (Bumper.RIGHT, 1.0)):
         v, w = follower.command(pose, cm, {int(bumper): 0.0}, 1.0)
         assert v == 0.0 and w == pytest.approx(sign * LimitsConfig().max_angular)
-        late = FrontierConfig().contact_turn_timeout + 0.1  # held too long: drive on
+        late = FollowerConfig().contact_turn_timeout + 0.1  # held too long: drive on
         assert follower.command(pose, cm, {int(bumper): 0.0}, late)[0] > 0.0
     # the RELEASED event ends it
     press = (BumperEvent(Bumper.LEFT, BumperState.PRESSED, 0.1),)

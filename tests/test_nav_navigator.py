@@ -9,7 +9,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from tb_explore.config import Config, LimitsConfig
+from tb_explore.config import Config, LimitsConfig, with_overrides
 from tb_explore.control.base import Observation
 from tb_explore.control.nav import STATUSES, Navigator
 from tb_explore.msgs import (
@@ -116,7 +116,7 @@ def test_go_to_arrives_and_then_stops() -> None:
     nav.go_to(3.0, 2.5)
     pose, _, cmds = drive(nav, grid, Pose2D(1.0, 1.0, 0.0), 60.0)
     assert nav.status == "arrived" and nav.reason is None
-    assert math.hypot(pose.x - 3.0, pose.y - 2.5) <= Config().frontier.goal_tolerance + 0.03
+    assert math.hypot(pose.x - 3.0, pose.y - 2.5) <= Config().nav.goal.goal_tolerance + 0.03
     assert nav.path.shape == (0, 2)
     lim = LimitsConfig()
     assert all(abs(c.v) <= lim.max_linear and abs(c.w) <= lim.max_angular + 1e-12 for c in cmds)
@@ -131,7 +131,7 @@ def test_go_to_with_a_yaw_turns_to_it_on_arrival() -> None:
     pose, _, _ = drive(nav, grid_of(room()), Pose2D(1.0, 2.0, 0.0), 60.0)
     assert nav.status == "arrived"
     err = math.atan2(math.sin(pose.theta + math.pi / 2), math.cos(pose.theta + math.pi / 2))
-    assert abs(err) <= math.radians(Config().frontier.face_tolerance_deg) + 1e-9
+    assert abs(err) <= math.radians(Config().nav.goal.face_tolerance_deg) + 1e-9
 
 
 def test_unreachable_goal_fails_with_a_reason() -> None:
@@ -196,7 +196,7 @@ def test_bump_backs_off_then_goes_on() -> None:
         cmd = nav.step(obs_at(stamp, pose, grid))
         stamp = round(stamp + DT, 6)
     assert math.hypot(pose.x - start.x, pose.y - start.y) == pytest.approx(
-        Config().frontier.backoff_distance, abs=0.02
+        Config().nav.recovery.backoff_distance, abs=0.02
     )
     assert nav.mode == "navigate"
     assert np.abs(nav.path[:, 1] - 1.0).max() > 0.2  # around the bump mark ahead
@@ -216,7 +216,7 @@ def test_stuck_robot_recovers_then_fails_without_progress() -> None:
         nav.step(obs_at(stamp, pose, grid))  # the robot never moves
         events.append(nav.event)
         stamp = round(stamp + DT, 6)
-    assert events.index("stuck") * DT >= Config().frontier.stuck_timeout - 1e-9
+    assert events.index("stuck") * DT >= Config().nav.recovery.stuck_timeout - 1e-9
     assert nav.status == "failed" and nav.reason == "no progress"
 
 
@@ -309,4 +309,23 @@ def test_go_to_along_a_wall_at_the_near_obstacle_speed_arrives() -> None:
         pose = kinematic(pose, capped)
         stamp = round(stamp + DT, 6)
     assert nav.status == "arrived", (nav.status, nav.reason, stamp - stamp0, pose)
-    assert math.hypot(pose.x - 4.0, pose.y - 0.35) <= Config().frontier.goal_tolerance + 0.03
+    assert math.hypot(pose.x - 4.0, pose.y - 0.35) <= Config().nav.goal.goal_tolerance + 0.03
+
+
+def test_the_follower_takes_its_lookahead_from_the_config() -> None:
+    """A Navigator built from a Config with another ``nav.follower.lookahead`` steers by it:
+    on a path that turns left 0.6 m ahead, the default 0.35 m lookahead still drives
+    straight, a 1.0 m one already turns towards the corner."""
+    xs = np.arange(1.0, 1.6001, 0.05)
+    ys = np.arange(1.05, 2.0001, 0.05)
+    path = np.vstack([np.c_[xs, np.full(xs.size, 1.0)], np.c_[np.full(ys.size, 1.6), ys]])
+    rates = {}
+    for lookahead in (None, 1.0):
+        cfg = Config()
+        if lookahead is not None:
+            cfg = with_overrides(cfg, {"nav.follower.lookahead": lookahead})
+        nav = Navigator(cfg)
+        nav.follow_path(path)
+        rates[lookahead] = nav.step(obs_at(0.0, Pose2D(1.0, 1.0, 0.0), grid_of(room()))).w
+    assert rates[None] == pytest.approx(0.0, abs=1e-9)
+    assert rates[1.0] > 0.1  # [rad/s] counter-clockwise, towards the corner

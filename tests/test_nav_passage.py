@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from tb_explore.config import FrontierConfig
+from tb_explore.config import Config, ExploreConfig
 from tb_explore.control.explore import unreachable_frontiers
 from tb_explore.control.nav import Costmap, FollowerParams, PathFollower, plan_to
 from tb_explore.control.nav.follower import straight_passages
@@ -98,7 +98,7 @@ def test_wide_paths_have_no_passage():
 def test_frontiers_behind_a_too_narrow_door_are_left_over():
     """Unknown space behind a 0.30 m door is a frontier the base cannot get through:
     reported with its place and length; a closed room leaves nothing."""
-    cfg = FrontierConfig()
+    cfg = ExploreConfig()
     pose = Pose2D(2.0, 1.0, 0.0)
     narrow = _costmap(_room((1.85, 2.15), beyond_unknown=True)).crop(pose, tight=True)
     assert narrow is not None
@@ -123,7 +123,7 @@ def test_a_door_the_map_shows_a_cell_too_narrow_is_tried_tight():
     assert view is not None
     door = view.to_cell(2.0, 2.0)
     assert not view.passable[door[0], door[1] - 2 : door[1] + 3].any()
-    goals = FrontierGoals(FrontierConfig(), cm)
+    goals = FrontierGoals(Config(), cm)
     assert goals.choose(view, pose, 0.0, True) == OK
     goal = goals.goal
     assert goal is not None and not goal.tight and goal.target[1] < 1.95
@@ -146,7 +146,7 @@ def test_a_near_frontier_behind_a_tight_door_beats_a_far_one_on_cost():
     pose = Pose2D(2.0, 1.3, math.pi / 2)
     view = cm.crop(pose)
     assert view is not None
-    goals = FrontierGoals(FrontierConfig(), cm)
+    goals = FrontierGoals(Config(), cm)
     assert goals.choose(view, pose, 0.0, True) == OK
     goal = goals.goal
     assert goal is not None and not goal.tight and goal.target[1] > 1.5  # the door's

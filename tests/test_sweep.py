@@ -45,13 +45,13 @@ def test_spec_expands_the_grid(tmp_path):
         time_limit: 30
         params:
           random_walk.scan_chance: [0.1, 0.3]
-          frontier.gain_weight: [0.5]
+          explore.gain_weight: [0.5]
     """,
     )
     sweep = load_sweep(path, tmp_path / "out")
     assert len(sweep.runs) == 3 * 2 * 2 * 2
     assert len({r.run_id for r in sweep.runs}) == len(sweep.runs)
-    assert sweep.param_keys == ("frontier.gain_weight", "random_walk.scan_chance")
+    assert sweep.param_keys == ("explore.gain_weight", "random_walk.scan_chance")
     assert len(list((tmp_path / "out" / "worlds").glob("*.sdf"))) == 2
     assert all(r.job.time_limit == 30.0 for r in sweep.runs)
 
@@ -281,7 +281,7 @@ def test_strategy_params_are_a_swept_grid(tmp_path):
         """
         worlds: [maze]
         strategies: [frontier]
-        params: {frontier.gain_weight: [0.5, 0.6]}
+        params: {explore.gain_weight: [0.5, 0.6]}
         strategy_params: {speed: [0.1, 0.2, 0.3], mode: [a]}
     """,
     )
@@ -289,13 +289,13 @@ def test_strategy_params_are_a_swept_grid(tmp_path):
     assert len(sweep.runs) == 2 * 3
     assert len({r.run_id for r in sweep.runs}) == 6
     assert sweep.columns == (
-        "frontier.gain_weight",
+        "explore.gain_weight",
         "strategy_params.mode",
         "strategy_params.speed",
     )
     assert {r.job.strategy_params["speed"] for r in sweep.runs} == {0.1, 0.2, 0.3}
     row = result_row(sweep.runs[0], sweep.columns, {"status": "ok", "summary": {}})
-    assert row["strategy_params.mode"] == "a" and row["frontier.gain_weight"] == 0.5
+    assert row["strategy_params.mode"] == "a" and row["explore.gain_weight"] == 0.5
 
 
 def test_sweep_file_strategy_relative_to_the_sweep_file(tmp_path, monkeypatch):

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.config import FrontierConfig
+from tb_explore.config import Config
 from tb_explore.control.explore.blacklist import Blacklist
 from tb_explore.control.explore.scoring import (
     can_prune,
@@ -49,8 +49,6 @@ log = logging.getLogger(__name__)
 
 TURN_POINTS = 40  # first plan cells that decide a candidate's initial turn
 GOAL_MATCH = 0.3  # [m] beyond goal_radius, a frontier this near the goal is the same one
-PROGRESS_DISTANCE = 0.1  # [m] a plan this much shorter than the best so far is progress
-PROGRESS_CELLS = 20  # newly known map cells that count as progress
 
 # choose() outcomes
 OK = "ok"  # a goal is committed
@@ -92,8 +90,11 @@ class FrontierGoals:
     ``costmap`` gives the map signatures, cell conversions and known-cell counts.
     """
 
-    def __init__(self, cfg: FrontierConfig, costmap: Costmap) -> None:
+    def __init__(self, config: Config, costmap: Costmap) -> None:
+        cfg = config.explore
         self.cfg = cfg
+        self.progress = config.nav.goal  # progress_distance, progress_cells
+        self.lookahead = config.nav.follower.lookahead  # [m] decides a plan's initial turn
         self.costmap = costmap
         self.blacklist = Blacklist(cfg.blacklist_radius, cfg.blacklist_change_cells)
         self.tight_blacklist = Blacklist(cfg.blacklist_radius, cfg.blacklist_change_cells)
@@ -332,7 +333,7 @@ class FrontierGoals:
             return False
         cand.path = path
         pts = np.array([view.to_world(r, c) for r, c in path[:TURN_POINTS]])
-        turn = initial_turn(pose, pts, self.cfg.lookahead) if len(pts) > 1 else 0.0
+        turn = initial_turn(pose, pts, self.lookahead) if len(pts) > 1 else 0.0
         cand.cost = frontier_cost(
             self.cfg,
             cand.frontier,
@@ -357,8 +358,8 @@ class FrontierGoals:
         old = self.goal
         if keep and old is not None:
             progressed = (
-                remaining < old.best_remaining - PROGRESS_DISTANCE
-                or known > old.known_at_progress + PROGRESS_CELLS
+                remaining < old.best_remaining - self.progress.progress_distance
+                or known > old.known_at_progress + self.progress.progress_cells
             )
             since = stamp if progressed else old.since
             best_remaining = min(old.best_remaining, remaining)

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from tb_explore.config import FrontierConfig
+from tb_explore.config import ExploreConfig
 from tb_explore.control.explore.scoring import interior_flags
 from tb_explore.control.nav.view import CostmapView
 from tb_explore.core.frontier import Frontier, label_components
@@ -22,7 +22,7 @@ from tb_explore.core.planning import grow4
 Leftover = tuple[float, float, float]  # world x, y [m] of the centroid, length [m]
 
 
-def unreachable_frontiers(view: CostmapView, cfg: FrontierConfig) -> list[Leftover]:
+def unreachable_frontiers(view: CostmapView, cfg: ExploreConfig) -> list[Leftover]:
     """The frontiers of ``view`` (unknown cells 4-next to known free ones, grouped
     8-connected, at least ``min_frontier_size`` long), leaving out those that lead only
     inside obstacles (nothing to map there): (x, y [m] centroid, length [m] = cells x

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from tb_explore.config import FrontierConfig
+from tb_explore.config import ExploreConfig
 from tb_explore.control.nav.view import Cell, CostmapView
 from tb_explore.core.frontier import Frontier
 from tb_explore.core.geometry import angle_diff
@@ -20,7 +20,7 @@ from tb_explore.msgs import Pose2D
 
 
 def frontier_cost(
-    cfg: FrontierConfig,
+    cfg: ExploreConfig,
     frontier: Frontier,
     resolution: float,
     path_m: float,
@@ -38,13 +38,13 @@ def frontier_cost(
     )
 
 
-def can_prune(cfg: FrontierConfig) -> bool:
+def can_prune(cfg: ExploreConfig) -> bool:
     """Whether :func:`lower_bound` holds: only when distance and turns never lower a cost."""
     return cfg.distance_weight >= 0.0 and cfg.turn_weight >= 0.0
 
 
 def lower_bound(
-    cfg: FrontierConfig,
+    cfg: ExploreConfig,
     frontier: Frontier,
     target: Cell,
     robot: Cell,
@@ -72,7 +72,7 @@ def initial_turn(pose: Pose2D, pts: np.ndarray, lookahead: float) -> float:
     return angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
 
 
-def interior_flags(view: CostmapView, frontiers: list[Frontier], cfg: FrontierConfig) -> list[bool]:
+def interior_flags(view: CostmapView, frontiers: list[Frontier], cfg: ExploreConfig) -> list[bool]:
     """Which frontiers lead only into the inside of obstacles.
 
     The unknown space behind a frontier is followed (4-connected, through unknown cells) up

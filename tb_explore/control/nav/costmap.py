@@ -79,7 +79,7 @@ class Costmap:
         smp = StaticMapParams.from_config(cfg)
         occ = smp.occupied_threshold if occupied_threshold is None else occupied_threshold
         free = smp.free_threshold if free_threshold is None else free_threshold
-        mem = cfg.frontier.obstacle_memory if obstacle_memory is None else obstacle_memory
+        mem = cfg.nav.costmap.obstacle_memory if obstacle_memory is None else obstacle_memory
         self.inflation = inflation or InflationParams.from_config(cfg)
         bp = BumperParams.from_config(cfg)
         bump = BumperParams(

@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tb_explore.config import Config, FrontierConfig, LimitsConfig
+from tb_explore.config import Config, CostmapConfig, LimitsConfig
 from tb_explore.control.nav.cropcache import CropCaches
 from tb_explore.core.footprint import footprint_costmap
 from tb_explore.core.grid import bump_patch, bump_point, map_value
@@ -150,15 +150,15 @@ class StaticMapLayer(Layer):
 @dataclass(frozen=True)
 class ObstacleMemoryParams:
     """``obstacle_memory``: log-odds below ``-obstacle_memory`` forget a remembered obstacle
-    (``config.frontier.obstacle_memory``); ``occupied_threshold`` as the map's."""
+    (``config.nav.costmap.obstacle_memory``); ``occupied_threshold`` as the map's."""
 
     obstacle_memory: float
     occupied_threshold: float
 
     @classmethod
     def from_config(cls, cfg: Config) -> ObstacleMemoryParams:
-        """The memory of ``cfg.frontier``, the threshold of ``cfg.mapper``."""
-        return cls(cfg.frontier.obstacle_memory, cfg.mapper.occupied_threshold)
+        """The memory of ``cfg.nav.costmap``, the threshold of ``cfg.mapper``."""
+        return cls(cfg.nav.costmap.obstacle_memory, cfg.mapper.occupied_threshold)
 
 
 class ObstacleMemoryLayer(Layer):
@@ -199,7 +199,7 @@ class ObstacleMemoryLayer(Layer):
 class BumperParams:
     """A bump mark spans ``halfwidth`` [m] either side of the hit and ``depth`` [m]
     outwards; the base keeps ``robot_radius + lethal_padding`` [m] from its cells' centres
-    (``config.frontier.bump_mark_*``, ``lethal_padding``; ``config.limits.robot_radius``)."""
+    (``config.nav.costmap.bump_mark_*``, ``lethal_padding``; ``config.limits.robot_radius``)."""
 
     halfwidth: float  # [m]
     depth: float  # [m]
@@ -208,8 +208,8 @@ class BumperParams:
 
     @classmethod
     def from_config(cls, cfg: Config) -> BumperParams:
-        """The bump mark keys of ``cfg.frontier`` and the robot's radius."""
-        fc = cfg.frontier
+        """The bump mark keys of ``cfg.nav.costmap`` and the robot's radius."""
+        fc = cfg.nav.costmap
         return cls(
             fc.bump_mark_halfwidth, fc.bump_mark_depth, cfg.limits.robot_radius, fc.lethal_padding
         )
@@ -282,21 +282,21 @@ class BumperLayer(Layer):
 @dataclass(frozen=True)
 class InflationParams:
     """Distances [m] and costs of the inflation rule (see :func:`inflation_cost`); the
-    defaults are the configuration's (``config.limits``, ``config.frontier``)."""
+    defaults are the configuration's (``config.limits``, ``config.nav.costmap``)."""
 
     robot_radius: float = LimitsConfig.robot_radius  # [m] the base's radius
     # [m] added to the radius around bump marks (and escapes)
-    lethal_padding: float = FrontierConfig.lethal_padding
+    lethal_padding: float = CostmapConfig.lethal_padding
     # [m] beyond the lethal zone: expensive (a narrow place)
-    inflation_margin: float = FrontierConfig.inflation_margin
-    wall_falloff: float = FrontierConfig.wall_falloff  # [m] beyond the margin: a penalty to 0
+    inflation_margin: float = CostmapConfig.inflation_margin
+    wall_falloff: float = CostmapConfig.wall_falloff  # [m] beyond the margin: a penalty to 0
     # extra cost of an unknown cell (None: blocked)
-    unknown_cost: float | None = FrontierConfig.unknown_cost
+    unknown_cost: float | None = CostmapConfig.unknown_cost
 
     @classmethod
     def from_config(cls, cfg: Config) -> InflationParams:
-        """The inflation keys of ``cfg.frontier`` and the robot's radius."""
-        fc = cfg.frontier
+        """The inflation keys of ``cfg.nav.costmap`` and the robot's radius."""
+        fc = cfg.nav.costmap
         return cls(
             cfg.limits.robot_radius,
             fc.lethal_padding,

@@ -3,9 +3,10 @@
 A strategy asks ``go_to(x, y)`` and calls ``step(obs)`` every control tick; the navigator
 keeps the costmap, plans with A*, follows the plan with pure pursuit, backs off after bumps,
 recovers when stuck, replans when the map blocks the path (and every ``replan_period``), and
-ends with ``status`` ``arrived`` or ``failed`` (``reason`` says why). Its settings are the
-frontier strategy's (``config.frontier``: costmap, follower and recovery keys; ``config.limits``
-for the speeds and the robot's radius; ``config.mapper`` for the occupancy thresholds).
+ends with ``status`` ``arrived`` or ``failed`` (``reason`` says why). Its settings are its
+config sections (``config.nav``: costmap, planner, follower, recovery and goal keys;
+``config.limits`` for the speeds and the robot's radius; ``config.mapper`` for the occupancy
+thresholds).
 
 Frames and units (REP-103): every point and pose is in the map (world) frame, x, y [m], yaw
 [rad] counter-clockwise from +x; commands are v [m/s] forward and w [rad/s] counter-clockwise.
@@ -95,7 +96,7 @@ class Navigator:
         layers: Iterable[Layer] = (),
     ):
         cfg = config or Config()
-        fc, lim = cfg.frontier, cfg.limits
+        nav, lim = cfg.nav, cfg.limits
         self.config = cfg
         self.limits = lim
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -106,11 +107,11 @@ class Navigator:
         self.recovery = BackOff(rp)
         self.stuck = StuckDetector(rp)
         self.watchdog = Watchdog(rp)
-        self.goal_tolerance = fc.goal_tolerance  # [m] go_to arrives this close
-        self.yaw_tolerance = math.radians(fc.face_tolerance_deg)  # [rad] facing this well
-        self.replan_period = fc.replan_period  # [s] go_to replans this often
-        self.no_progress_timeout = fc.no_progress_timeout  # [s] go_to fails after this
-        self.path_check_distance = fc.path_check_distance  # [m] see path_blocked
+        self.goal_tolerance = nav.goal.goal_tolerance  # [m] go_to arrives this close
+        self.yaw_tolerance = math.radians(nav.goal.face_tolerance_deg)  # [rad] facing this well
+        self.replan_period = nav.planner.replan_period  # [s] go_to replans this often
+        self.no_progress_timeout = nav.goal.no_progress_timeout  # [s] go_to fails after this
+        self.path_check_distance = nav.planner.path_check_distance  # [m] see path_blocked
         self._task = ""  # "", "goto", "path", "spin", "face", "heading"
         self._status = "idle"
         self._reason: str | None = None
@@ -128,7 +129,7 @@ class Navigator:
         self._face = Face((0.0, 0.0), 0.0, 0.0, 0.0)
         self._replan_due = False
         self._next_plan: float | None = None  # [s]
-        self.progress = ProgressMeter(self.no_progress_timeout)
+        self.progress = ProgressMeter(nav.goal)
 
     @classmethod
     def from_context(cls, ctx: StrategyContext) -> Navigator:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tb_explore.config import GoalConfig
 from tb_explore.control.nav.costmap import Costmap
 from tb_explore.control.nav.follower import turn_rate
 from tb_explore.core.geometry import angle_diff, wrap_angle
@@ -29,8 +30,6 @@ RECOVERY_EXTRA = 0.05  # [m] a recovery backs off this much more than a bump's b
 COMMANDING_LINEAR = 0.02  # [m/s] commands above these count as asking for motion
 COMMANDING_ANGULAR = 0.05  # [rad/s]
 WATCHDOG_NEW_CELLS = 20  # map cells that must become known to count as progress
-PROGRESS_DISTANCE = 0.1  # [m] a plan this much shorter than at the last progress is progress
-PROGRESS_CELLS = 20  # newly known map cells that count as progress towards a goal
 
 
 @dataclass(frozen=True)
@@ -223,14 +222,17 @@ class Watchdog:
 
 
 class ProgressMeter:
-    """Whether a goal is still being approached: progress is a plan ``PROGRESS_DISTANCE``
-    shorter than the plan at the last progress (``best_remaining``), or ``PROGRESS_CELLS``
-    newly known map cells; it stalls after ``timeout`` [s] without any. The mark moves only
-    when progress counts, so gains smaller than ``PROGRESS_DISTANCE`` between two replans
-    add up (a robot held to 0.1 m/s near a wall gains about that much per 1 s replan)."""
+    """Whether a goal is still being approached (``config.nav.goal``): progress is a plan
+    ``progress_distance`` shorter than the plan at the last progress (``best_remaining``), or
+    ``progress_cells`` newly known map cells; it stalls after ``no_progress_timeout`` [s]
+    without any. The mark moves only when progress counts, so gains smaller than
+    ``progress_distance`` between two replans add up (a robot held to 0.1 m/s near a wall
+    gains about that much per 1 s replan)."""
 
-    def __init__(self, timeout: float) -> None:
-        self.timeout = float(timeout)  # [s]
+    def __init__(self, goal: GoalConfig) -> None:
+        self.timeout = float(goal.no_progress_timeout)  # [s]
+        self.distance = goal.progress_distance  # [m]
+        self.cells = goal.progress_cells
         self.since: float | None = None  # [s] when progress was last made (None: not started)
         self.best_remaining = math.inf  # [m] the plan's length at the last progress
         self.known = 0  # known map cells at the last progress
@@ -246,9 +248,9 @@ class ProgressMeter:
 
     def update(self, stamp: float, remaining: float, known: int) -> None:
         """A new plan of ``remaining`` [m] at ``stamp`` [s], with ``known`` map cells."""
-        if remaining < self.best_remaining - PROGRESS_DISTANCE:
+        if remaining < self.best_remaining - self.distance:
             self.since, self.known, self.best_remaining = stamp, known, remaining
-        elif known > self.known + PROGRESS_CELLS:
+        elif known > self.known + self.cells:
             self.since, self.known = stamp, known
 
     def stalled(self, stamp: float) -> bool:

@@ -1,8 +1,9 @@
 """The navigation layer's settings, read from the run's configuration.
 
-The navigator uses the frontier strategy's keys (``config.frontier``), the robot's radius and
-speed caps (``config.limits``) and the mapper's occupancy thresholds (``config.mapper``), so
-a user's Navigator and the frontier strategy's behave the same.
+The navigator's sections are ``config.nav.*`` (costmap, planner, follower, recovery, goal),
+with the robot's radius and speed caps (``config.limits``) and the mapper's occupancy
+thresholds (``config.mapper``), so a user's Navigator and the frontier strategy's behave the
+same.
 """
 
 from __future__ import annotations
@@ -25,14 +26,14 @@ def costmap_from_config(cfg: Config, layers: Iterable[Layer] = ()) -> Costmap:
 
 def follower_params(cfg: Config) -> FollowerParams:
     """The path follower's settings (angles converted from degrees to radians)."""
-    fc, lim = cfg.frontier, cfg.limits
+    fc, lim = cfg.nav.follower, cfg.limits
     return FollowerParams(
         max_linear=lim.max_linear,
         max_angular=lim.max_angular,
         robot_radius=lim.robot_radius,
         lookahead=fc.lookahead,
         turn_in_place=math.radians(fc.turn_in_place_deg),
-        face_tolerance=math.radians(fc.face_tolerance_deg),
+        face_tolerance=math.radians(cfg.nav.goal.face_tolerance_deg),
         contact_turn_timeout=fc.contact_turn_timeout,
         arc_check_time=fc.arc_check_time,
         arc_clearance=fc.arc_clearance,
@@ -42,7 +43,7 @@ def follower_params(cfg: Config) -> FollowerParams:
 
 def recovery_params(cfg: Config) -> RecoveryParams:
     """The recovery behaviours' settings (angles converted from degrees to radians)."""
-    fc, lim = cfg.frontier, cfg.limits
+    fc, lim = cfg.nav.recovery, cfg.limits
     return RecoveryParams(
         robot_radius=lim.robot_radius,
         max_angular=lim.max_angular,

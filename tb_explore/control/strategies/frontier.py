@@ -59,10 +59,13 @@ class FrontierExplorer:
     name = "frontier"
 
     def __init__(self, ctx: StrategyContext) -> None:
-        self.cfg = ctx.config.frontier
+        self.cfg = ctx.config.frontier  # the strategy's own keys
+        self.explore = ctx.config.explore
+        self.goal_cfg = ctx.config.nav.goal
+        self.replan_period = ctx.config.nav.planner.replan_period  # [s]
         self.limits = ctx.limits
         self.nav = Navigator.from_context(ctx)
-        self.goals = FrontierGoals(self.cfg, self.nav.costmap)
+        self.goals = FrontierGoals(ctx.config, self.nav.costmap)
         self._state = "start"
         self._done = False
         self.done_time: float | None = None
@@ -100,7 +103,7 @@ class FrontierExplorer:
         goal = self.goals.goal
         if event == "bump" and goal is not None:
             goal.bumps += 1
-            if goal.bumps >= self.cfg.max_bumps_per_goal:
+            if goal.bumps >= self.explore.max_bumps_per_goal:
                 self.goals.blacklist_goal(obs.stamp, "too many bumps")
         elif event in ("stuck", "watchdog"):
             self.goals.blacklist_goal(obs.stamp, event)
@@ -124,7 +127,7 @@ class FrontierExplorer:
 
     def _replan(self, obs: Observation, pose: Pose2D, force: bool) -> str:
         """Choose the goal now: ``ok``, ``none``, ``blocked``, ``unplannable`` or ``nomap``."""
-        self._next_plan = obs.stamp + self.cfg.replan_period
+        self._next_plan = obs.stamp + self.replan_period
         view = self.nav.costmap.crop(pose)
         if view is None:
             return NOMAP
@@ -178,7 +181,7 @@ class FrontierExplorer:
             seen is not None
             and previous is not None
             and math.hypot(seen[0] - previous[0], seen[1] - previous[1])
-            <= self.cfg.blacklist_radius
+            <= self.explore.blacklist_radius
         )
         if status == OK and repeated:
             return self._handle(status, obs.stamp)
@@ -189,7 +192,7 @@ class FrontierExplorer:
             self.done_time = float(obs.stamp)
             self.goals.goal = None
             view = self.nav.costmap.crop(pose, tight=True)  # the most the base may get to
-            self.unreachable = unreachable_frontiers(view, self.cfg) if view is not None else []
+            self.unreachable = unreachable_frontiers(view, self.explore) if view is not None else []
             self.stop_reason = UNREACHABLE_LEFT if self.unreachable else EXPLORED
             log.info(
                 "exploration done at t=%.1f s: %s (%d frontiers, %.2f m left)",
@@ -216,10 +219,13 @@ class FrontierExplorer:
             goal = self.goals.goal
             assert goal is not None
             self.nav.follow_path(goal.path, goal.target)
-        if obs.stamp - goal.since > self.cfg.no_progress_timeout:
+        if obs.stamp - goal.since > self.goal_cfg.no_progress_timeout:
             self.goals.blacklist_goal(obs.stamp, "no progress")
             return self._replan_and_go(obs, pose)
-        if math.hypot(goal.target[0] - pose.x, goal.target[1] - pose.y) <= self.cfg.goal_tolerance:
+        if (
+            math.hypot(goal.target[0] - pose.x, goal.target[1] - pose.y)
+            <= self.goal_cfg.goal_tolerance
+        ):
             return self._arrive(obs, pose)
         return self.nav.command()
 
