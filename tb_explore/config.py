@@ -272,6 +272,7 @@ class CostmapConfig:
     # 0.25 m/s lane where there is room)
     wall_falloff: float = 0.3
     unknown_cost: float = 4.0  # extra cost per unknown cell crossed by a plan
+    escape_cost: float = 40.0  # cost of lethal cells around the robot, so it can plan out
 
 
 @dataclass(frozen=True)
@@ -291,6 +292,13 @@ class FollowerConfig:
     arc_check_time: float = 0.6  # [s] the followed arc is checked this far ahead (0: off)
     arc_clearance: float = 0.02  # [m] gap to a remembered obstacle the arc must keep
     contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
+    approach_gain: float = 0.8  # [1/s] speed = gain * remaining distance near the goal
+    min_approach_speed: float = 0.08  # [m/s] the approach slow-down never goes below this
+
+    @property
+    def turn_in_place(self) -> float:
+        """``turn_in_place_deg`` in [rad]."""
+        return math.radians(self.turn_in_place_deg)
 
 
 @dataclass(frozen=True)
@@ -308,6 +316,26 @@ class RecoveryConfig:
     stuck_rotation: float = 0.15  # [rad] ... and less rotation than this counts as stuck
     watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
     watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
+    watchdog_new_cells: int = 20  # map cells that must become known to count as progress
+    recovery_extra: float = 0.05  # [m] a recovery backs off this much more than a bump's
+    turn_tolerance_deg: float = 5.0  # [deg] a recovery turn this close to its target is done
+    commanding_linear: float = 0.02  # [m/s] commands above these count as asking for motion
+    commanding_angular: float = 0.05  # [rad/s]
+
+    @property
+    def bump_turn(self) -> float:
+        """``bump_turn_deg`` in [rad]."""
+        return math.radians(self.bump_turn_deg)
+
+    @property
+    def recovery_turn(self) -> float:
+        """``recovery_turn_deg`` in [rad]."""
+        return math.radians(self.recovery_turn_deg)
+
+    @property
+    def turn_tolerance(self) -> float:
+        """``turn_tolerance_deg`` in [rad]."""
+        return math.radians(self.turn_tolerance_deg)
 
 
 @dataclass(frozen=True)
@@ -319,6 +347,11 @@ class GoalConfig:
     no_progress_timeout: float = 20.0  # [s] a goal without progress fails (is blacklisted)
     progress_distance: float = 0.1  # [m] a plan this much shorter than at the last progress
     progress_cells: int = 20  # newly known map cells that count as progress towards a goal
+
+    @property
+    def face_tolerance(self) -> float:
+        """``face_tolerance_deg`` in [rad]."""
+        return math.radians(self.face_tolerance_deg)
 
 
 @dataclass(frozen=True)
@@ -350,6 +383,7 @@ class ExploreConfig:
     blacklist_change_cells: int = 15  # map cells changing class that lift a blacklist entry
     max_bumps_per_goal: int = 2  # bumper hits before a goal is blacklisted
     max_arrivals_per_goal: int = 2  # arrivals at one frontier before it is blacklisted
+    goal_match: float = 0.3  # [m] beyond goal_radius, a frontier this near a goal is the same
     interior_clearance: float = 0.3  # [m] unknown cells this near obstacles are "inside" them
     interior_depth: float = 0.5  # [m] how far behind a frontier the unknown space is examined
     interior_penalty: float = 8.0  # [m] cost added to a frontier leading only inside obstacles
@@ -365,6 +399,8 @@ class FrontierConfig:
     spin_unknown_fraction: float = 0.3  # unknown share near the robot that pays for a spin
     spin_radius: float = 1.5  # [m] disc in which that share is measured
     spin_min_interval: float = 30.0  # [s] between opportunistic spins
+    spin_min_distance: float = 1.0  # [m] from the last spin's place for another one
+    face_min_distance: float = 0.15  # [m] a frontier centroid nearer than this is not faced
 
 
 # Keys that moved out of ``frontier`` into the sections above (issue 30, decisions.md

@@ -613,14 +613,14 @@ def test_arc_check_blocks_swinging_into_a_wall_but_not_away() -> None:
     occ, free = room()
     ex = make()
     ex.nav.costmap.update(grid_msg(occ, free))
-    cm, params = ex.nav.costmap, ex.nav.follower.params
+    cm, params, radius = ex.nav.costmap, ex.nav.follower.params, ex.nav.limits.robot_radius
     wall_x = 10.5 * RES  # [m] centre of the wall column 10
     pose = Pose2D(wall_x + 0.235, 2.0, math.pi / 2)  # along the wall, edge 3 cm off the cell
-    assert arc_blocked(cm, pose, 0.25, 0.5, params)  # curving left: 2 cm towards the wall
-    assert not arc_blocked(cm, pose, 0.25, -0.5, params)  # curving right: away from it
-    assert not arc_blocked(cm, pose, 0.25, 0.0, params)  # straight along it: no closer
-    assert not arc_blocked(cm, Pose2D(1.5, 2.0, math.pi / 2), 0.25, 0.5, params)  # mid-room
-    assert not arc_blocked(cm, pose, 0.0, 0.5, params)  # turning in place is always allowed
+    assert arc_blocked(cm, pose, 0.25, 0.5, params, radius)  # curving left: 2 cm towards the wall
+    assert not arc_blocked(cm, pose, 0.25, -0.5, params, radius)  # curving right: away from it
+    assert not arc_blocked(cm, pose, 0.25, 0.0, params, radius)  # straight along it: no closer
+    assert not arc_blocked(cm, Pose2D(1.5, 2.0, math.pi / 2), 0.25, 0.5, params, radius)  # mid-room
+    assert not arc_blocked(cm, pose, 0.0, 0.5, params, radius)  # turning in place is always allowed
 
 
 def test_lower_bound_never_exceeds_the_planned_cost() -> None:

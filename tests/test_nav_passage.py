@@ -11,7 +11,7 @@ import pytest
 
 from tb_explore.config import Config, ExploreConfig
 from tb_explore.control.explore import unreachable_frontiers
-from tb_explore.control.nav import Costmap, FollowerParams, PathFollower, plan_to
+from tb_explore.control.nav import Costmap, PathFollower, plan_to
 from tb_explore.control.nav.follower import straight_passages
 from tb_explore.msgs import Header, MapMetaData, OccupancyGrid, Pose2D
 
@@ -73,15 +73,14 @@ def test_follower_drives_a_passage_straight_and_slowly():
     assert view is not None
     path, _ = plan_to(view, 2.6, 3.2, 0.1)
     [(a, m, b)] = straight_passages(path, cm, RADIUS)
-    params = FollowerParams()
-    follower = PathFollower(params)
+    follower = PathFollower.from_config(Config())
     follower.set_path(path, (2.6, 3.2))
     axis = path[b] - path[a]
     heading = math.atan2(axis[1], axis[0])
     x, y = path[a + 2]
     v, w = follower.command(Pose2D(x, y, heading), cm, {}, 0.0)
     assert follower.in_passage
-    assert (v, w) == (params.passage_speed, 0.0)
+    assert (v, w) == (Config().limits.slow_linear, 0.0)  # the passage speed
     v, w = follower.command(Pose2D(x, y, heading + math.radians(20.0)), cm, {}, 0.1)
     assert v == 0.0 and w < 0.0
 
@@ -172,7 +171,7 @@ def test_follower_joins_a_passage_it_is_already_in_without_turning_back():
     heading = math.atan2(axis[1], axis[0])
     x, y = path[a] + 0.15 * axis + 0.07 * np.array([-axis[1], axis[0]])
     pose = Pose2D(float(x), float(y), heading)
-    follower = PathFollower(FollowerParams())
+    follower = PathFollower.from_config(Config())
     follower.set_path(path, (2.6, 3.2))
     dt = 0.1  # [s]
     worst = 0.0

@@ -7,12 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from tb_explore.config import Config, LimitsConfig, RecoveryConfig
 from tb_explore.control.nav import (
     BackOff,
     Costmap,
-    FollowerParams,
     PathFollower,
-    RecoveryParams,
     StuckDetector,
     Watchdog,
     cells_length,
@@ -89,8 +88,8 @@ def test_pure_pursuit_drives_straight_turns_in_place_and_avoids_contact() -> Non
     """Straight path ahead: full speed, no turn; path behind: turn in place; a held LEFT
     bumper: turn right in place instead of driving on."""
     cm = costmap_of(room())
-    params = FollowerParams()
-    f = PathFollower(params)
+    params = LimitsConfig()
+    f = PathFollower.from_config(Config())
     f.set_path(np.column_stack([np.linspace(0.5, 2.5, 81), np.full(81, 1.5)]), (2.5, 1.5))
     v, w = f.command(Pose2D(0.5, 1.5, 0.0), cm, {}, 0.0)
     assert v == pytest.approx(params.max_linear) and w == pytest.approx(0.0)
@@ -114,8 +113,8 @@ def test_back_off_reverses_then_ends_and_turns_away_without_room() -> None:
     With a wall close behind: a LEFT hit turns right instead."""
     cm = costmap_of(room())
     rng = np.random.default_rng(0)
-    p = RecoveryParams()
-    b = BackOff(p)
+    p = RecoveryConfig()
+    b = BackOff(p, LimitsConfig())
     b.after_bump(cm, 0.0, Pose2D(1.5, 1.5, 0.0), int(Bumper.CENTER), rng)
     assert b.phase == "backoff" and b.command(0.1, Pose2D(1.5, 1.5, 0.0)) == (-p.backoff_speed, 0.0)
     assert b.command(0.2, Pose2D(1.5 - p.backoff_distance, 1.5, 0.0)) is None and not b.active
@@ -127,7 +126,7 @@ def test_back_off_reverses_then_ends_and_turns_away_without_room() -> None:
 def test_stuck_detector_and_watchdog() -> None:
     """Stuck: commanding motion without moving for stuck_timeout; not when commanding
     nothing. Watchdog: no motion and no new cells for watchdog_timeout; motion resets it."""
-    p = RecoveryParams(stuck_timeout=2.0, watchdog_timeout=5.0)
+    p = RecoveryConfig(stuck_timeout=2.0, watchdog_timeout=5.0)
     pose = Pose2D(1.0, 1.0, 0.0)
     stuck = StuckDetector(p)
     fired = [stuck.check(t / 10, pose, True, (0.2, 0.0)) for t in range(0, 31)]

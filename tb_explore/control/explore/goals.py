@@ -48,7 +48,6 @@ from tb_explore.msgs import Pose2D
 log = logging.getLogger(__name__)
 
 TURN_POINTS = 40  # first plan cells that decide a candidate's initial turn
-GOAL_MATCH = 0.3  # [m] beyond goal_radius, a frontier this near the goal is the same one
 
 # choose() outcomes
 OK = "ok"  # a goal is committed
@@ -316,7 +315,7 @@ class FrontierGoals:
         if goal is None:
             return None
         current = None
-        best_d = (self.cfg.goal_radius + GOAL_MATCH) / view.resolution
+        best_d = (self.cfg.goal_radius + self.cfg.goal_match) / view.resolution
         gr, gc = self.costmap.cell(*goal.target)
         for k in cands:
             cells = k.frontier.cells

@@ -7,7 +7,6 @@ the run; ``Navigator(config)`` builds one from plain arguments.
 
 from tb_explore.control.nav.costmap import Costmap, InflationParams, inflation_cost
 from tb_explore.control.nav.follower import (
-    FollowerParams,
     PathFollower,
     arc_blocked,
     away_from_contact,
@@ -32,12 +31,10 @@ from tb_explore.control.nav.planner import (
 from tb_explore.control.nav.recovery import (
     BackOff,
     ProgressMeter,
-    RecoveryParams,
     StuckDetector,
     Watchdog,
     free_behind,
 )
-from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
 from tb_explore.control.nav.view import CostmapView
 
 __all__ = [
@@ -47,7 +44,6 @@ __all__ = [
     "BumperLayer",
     "Costmap",
     "CostmapView",
-    "FollowerParams",
     "InflationLayer",
     "InflationParams",
     "Layer",
@@ -55,7 +51,6 @@ __all__ = [
     "ObstacleMemoryLayer",
     "PathFollower",
     "ProgressMeter",
-    "RecoveryParams",
     "StaticMapLayer",
     "StuckDetector",
     "Watchdog",
@@ -63,14 +58,11 @@ __all__ = [
     "arc_blocked",
     "away_from_contact",
     "cells_length",
-    "costmap_from_config",
     "dense_path",
-    "follower_params",
     "free_behind",
     "goal_cell",
     "inflation_cost",
     "plan_cells",
     "plan_to",
-    "recovery_params",
     "turn_rate",
 ]

@@ -47,7 +47,6 @@ from tb_explore.msgs import BumperEvent, OccupancyGrid, Pose2D
 
 __all__ = ["Costmap", "CostRule", "InflationParams", "inflation_cost"]
 
-ESCAPE_COST = 40.0  # cost of lethal cells around the robot, so it can plan its way out
 CROP_PAD = 12  # [cells] margin kept around the known area and the robot by a crop
 SIGNATURE_RADIUS = 1.0  # [m] half-side of the window a cell signature counts
 
@@ -81,6 +80,7 @@ class Costmap:
         free = smp.free_threshold if free_threshold is None else free_threshold
         mem = cfg.nav.costmap.obstacle_memory if obstacle_memory is None else obstacle_memory
         self.inflation = inflation or InflationParams.from_config(cfg)
+        self.escape_cost = cfg.nav.costmap.escape_cost  # see crop
         bp = BumperParams.from_config(cfg)
         bump = BumperParams(
             bp.halfwidth if bump_halfwidth is None else float(bump_halfwidth),
@@ -352,7 +352,7 @@ class Costmap:
         if escaped:
             p = self.inflation
             reach = int(math.ceil((p.robot_radius + p.lethal_padding) / res)) + 1
-            open_escape(cost, obstacles, robot, reach, ESCAPE_COST)
+            open_escape(cost, obstacles, robot, reach, self.escape_cost)
         passable = np.isfinite(cost) & free
         params = self.inflation_layer.window_params(win)
         place = win.place

@@ -8,35 +8,17 @@ REP-103); commands are (v [m/s] forward, w [rad/s] counter-clockwise).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from tb_explore.config import Config, FollowerConfig, GoalConfig, LimitsConfig
 from tb_explore.control.nav.costmap import Costmap
 from tb_explore.core.footprint import face_reach, point_clearance, true_runs
 from tb_explore.core.geometry import angle_diff
 from tb_explore.msgs import Bumper, Pose2D
 
 SEARCH_WINDOW = 40  # [points] of path ahead of the progress index searched for the closest
-MIN_APPROACH_SPEED = 0.08  # [m/s] the approach slow-down never goes below this
-APPROACH_GAIN = 0.8  # [1/s] speed = gain * remaining distance near the goal
 ARC_SAMPLES = 6  # points along the checked arc
-
-
-@dataclass(frozen=True)
-class FollowerParams:
-    """The follower's settings."""
-
-    max_linear: float = 0.25  # [m/s]
-    max_angular: float = math.pi / 6  # [rad/s]
-    robot_radius: float = 0.178  # [m]
-    lookahead: float = 0.35  # [m] pure-pursuit lookahead
-    turn_in_place: float = math.radians(60.0)  # [rad] heading error that turns in place
-    face_tolerance: float = math.radians(10.0)  # [rad] heading error the arc check ignores
-    contact_turn_timeout: float = 4.0  # [s] a held bumper stops forward driving this long
-    arc_check_time: float = 0.6  # [s] the followed arc is checked this far ahead (0: off)
-    arc_clearance: float = 0.02  # [m] gap to an obstacle the arc must keep
-    passage_speed: float = 0.1  # [m/s] through a narrow passage (the contest's slow zone)
 
 
 def turn_rate(err: float, max_angular: float) -> float:
@@ -44,14 +26,22 @@ def turn_rate(err: float, max_angular: float) -> float:
     return float(np.clip(2.0 * err, -max_angular, max_angular))
 
 
-def arc_blocked(costmap: Costmap, pose: Pose2D, v: float, w: float, params: FollowerParams) -> bool:
+def arc_blocked(
+    costmap: Costmap,
+    pose: Pose2D,
+    v: float,
+    w: float,
+    params: FollowerConfig,
+    robot_radius: float,
+) -> bool:
     """True if driving (v [m/s], w [rad/s]) for ``arc_check_time`` brings the robot's edge
-    within ``arc_clearance`` of an obstacle cell of the costmap, and closer than now."""
+    (``robot_radius`` [m]) within ``arc_clearance`` of an obstacle cell of the costmap, and
+    closer than now."""
     horizon = params.arc_check_time
     if horizon <= 0.0 or v <= 0.0 or not costmap.ready:
         return False
     res = costmap.resolution
-    rad = params.robot_radius + 0.5 * res + params.arc_clearance  # [m] to cell centres
+    rad = robot_radius + 0.5 * res + params.arc_clearance  # [m] to cell centres
     reach = rad + v * horizon + res
     ox, oy = costmap.obstacle_centers(pose, int(math.ceil(reach / res)) + 1)
     if ox.size == 0:
@@ -140,8 +130,10 @@ class PathFollower:
     straight ahead (zero yaw rate) at ``passage_speed``.
     """
 
-    def __init__(self, params: FollowerParams) -> None:
-        self.params = params
+    def __init__(self, params: FollowerConfig, limits: LimitsConfig, goal: GoalConfig) -> None:
+        self.params = params  # nav.follower
+        self.limits = limits  # speeds, the robot's radius, the passage speed (slow_linear)
+        self.face_tolerance = goal.face_tolerance  # [rad] heading error the arc check ignores
         self.path = np.zeros((0, 2))  # [m] world points
         self.target: tuple[float, float] = (0.0, 0.0)  # [m]
         self.index = 0  # progress along the path
@@ -149,6 +141,11 @@ class PathFollower:
         self._active = -1  # the passage being driven, -1 none
         self._leg = 0  # 0 to its entry, 1 to its narrowest point, 2 to its exit
         self._passed: set[int] = set()
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> PathFollower:
+        """A follower with the sections of ``cfg`` (nav.follower, limits, nav.goal)."""
+        return cls(cfg.nav.follower, cfg.limits, cfg.nav.goal)
 
     def set_path(self, path: np.ndarray, target: tuple[float, float]) -> None:
         """Follow ``path`` (N, 2) [m] from its start towards ``target`` [m]."""
@@ -202,18 +199,18 @@ class PathFollower:
             tx, ty = (entry, mid, exit_)[self._leg]
         alpha = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
         dist = math.hypot(tx - pose.x, ty - pose.y)
-        p = self.params
+        lim = self.limits
         if self._leg == 0:  # lining up: face the entry, then steer gently onto it
-            if abs(alpha) > p.face_tolerance:
-                return 0.0, turn_rate(alpha, p.max_angular)
-            v = min(p.passage_speed, max(dist, 0.5 * p.passage_speed))
+            if abs(alpha) > self.face_tolerance:
+                return 0.0, turn_rate(alpha, lim.max_angular)
+            v = min(lim.slow_linear, max(dist, 0.5 * lim.slow_linear))
             return v, float(
-                np.clip(2.0 * alpha * v / max(dist, res), -p.max_angular, p.max_angular)
+                np.clip(2.0 * alpha * v / max(dist, res), -lim.max_angular, lim.max_angular)
             )
         # in the passage: the heading may miss the leg's end by a quarter cell at most
         if abs(alpha) > math.atan2(0.25 * res, dist) and dist > res:
-            return 0.0, turn_rate(alpha, p.max_angular)
-        return p.passage_speed, 0.0
+            return 0.0, turn_rate(alpha, lim.max_angular)
+        return lim.slow_linear, 0.0
 
     def ahead(self, n: int) -> np.ndarray:
         """Every second one of the next ``n`` path points from the progress index."""
@@ -224,7 +221,7 @@ class PathFollower:
     ) -> tuple[float, float]:
         """This tick's (v [m/s], w [rad/s]); ``held``: bumpers pressed now -> [s] since when;
         ``now`` [s]: this tick's stamp. (0, 0) without a path."""
-        p = self.params
+        p, lim = self.params, self.limits
         pts = self.path
         if len(pts) == 0:
             return 0.0, 0.0
@@ -236,7 +233,7 @@ class PathFollower:
         beyond = np.flatnonzero(ahead >= p.lookahead)
         j = self.index + int(beyond[0]) if beyond.size else len(pts) - 1
         if self.passages is None:
-            self.passages = straight_passages(pts, costmap, p.robot_radius)
+            self.passages = straight_passages(pts, costmap, lim.robot_radius)
         if self._active < 0:
             for k, (a, _, b) in enumerate(self.passages):
                 if k not in self._passed and a <= j and b >= self.index:
@@ -249,23 +246,25 @@ class PathFollower:
         tx, ty = pts[j]
         alpha = angle_diff(math.atan2(ty - pose.y, tx - pose.x), pose.theta)
         if abs(alpha) > p.turn_in_place:
-            return 0.0, turn_rate(alpha, p.max_angular)
+            return 0.0, turn_rate(alpha, lim.max_angular)
         dist_l = max(math.hypot(tx - pose.x, ty - pose.y), 1e-3)
         curvature = 2.0 * math.sin(alpha) / dist_l  # [1/m]
         remaining = math.hypot(self.target[0] - pose.x, self.target[1] - pose.y)
-        v = p.max_linear * max(math.cos(alpha), 0.0)
-        v = min(v, max(MIN_APPROACH_SPEED, APPROACH_GAIN * remaining))
+        v = lim.max_linear * max(math.cos(alpha), 0.0)
+        v = min(v, max(p.min_approach_speed, p.approach_gain * remaining))
         w = curvature * v
-        if abs(w) > p.max_angular:
-            v *= p.max_angular / abs(w)
-            w = math.copysign(p.max_angular, w)
+        if abs(w) > lim.max_angular:
+            v *= lim.max_angular / abs(w)
+            w = math.copysign(lim.max_angular, w)
         if v > 0.0 and held and now - min(held.values()) < p.contact_turn_timeout:
             # A bumper is still pressed (no room to back off): driving on would push the
             # obstacle, the wheels slip and odometry drifts. Turn in place away from the
             # contact until it lets go.
-            return 0.0, away_from_contact(held, alpha, p.max_angular)
-        if abs(alpha) > p.face_tolerance and arc_blocked(costmap, pose, v, w, p):
+            return 0.0, away_from_contact(held, alpha, lim.max_angular)
+        if abs(alpha) > self.face_tolerance and arc_blocked(
+            costmap, pose, v, w, p, lim.robot_radius
+        ):
             # The arc would swing the base into an obstacle (pure pursuit cuts corners):
             # turn in place towards the path first (a round base turns freely).
-            return 0.0, turn_rate(alpha, p.max_angular)
+            return 0.0, turn_rate(alpha, lim.max_angular)
         return v, w

@@ -32,11 +32,11 @@ import numpy as np
 
 from tb_explore.config import Config
 from tb_explore.control.base import Observation
+from tb_explore.control.nav.costmap import Costmap
 from tb_explore.control.nav.follower import PathFollower
 from tb_explore.control.nav.layers import Layer
 from tb_explore.control.nav.planner import plan_to
 from tb_explore.control.nav.recovery import BackOff, ProgressMeter, StuckDetector, Watchdog
-from tb_explore.control.nav.settings import costmap_from_config, follower_params, recovery_params
 from tb_explore.control.nav.turns import Face, Spin, heading_rate
 from tb_explore.core.planning import load_compiled_kernels
 from tb_explore.msgs import BumperState, Pose2D, Twist
@@ -101,14 +101,13 @@ class Navigator:
         self.limits = lim
         self.rng = rng if rng is not None else np.random.default_rng(0)
         load_compiled_kernels()
-        self.costmap = costmap_from_config(cfg, layers)
-        self.follower = PathFollower(follower_params(cfg))
-        rp = recovery_params(cfg)
-        self.recovery = BackOff(rp)
-        self.stuck = StuckDetector(rp)
-        self.watchdog = Watchdog(rp)
+        self.costmap = Costmap(cfg, layers=layers)
+        self.follower = PathFollower.from_config(cfg)
+        self.recovery = BackOff(nav.recovery, lim)
+        self.stuck = StuckDetector(nav.recovery)
+        self.watchdog = Watchdog(nav.recovery)
         self.goal_tolerance = nav.goal.goal_tolerance  # [m] go_to arrives this close
-        self.yaw_tolerance = math.radians(nav.goal.face_tolerance_deg)  # [rad] facing this well
+        self.yaw_tolerance = nav.goal.face_tolerance  # [rad] facing this well
         self.replan_period = nav.planner.replan_period  # [s] go_to replans this often
         self.no_progress_timeout = nav.goal.no_progress_timeout  # [s] go_to fails after this
         self.path_check_distance = nav.planner.path_check_distance  # [m] see path_blocked

@@ -15,39 +15,14 @@ Poses are in the map frame (x, y [m], yaw [rad], REP-103); times are simulated [
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from tb_explore.config import GoalConfig
+from tb_explore.config import GoalConfig, LimitsConfig, RecoveryConfig
 from tb_explore.control.nav.costmap import Costmap
 from tb_explore.control.nav.follower import turn_rate
 from tb_explore.core.geometry import angle_diff, wrap_angle
 from tb_explore.msgs import Pose2D
-
-TURN_TOLERANCE = math.radians(5.0)  # [rad] a recovery turn this close to its target is done
-RECOVERY_EXTRA = 0.05  # [m] a recovery backs off this much more than a bump's back-off
-COMMANDING_LINEAR = 0.02  # [m/s] commands above these count as asking for motion
-COMMANDING_ANGULAR = 0.05  # [rad/s]
-WATCHDOG_NEW_CELLS = 20  # map cells that must become known to count as progress
-
-
-@dataclass(frozen=True)
-class RecoveryParams:
-    """The recovery behaviours' settings."""
-
-    robot_radius: float = 0.178  # [m]
-    max_angular: float = math.pi / 6  # [rad/s]
-    backoff_distance: float = 0.15  # [m] reverse this far after a bumper hit
-    backoff_speed: float = 0.1  # [m/s]
-    backoff_timeout: float = 3.0  # [s] give up reversing after this long
-    bump_turn: float = math.radians(45.0)  # [rad] turn away from a hit with no room behind
-    recovery_turn: float = math.radians(90.0)  # [rad] turn after a recovery's back-off
-    stuck_timeout: float = 8.0  # [s] no motion while commanding motion
-    stuck_distance: float = 0.05  # [m] less motion than this ...
-    stuck_rotation: float = 0.15  # [rad] ... and less rotation than this counts as stuck
-    watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
-    watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
 
 
 def free_behind(costmap: Costmap, pose: Pose2D, distance: float, robot_radius: float) -> float:
@@ -84,8 +59,9 @@ class BackOff:
     stuck / watchdog / a request) or ``"turn"`` (the turn after either).
     """
 
-    def __init__(self, params: RecoveryParams) -> None:
-        self.params = params
+    def __init__(self, params: RecoveryConfig, limits: LimitsConfig) -> None:
+        self.params = params  # nav.recovery
+        self.limits = limits  # the robot's radius, the yaw-rate cap
         self.phase = ""
         self._start: tuple[float, float, float] = (0.0, 0.0, 0.0)  # stamp [s], x, y [m]
         self._distance = 0.0  # [m] to reverse
@@ -102,10 +78,10 @@ class BackOff:
     ) -> None:
         """Back off after a bumper hit; with no room behind (less than half the distance),
         turn ``bump_turn`` away from the hit instead (a random side for the centre one)."""
-        p = self.params
+        p, lim = self.params, self.limits
         self.phase = "backoff"
         self._start = (stamp, pose.x, pose.y)
-        self._distance = free_behind(costmap, pose, p.backoff_distance, p.robot_radius)
+        self._distance = free_behind(costmap, pose, p.backoff_distance, lim.robot_radius)
         self._turn = 0.0
         if self._distance < 0.5 * p.backoff_distance:
             side = {0: -1.0, 2: 1.0}.get(int(bumper), 0.0)
@@ -118,11 +94,11 @@ class BackOff:
     ) -> None:
         """Back off (``backoff_distance`` + 5 cm, as room allows), then turn
         ``recovery_turn`` to a random side."""
-        p = self.params
+        p, lim = self.params, self.limits
         self.phase = "recover"
         self._start = (stamp, pose.x, pose.y)
         self._distance = free_behind(
-            costmap, pose, p.backoff_distance + RECOVERY_EXTRA, p.robot_radius
+            costmap, pose, p.backoff_distance + p.recovery_extra, lim.robot_radius
         )
         sign = 1.0 if rng.random() < 0.5 else -1.0
         self._turn = sign * p.recovery_turn
@@ -134,7 +110,7 @@ class BackOff:
     def command(self, stamp: float, pose: Pose2D) -> tuple[float, float] | None:
         """This tick's (v [m/s], w [rad/s]), or None once the manoeuvre is complete (the
         back-off covered its distance or timed out, and the turn reached its heading)."""
-        p = self.params
+        p, lim = self.params, self.limits
         if self.phase in ("backoff", "recover"):
             t0, x0, y0 = self._start
             moved = math.hypot(pose.x - x0, pose.y - y0)
@@ -147,10 +123,10 @@ class BackOff:
             self.phase = "turn"
         if self.phase == "turn":
             err = angle_diff(self._target, pose.theta)
-            if abs(err) < TURN_TOLERANCE:
+            if abs(err) < self.params.turn_tolerance:
                 self.phase = ""
                 return None
-            return 0.0, turn_rate(err, p.max_angular)
+            return 0.0, turn_rate(err, lim.max_angular)
         return None
 
 
@@ -158,8 +134,8 @@ class StuckDetector:
     """Fires when motion is commanded but the robot neither moves ``stuck_distance`` nor
     turns ``stuck_rotation`` for ``stuck_timeout``."""
 
-    def __init__(self, params: RecoveryParams) -> None:
-        self.params = params
+    def __init__(self, params: RecoveryConfig) -> None:
+        self.params = params  # nav.recovery
         self._anchor: tuple[float, float, float, float] | None = None  # stamp, x, y, yaw
 
     def reset(self) -> None:
@@ -181,7 +157,9 @@ class StuckDetector:
             return False
         moved = math.hypot(pose.x - a[1], pose.y - a[2]) >= p.stuck_distance
         turned = abs(angle_diff(pose.theta, a[3])) >= p.stuck_rotation
-        commanding = abs(last_cmd[0]) > COMMANDING_LINEAR or abs(last_cmd[1]) > COMMANDING_ANGULAR
+        commanding = (
+            abs(last_cmd[0]) > p.commanding_linear or abs(last_cmd[1]) > p.commanding_angular
+        )
         if moved or turned or not commanding:
             self._anchor = (stamp, pose.x, pose.y, pose.theta)
             return False
@@ -190,10 +168,10 @@ class StuckDetector:
 
 class Watchdog:
     """Fires when the robot moved less than ``watchdog_distance`` and the map gained at most
-    ``WATCHDOG_NEW_CELLS`` known cells for ``watchdog_timeout``."""
+    ``watchdog_new_cells`` known cells for ``watchdog_timeout``."""
 
-    def __init__(self, params: RecoveryParams) -> None:
-        self.params = params
+    def __init__(self, params: RecoveryConfig) -> None:
+        self.params = params  # nav.recovery
         self._watch: tuple[float, float, float, int] | None = None  # stamp, x, y, known
 
     def reset(self, stamp: float | None = None, pose: Pose2D | None = None, known: int = 0) -> None:
@@ -211,7 +189,7 @@ class Watchdog:
         if (
             w is None
             or math.hypot(pose.x - w[1], pose.y - w[2]) >= p.watchdog_distance
-            or known > w[3] + WATCHDOG_NEW_CELLS
+            or known > w[3] + p.watchdog_new_cells
         ):
             self._watch = (stamp, pose.x, pose.y, known)
             return False

@@ -23,7 +23,7 @@ class CostmapView:
 
     Bool masks ``free`` (known free, minus obstacles), ``unknown``, ``obstacles`` (map,
     memory and bump marks), ``passable`` (free and not lethal); ``cost`` from the cost
-    rule (lethal cells around the robot lowered to ``ESCAPE_COST`` so it can plan out);
+    rule (lethal cells around the robot lowered to ``nav.costmap.escape_cost`` so it can plan out);
     ``robot`` is the robot's local cell; ``robot_radius`` [m] the radius the cost kept
     from the faces (half a cell less in a ``tight`` view), ``margin`` [m] the inflation
     margin (a narrow place keeps less to a face); ``escaped``: the robot stood on a lethal

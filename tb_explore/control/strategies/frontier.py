@@ -48,8 +48,6 @@ log = logging.getLogger(__name__)
 NOMAP = "nomap"  # a choice without a map yet
 EXPLORED = "explored"  # done, nothing left
 UNREACHABLE_LEFT = "explored_unreachable_left"  # done, frontiers left the robot cannot reach
-FACE_MIN_DISTANCE = 0.15  # [m] a frontier centroid nearer than this is not faced
-SPIN_MIN_DISTANCE = 1.0  # [m] from the last spin's place for another opportunistic spin
 
 
 class FrontierExplorer:
@@ -232,7 +230,7 @@ class FrontierExplorer:
     def _arrive(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
         centroid = self.goals.arrived(obs.stamp)
         self._state = "face"
-        if math.hypot(centroid[0] - pose.x, centroid[1] - pose.y) < FACE_MIN_DISTANCE:
+        if math.hypot(centroid[0] - pose.x, centroid[1] - pose.y) < self.cfg.face_min_distance:
             # The frontier is around the robot, not ahead: no direction to face.
             return self._replan_and_go(obs, pose)
         self.nav.face(centroid[0], centroid[1])
@@ -252,7 +250,7 @@ class FrontierExplorer:
         last = self._last_spin
         if last is not None and (
             stamp - last[0] < self.cfg.spin_min_interval
-            or math.hypot(pose.x - last[1], pose.y - last[2]) < SPIN_MIN_DISTANCE
+            or math.hypot(pose.x - last[1], pose.y - last[2]) < self.cfg.spin_min_distance
         ):
             return False
         share = self.nav.costmap.unknown_share(pose.x, pose.y, self.cfg.spin_radius)
