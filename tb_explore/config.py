@@ -394,7 +394,8 @@ class ExploreConfig:
 
 @dataclass(frozen=True)
 class FrontierConfig:
-    """The frontier strategy's own keys (``frontier``): its opportunistic spins."""
+    """The frontier strategy's own keys (``frontier``): its opportunistic spins and facing.
+    Its goal choice is ``explore``, its Navigator's keys are ``nav``."""
 
     spin_unknown_fraction: float = 0.3  # unknown share near the robot that pays for a spin
     spin_radius: float = 1.5  # [m] disc in which that share is measured

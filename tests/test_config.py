@@ -101,19 +101,33 @@ def test_exponent_numbers_yaml_reads_as_strings_are_accepted(tmp_path):
         config_from_dict({"limits": {"max_linear": "1e"}})
 
 
-def _numeric_keys() -> list[str]:
-    """Every numeric leaf of the config tree, dotted."""
+def _numeric_keys(cls: typing.Any = Config, prefix: str = "") -> list[str]:
+    """Every numeric leaf of the config tree (nested sections such as ``nav.follower``
+    included), dotted."""
     keys = []
-    for section in dataclasses.fields(Config):
-        cls = typing.get_type_hints(Config)[section.name]
-        if dataclasses.is_dataclass(cls):
-            hints = typing.get_type_hints(cls)
-            keys += [
-                f"{section.name}.{f.name}"
-                for f in dataclasses.fields(cls)
-                if hints[f.name] in (float, int)
-            ]
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            keys += _numeric_keys(hints[f.name], f"{prefix}{f.name}.")
+        elif prefix and hints[f.name] in (float, int):
+            keys.append(f"{prefix}{f.name}")
     return keys
+
+
+def _default(key: str) -> typing.Any:
+    """The default value of the dotted ``key``."""
+    node: typing.Any = Config()
+    for part in key.split("."):
+        node = getattr(node, part)
+    return node
+
+
+def _nested(key: str, value: typing.Any) -> dict[str, typing.Any]:
+    """``{'a': {'b': value}}`` for the dotted ``key`` ``'a.b'``."""
+    data: typing.Any = value
+    for part in reversed(key.split(".")):
+        data = {part: data}
+    return data
 
 
 # Every key whose range is not the default (positive), and its range.
@@ -152,10 +166,9 @@ def test_each_key_has_its_own_bounds():
     assert len(keys) > 100
     declared = {k: key_bounds(k) for k in keys if key_bounds(k) != POSITIVE}
     assert declared == EXPECTED_BOUNDS
-    defaults = config.config_to_dict(Config())
+    assert "nav.follower.lookahead" in keys and "explore.commit_ratio" in keys
     for key in keys:
-        section, name = key.split(".")
-        assert key_bounds(key).admits(defaults[section][name]), key
+        assert key_bounds(key).admits(_default(key)), key
     with pytest.raises(ConfigError, match="no numeric config key 'mapper.bump_sticky'"):
         key_bounds("mapper.bump_sticky")
 
@@ -173,14 +186,13 @@ def _outside(bounds: Bounds) -> float:
 def test_every_numeric_key_refuses_out_of_range_in_one_line_naming_it(key):
     """A value outside a key's bounds is one line naming the dotted key and the rule."""
     bounds = key_bounds(key)
-    section, name = key.split(".")
     value = _outside(bounds)
-    if isinstance(getattr(getattr(Config(), section), name), int):
+    if isinstance(_default(key), int):
         if math.isnan(value):
             pytest.skip("an integer is always finite")
         value = int(value)
     with pytest.raises(ConfigError) as exc:
-        config_from_dict({section: {name: value}})
+        config_from_dict(_nested(key, value))
     text = str(exc.value)
     assert "\n" not in text and f"config key '{key}'" in text
     assert (bounds.rule if not math.isnan(value) else "finite") in text

@@ -17,6 +17,10 @@ recovery):
 - bumps, being stuck and the watchdog are the navigator's (``backoff``, ``recover`` and the
   ``turn`` after them); after each the goal is chosen afresh.
 
+Its keys: ``frontier.*`` (the spins and facing), ``explore.*`` (the goal choice, blacklist
+and ``max_bumps_per_goal``), ``nav.goal.*`` (arrival, ``no_progress_timeout``) and
+``nav.planner.replan_period``; the Navigator reads the other ``nav.*`` sections.
+
 Deterministic given the context's rng; all timers run on ``obs.stamp``.
 """
 
