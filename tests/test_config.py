@@ -57,7 +57,7 @@ def test_yaml_overrides_nested_keys(tmp_path):
         ({"limits": {"max_linear": -1}}, "must be positive"),
         ({"limits": {"max_linear": float("nan")}}, "finite"),
         ({"random_walk": {"scan_chance": 1.5}}, "above 0 and at most 1"),
-        ({"frontier": {"interior_share": 1.5}}, "between 0 and 1"),
+        ({"explore": {"interior_share": 1.5}}, "between 0 and 1"),
         ({"mapper": {"l_free": 0.0}}, "'mapper.l_free': must be negative"),
         ({"mapper": {"grazing_from": 90.0}}, "'mapper.grazing_from': must be from 0 up to"),
         ({"random_walk": {"scan_steps": 2.5}}, "integer"),
@@ -85,8 +85,8 @@ def test_bad_yaml_and_missing_file(tmp_path):
 
 def test_dotted_overrides_are_validated():
     """Sweep parameters use dotted keys, validated like the YAML."""
-    cfg = with_overrides(Config(), {"frontier.gain_weight": 0.9})
-    assert cfg.frontier.gain_weight == 0.9
+    cfg = with_overrides(Config(), {"explore.gain_weight": 0.9})
+    assert cfg.explore.gain_weight == 0.9
     with pytest.raises(ConfigError, match="did you mean 'random_walk.scan_chance'"):
         with_overrides(Config(), {"random_walk.scan_chanse": 0.2})
 
@@ -94,26 +94,40 @@ def test_dotted_overrides_are_validated():
 def test_exponent_numbers_yaml_reads_as_strings_are_accepted(tmp_path):
     """YAML 1.1 reads 1e-3 (no dot) as a string: float keys accept it; words stay errors."""
     path = tmp_path / "c.yaml"
-    path.write_text("frontier:\n  interior_penalty: 1e-3\nlimits:\n  linear_accel: 5E-1\n")
+    path.write_text("explore:\n  interior_penalty: 1e-3\nlimits:\n  linear_accel: 5E-1\n")
     cfg = load_config(path)
-    assert cfg.frontier.interior_penalty == 1e-3 and cfg.limits.linear_accel == 0.5
+    assert cfg.explore.interior_penalty == 1e-3 and cfg.limits.linear_accel == 0.5
     with pytest.raises(ConfigError, match="expected a number"):
         config_from_dict({"limits": {"max_linear": "1e"}})
 
 
-def _numeric_keys() -> list[str]:
-    """Every numeric leaf of the config tree, dotted."""
+def _numeric_keys(cls: typing.Any = Config, prefix: str = "") -> list[str]:
+    """Every numeric leaf of the config tree (nested sections such as ``nav.follower``
+    included), dotted."""
     keys = []
-    for section in dataclasses.fields(Config):
-        cls = typing.get_type_hints(Config)[section.name]
-        if dataclasses.is_dataclass(cls):
-            hints = typing.get_type_hints(cls)
-            keys += [
-                f"{section.name}.{f.name}"
-                for f in dataclasses.fields(cls)
-                if hints[f.name] in (float, int)
-            ]
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            keys += _numeric_keys(hints[f.name], f"{prefix}{f.name}.")
+        elif prefix and hints[f.name] in (float, int):
+            keys.append(f"{prefix}{f.name}")
     return keys
+
+
+def _default(key: str) -> typing.Any:
+    """The default value of the dotted ``key``."""
+    node: typing.Any = Config()
+    for part in key.split("."):
+        node = getattr(node, part)
+    return node
+
+
+def _nested(key: str, value: typing.Any) -> dict[str, typing.Any]:
+    """``{'a': {'b': value}}`` for the dotted ``key`` ``'a.b'``."""
+    data: typing.Any = value
+    for part in reversed(key.split(".")):
+        data = {part: data}
+    return data
 
 
 # Every key whose range is not the default (positive), and its range.
@@ -138,8 +152,8 @@ EXPECTED_BOUNDS = {
     "random_walk.scan_chance": FRACTION,
     "random_walk.min_deflection_deg": FINITE,
     "random_walk.deflection_weight": FINITE,
-    "frontier.commit_ratio": FRACTION,
-    "frontier.interior_share": SHARE,
+    "explore.commit_ratio": FRACTION,
+    "explore.interior_share": SHARE,
     "depth_layer.rate_hz": DEPTH_RATE,
     "depth_layer.floor_margin": FLOOR_MARGIN,
 }
@@ -152,10 +166,9 @@ def test_each_key_has_its_own_bounds():
     assert len(keys) > 100
     declared = {k: key_bounds(k) for k in keys if key_bounds(k) != POSITIVE}
     assert declared == EXPECTED_BOUNDS
-    defaults = config.config_to_dict(Config())
+    assert "nav.follower.lookahead" in keys and "explore.commit_ratio" in keys
     for key in keys:
-        section, name = key.split(".")
-        assert key_bounds(key).admits(defaults[section][name]), key
+        assert key_bounds(key).admits(_default(key)), key
     with pytest.raises(ConfigError, match="no numeric config key 'mapper.bump_sticky'"):
         key_bounds("mapper.bump_sticky")
 
@@ -173,14 +186,13 @@ def _outside(bounds: Bounds) -> float:
 def test_every_numeric_key_refuses_out_of_range_in_one_line_naming_it(key):
     """A value outside a key's bounds is one line naming the dotted key and the rule."""
     bounds = key_bounds(key)
-    section, name = key.split(".")
     value = _outside(bounds)
-    if isinstance(getattr(getattr(Config(), section), name), int):
+    if isinstance(_default(key), int):
         if math.isnan(value):
             pytest.skip("an integer is always finite")
         value = int(value)
     with pytest.raises(ConfigError) as exc:
-        config_from_dict({section: {name: value}})
+        config_from_dict(_nested(key, value))
     text = str(exc.value)
     assert "\n" not in text and f"config key '{key}'" in text
     assert (bounds.rule if not math.isnan(value) else "finite") in text
@@ -192,7 +204,7 @@ class _Other:
 
     gain: float = 0.5  # like scan_match.gain (a fraction there)
     l_free: float = 1.0  # like mapper.l_free (negative there)
-    interior_share: float = 2.0  # like frontier.interior_share (0 to 1 there)
+    interior_share: float = 2.0  # like explore.interior_share (0 to 1 there)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -222,3 +234,38 @@ def test_yaml_reader_and_shorten_are_public(tmp_path):
         config.read_yaml_file(tmp_path / "nope.yaml", "sweep file")
     assert config.shorten("a\n  b\tc") == "a b c"
     assert config.shorten("x" * 50, 10) == "xxxxxxx..."
+
+
+@pytest.mark.parametrize("old", sorted(config.MOVED_KEYS))
+def test_a_moved_key_is_refused_naming_its_new_key(old: str) -> None:
+    """Every key that moved out of ``frontier`` (issue 30) is refused in one line that
+    names its new key exactly, from a YAML mapping and as a dotted override."""
+    new = config.MOVED_KEYS[old]
+    want = f"unknown config key '{old}'; did you mean '{new}'?"
+    section, name = old.split(".")
+    with pytest.raises(ConfigError) as exc:
+        config_from_dict({section: {name: 1}})
+    assert str(exc.value) == want
+    with pytest.raises(ConfigError) as exc:
+        with_overrides(Config(), {old: 1})
+    assert str(exc.value) == want
+    with pytest.raises(ConfigError, match=f"did you mean '{new}'"):
+        key_bounds(old)
+    # the new key exists and keeps the old default
+    node: typing.Any = Config()
+    for part in new.split("."):
+        node = getattr(node, part)
+    assert isinstance(node, (int, float))
+
+
+def test_the_navigator_and_explore_sections_are_nested_keys() -> None:
+    """``nav.*`` sections take dotted overrides, YAML mappings and bounds like any other."""
+    cfg = with_overrides(Config(), {"nav.follower.lookahead": 0.5, "explore.gain_weight": 1.0})
+    assert cfg.nav.follower.lookahead == 0.5 and cfg.explore.gain_weight == 1.0
+    assert (
+        config_from_dict({"nav": {"goal": {"goal_tolerance": 0.3}}}).nav.goal.goal_tolerance == 0.3
+    )
+    with pytest.raises(ConfigError, match="did you mean 'nav.follower.lookahead'"):
+        config_from_dict({"nav": {"follower": {"lookahed": 0.5}}})
+    assert key_bounds("nav.follower.lookahead") == POSITIVE
+    assert key_bounds("explore.commit_ratio") == FRACTION

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from tb_explore.config import FrontierConfig
+from tb_explore.config import Config, ExploreConfig
 from tb_explore.control.explore import unreachable_frontiers
-from tb_explore.control.nav import Costmap, FollowerParams, PathFollower, plan_to
+from tb_explore.control.nav import Costmap, PathFollower, plan_to
 from tb_explore.control.nav.follower import straight_passages
 from tb_explore.msgs import Header, MapMetaData, OccupancyGrid, Pose2D
 
@@ -73,15 +73,14 @@ def test_follower_drives_a_passage_straight_and_slowly():
     assert view is not None
     path, _ = plan_to(view, 2.6, 3.2, 0.1)
     [(a, m, b)] = straight_passages(path, cm, RADIUS)
-    params = FollowerParams()
-    follower = PathFollower(params)
+    follower = PathFollower.from_config(Config())
     follower.set_path(path, (2.6, 3.2))
     axis = path[b] - path[a]
     heading = math.atan2(axis[1], axis[0])
     x, y = path[a + 2]
     v, w = follower.command(Pose2D(x, y, heading), cm, {}, 0.0)
     assert follower.in_passage
-    assert (v, w) == (params.passage_speed, 0.0)
+    assert (v, w) == (Config().limits.slow_linear, 0.0)  # the passage speed
     v, w = follower.command(Pose2D(x, y, heading + math.radians(20.0)), cm, {}, 0.1)
     assert v == 0.0 and w < 0.0
 
@@ -98,7 +97,7 @@ def test_wide_paths_have_no_passage():
 def test_frontiers_behind_a_too_narrow_door_are_left_over():
     """Unknown space behind a 0.30 m door is a frontier the base cannot get through:
     reported with its place and length; a closed room leaves nothing."""
-    cfg = FrontierConfig()
+    cfg = ExploreConfig()
     pose = Pose2D(2.0, 1.0, 0.0)
     narrow = _costmap(_room((1.85, 2.15), beyond_unknown=True)).crop(pose, tight=True)
     assert narrow is not None
@@ -123,7 +122,7 @@ def test_a_door_the_map_shows_a_cell_too_narrow_is_tried_tight():
     assert view is not None
     door = view.to_cell(2.0, 2.0)
     assert not view.passable[door[0], door[1] - 2 : door[1] + 3].any()
-    goals = FrontierGoals(FrontierConfig(), cm)
+    goals = FrontierGoals(Config(), cm)
     assert goals.choose(view, pose, 0.0, True) == OK
     goal = goals.goal
     assert goal is not None and not goal.tight and goal.target[1] < 1.95
@@ -146,7 +145,7 @@ def test_a_near_frontier_behind_a_tight_door_beats_a_far_one_on_cost():
     pose = Pose2D(2.0, 1.3, math.pi / 2)
     view = cm.crop(pose)
     assert view is not None
-    goals = FrontierGoals(FrontierConfig(), cm)
+    goals = FrontierGoals(Config(), cm)
     assert goals.choose(view, pose, 0.0, True) == OK
     goal = goals.goal
     assert goal is not None and not goal.tight and goal.target[1] > 1.5  # the door's
@@ -172,7 +171,7 @@ def test_follower_joins_a_passage_it_is_already_in_without_turning_back():
     heading = math.atan2(axis[1], axis[0])
     x, y = path[a] + 0.15 * axis + 0.07 * np.array([-axis[1], axis[0]])
     pose = Pose2D(float(x), float(y), heading)
-    follower = PathFollower(FollowerParams())
+    follower = PathFollower.from_config(Config())
     follower.set_path(path, (2.6, 3.2))
     dt = 0.1  # [s]
     worst = 0.0

@@ -17,6 +17,10 @@ recovery):
 - bumps, being stuck and the watchdog are the navigator's (``backoff``, ``recover`` and the
   ``turn`` after them); after each the goal is chosen afresh.
 
+Its keys: ``frontier.*`` (the spins and facing), ``explore.*`` (the goal choice, blacklist
+and ``max_bumps_per_goal``), ``nav.goal.*`` (arrival, ``no_progress_timeout``) and
+``nav.planner.replan_period``; the Navigator reads the other ``nav.*`` sections.
+
 Deterministic given the context's rng; all timers run on ``obs.stamp``.
 """
 
@@ -48,8 +52,6 @@ log = logging.getLogger(__name__)
 NOMAP = "nomap"  # a choice without a map yet
 EXPLORED = "explored"  # done, nothing left
 UNREACHABLE_LEFT = "explored_unreachable_left"  # done, frontiers left the robot cannot reach
-FACE_MIN_DISTANCE = 0.15  # [m] a frontier centroid nearer than this is not faced
-SPIN_MIN_DISTANCE = 1.0  # [m] from the last spin's place for another opportunistic spin
 
 
 class FrontierExplorer:
@@ -59,10 +61,13 @@ class FrontierExplorer:
     name = "frontier"
 
     def __init__(self, ctx: StrategyContext) -> None:
-        self.cfg = ctx.config.frontier
+        self.cfg = ctx.config.frontier  # the strategy's own keys
+        self.explore = ctx.config.explore
+        self.goal_cfg = ctx.config.nav.goal
+        self.replan_period = ctx.config.nav.planner.replan_period  # [s]
         self.limits = ctx.limits
         self.nav = Navigator.from_context(ctx)
-        self.goals = FrontierGoals(self.cfg, self.nav.costmap)
+        self.goals = FrontierGoals(ctx.config, self.nav.costmap)
         self._state = "start"
         self._done = False
         self.done_time: float | None = None
@@ -100,7 +105,7 @@ class FrontierExplorer:
         goal = self.goals.goal
         if event == "bump" and goal is not None:
             goal.bumps += 1
-            if goal.bumps >= self.cfg.max_bumps_per_goal:
+            if goal.bumps >= self.explore.max_bumps_per_goal:
                 self.goals.blacklist_goal(obs.stamp, "too many bumps")
         elif event in ("stuck", "watchdog"):
             self.goals.blacklist_goal(obs.stamp, event)
@@ -124,7 +129,7 @@ class FrontierExplorer:
 
     def _replan(self, obs: Observation, pose: Pose2D, force: bool) -> str:
         """Choose the goal now: ``ok``, ``none``, ``blocked``, ``unplannable`` or ``nomap``."""
-        self._next_plan = obs.stamp + self.cfg.replan_period
+        self._next_plan = obs.stamp + self.replan_period
         view = self.nav.costmap.crop(pose)
         if view is None:
             return NOMAP
@@ -178,7 +183,7 @@ class FrontierExplorer:
             seen is not None
             and previous is not None
             and math.hypot(seen[0] - previous[0], seen[1] - previous[1])
-            <= self.cfg.blacklist_radius
+            <= self.explore.blacklist_radius
         )
         if status == OK and repeated:
             return self._handle(status, obs.stamp)
@@ -189,7 +194,7 @@ class FrontierExplorer:
             self.done_time = float(obs.stamp)
             self.goals.goal = None
             view = self.nav.costmap.crop(pose, tight=True)  # the most the base may get to
-            self.unreachable = unreachable_frontiers(view, self.cfg) if view is not None else []
+            self.unreachable = unreachable_frontiers(view, self.explore) if view is not None else []
             self.stop_reason = UNREACHABLE_LEFT if self.unreachable else EXPLORED
             log.info(
                 "exploration done at t=%.1f s: %s (%d frontiers, %.2f m left)",
@@ -216,17 +221,20 @@ class FrontierExplorer:
             goal = self.goals.goal
             assert goal is not None
             self.nav.follow_path(goal.path, goal.target)
-        if obs.stamp - goal.since > self.cfg.no_progress_timeout:
+        if obs.stamp - goal.since > self.goal_cfg.no_progress_timeout:
             self.goals.blacklist_goal(obs.stamp, "no progress")
             return self._replan_and_go(obs, pose)
-        if math.hypot(goal.target[0] - pose.x, goal.target[1] - pose.y) <= self.cfg.goal_tolerance:
+        if (
+            math.hypot(goal.target[0] - pose.x, goal.target[1] - pose.y)
+            <= self.goal_cfg.goal_tolerance
+        ):
             return self._arrive(obs, pose)
         return self.nav.command()
 
     def _arrive(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
         centroid = self.goals.arrived(obs.stamp)
         self._state = "face"
-        if math.hypot(centroid[0] - pose.x, centroid[1] - pose.y) < FACE_MIN_DISTANCE:
+        if math.hypot(centroid[0] - pose.x, centroid[1] - pose.y) < self.cfg.face_min_distance:
             # The frontier is around the robot, not ahead: no direction to face.
             return self._replan_and_go(obs, pose)
         self.nav.face(centroid[0], centroid[1])
@@ -246,7 +254,7 @@ class FrontierExplorer:
         last = self._last_spin
         if last is not None and (
             stamp - last[0] < self.cfg.spin_min_interval
-            or math.hypot(pose.x - last[1], pose.y - last[2]) < SPIN_MIN_DISTANCE
+            or math.hypot(pose.x - last[1], pose.y - last[2]) < self.cfg.spin_min_distance
         ):
             return False
         share = self.nav.costmap.unknown_share(pose.x, pose.y, self.cfg.spin_radius)
