@@ -316,7 +316,6 @@ class RecoveryConfig:
     stuck_rotation: float = 0.15  # [rad] ... and less rotation than this counts as stuck
     watchdog_timeout: float = 45.0  # [s] no motion and no new map cells: recover
     watchdog_distance: float = 0.3  # [m] motion that counts for the watchdog
-    watchdog_new_cells: int = 20  # map cells that must become known to count as progress
     recovery_extra: float = 0.05  # [m] a recovery backs off this much more than a bump's
     turn_tolerance_deg: float = 5.0  # [deg] a recovery turn this close to its target is done
     commanding_linear: float = 0.02  # [m/s] commands above these count as asking for motion

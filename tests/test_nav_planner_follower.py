@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tb_explore.config import Config, LimitsConfig, RecoveryConfig
+from tb_explore.config import Config, GoalConfig, LimitsConfig, RecoveryConfig
 from tb_explore.control.nav import (
     BackOff,
     Costmap,
@@ -133,7 +133,7 @@ def test_stuck_detector_and_watchdog() -> None:
     assert fired.index(True) == 20
     idle = StuckDetector(p)
     assert not any(idle.check(t / 10, pose, True, (0.0, 0.0)) for t in range(0, 50))
-    dog = Watchdog(p)
+    dog = Watchdog(p, GoalConfig())
     assert not any(dog.check(float(t), pose, 100) for t in range(5))
     assert dog.check(5.0, pose, 100)
     assert not dog.check(11.0, Pose2D(1.5, 1.0, 0.0), 100)  # moved 0.5 m

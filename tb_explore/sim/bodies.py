@@ -128,10 +128,6 @@ def box_corners(points: np.ndarray) -> np.ndarray:
     )
 
 
-def _rotation(q: tuple[float, ...]) -> np.ndarray:
-    return np.asarray(pybullet.getMatrixFromQuaternion(list(q)), dtype=float).reshape(3, 3)
-
-
 def _submesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The vertices ``faces`` use, and ``faces`` renumbered into them."""
     used, inverse = np.unique(faces.ravel(), return_inverse=True)
@@ -269,7 +265,8 @@ class _Builder:
                 if local is None:
                     corners = bounding_corners(g)
                 else:
-                    world = local @ _rotation(g.pose.quaternion).T + np.asarray(g.pose.position)
+                    pose = g.pose.matrix()
+                    world = local @ pose[:3, :3].T + pose[:3, 3]
                     corners, exact = box_corners(world), False
             out.append((sid, rgba, corners, exact))
         return out

@@ -49,10 +49,14 @@ def has_drive_plugin(model: ET.Element) -> bool:
     return False
 
 
+def _has_base_link(model: ET.Element) -> bool:
+    """True when ``model`` has a link named base_footprint or base_link."""
+    return any((lk.get("name") or "").strip() in _BASE_LINKS for lk in model.findall("link"))
+
+
 def has_wheeled_base(model: ET.Element) -> bool:
     """True when ``model`` has a base_footprint/base_link link and a joint turning a wheel."""
-    links = {(lk.get("name") or "").strip() for lk in model.findall("link")}
-    if not links & _BASE_LINKS:
+    if not _has_base_link(model):
         return False
     for joint in model.findall("joint"):
         if (joint.get("type") or "").strip().lower() not in _DRIVEN_JOINTS:
@@ -66,8 +70,7 @@ def has_wheeled_base(model: ET.Element) -> bool:
 
 def is_start_marker(model: ET.Element) -> bool:
     """True when ``model`` has a base_footprint/base_link link and no shape anywhere."""
-    links = {(lk.get("name") or "").strip() for lk in model.findall("link")}
-    if not links & _BASE_LINKS:
+    if not _has_base_link(model):
         return False
     return not any(True for tag in ("collision", "visual") for _ in model.iter(tag))
 

@@ -105,7 +105,7 @@ class Navigator:
         self.follower = PathFollower.from_config(cfg)
         self.recovery = BackOff(nav.recovery, lim)
         self.stuck = StuckDetector(nav.recovery)
-        self.watchdog = Watchdog(nav.recovery)
+        self.watchdog = Watchdog(nav.recovery, nav.goal)
         self.goal_tolerance = nav.goal.goal_tolerance  # [m] go_to arrives this close
         self.yaw_tolerance = nav.goal.face_tolerance  # [rad] facing this well
         self.replan_period = nav.planner.replan_period  # [s] go_to replans this often

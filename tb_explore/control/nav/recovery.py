@@ -168,10 +168,12 @@ class StuckDetector:
 
 class Watchdog:
     """Fires when the robot moved less than ``watchdog_distance`` and the map gained at most
-    ``watchdog_new_cells`` known cells for ``watchdog_timeout``."""
+    ``progress_cells`` (``nav.goal``: the map growth that counts as progress anywhere) known
+    cells for ``watchdog_timeout``."""
 
-    def __init__(self, params: RecoveryConfig) -> None:
+    def __init__(self, params: RecoveryConfig, goal: GoalConfig) -> None:
         self.params = params  # nav.recovery
+        self.new_cells = goal.progress_cells
         self._watch: tuple[float, float, float, int] | None = None  # stamp, x, y, known
 
     def reset(self, stamp: float | None = None, pose: Pose2D | None = None, known: int = 0) -> None:
@@ -189,7 +191,7 @@ class Watchdog:
         if (
             w is None
             or math.hypot(pose.x - w[1], pose.y - w[2]) >= p.watchdog_distance
-            or known > w[3] + p.watchdog_new_cells
+            or known > w[3] + self.new_cells
         ):
             self._watch = (stamp, pose.x, pose.y, known)
             return False
