@@ -161,6 +161,17 @@ def test_lean_robot_drives_bit_identically(make_sim) -> None:
         assert full.true_pose() == lean.true_pose()
 
 
+def test_lean_robot_leaves_no_file_behind(make_sim, tmp_path, monkeypatch) -> None:
+    """The lean URDF goes through a temporary folder that is gone once the robot is loaded
+    (every run used to leave one in /tmp)."""
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    sim = make_sim(arena_world(3.0), shortcuts=Shortcuts(lean_robot=True))
+    assert sim.lean is not None
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_lean_robot_refused_under_an_overhang(make_sim) -> None:
     """A slab floating at plate height (a table top) keeps the full collision shapes."""
     from tb_explore.world.model import Geometry, Link, Transform

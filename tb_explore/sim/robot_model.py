@@ -150,7 +150,7 @@ LEAN_MARGIN = 0.005  # [m] a shape must stay this far inside the base cylinder's
 class LeanRobot:
     """A copy of the robot's URDF without the collision shapes the base always shields."""
 
-    urdf_path: str  # the lean URDF (a temporary file, same visuals and inertia)
+    urdf_text: str  # the lean URDF (same visuals and inertia; mesh paths made absolute)
     links: tuple[str, ...]  # links whose collision shapes were dropped
     z_min: float  # [m] lowest point of the dropped shapes above the floor
     z_max: float  # [m] highest point
@@ -221,13 +221,27 @@ def lean_robot(urdf_path: str | None = None) -> LeanRobot | None:
         if link.get("name") in drop:
             for col in link.findall("collision"):
                 link.remove(col)
+    home = Path(geo.urdf_path).resolve().parent
+    for mesh in tree.getroot().iter("mesh"):  # the copy is loaded from another folder
+        name = mesh.get("filename", "")
+        if name and "://" not in name and not Path(name).is_absolute():
+            mesh.set("filename", str(home / name))
+    text = ET.tostring(tree.getroot(), encoding="unicode")
+    log.debug("lean robot: dropped collisions of %s", ", ".join(drop))
+    return LeanRobot(text, tuple(drop), z_lo, z_hi)
+
+
+def load_lean_robot(lean: LeanRobot, flags: int, client: int) -> int:
+    """Load ``lean`` into PyBullet ``client`` (``flags`` as for ``loadURDF``) and return its
+    body id. The URDF text goes through a temporary folder that is removed at once."""
     import tempfile
 
-    folder = Path(tempfile.mkdtemp(prefix="tb_explore_urdf_"))
-    out = folder / "turtlebot2_lean.urdf"
-    ET.ElementTree(tree.getroot()).write(out, encoding="unicode", xml_declaration=True)
-    log.debug("lean robot: dropped collisions of %s", ", ".join(drop))
-    return LeanRobot(str(out), tuple(drop), z_lo, z_hi)
+    from tb_explore.sim.pybullet_gateway import pybullet
+
+    with tempfile.TemporaryDirectory(prefix="tb_explore_urdf_") as folder:
+        path = Path(folder) / "turtlebot2_lean.urdf"
+        path.write_text(lean.urdf_text, encoding="utf-8")
+        return pybullet.loadURDF(str(path), [0.0, 0.0, 0.0], flags=flags, physicsClientId=client)
 
 
 def lean_is_safe(world, lean: LeanRobot, geo: RobotGeometry) -> bool:

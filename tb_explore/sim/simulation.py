@@ -58,6 +58,7 @@ from tb_explore.sim.robot_model import (
     RobotGeometry,
     lean_is_safe,
     lean_robot,
+    load_lean_robot,
     read_robot_geometry,
 )
 from tb_explore.world.model import World
@@ -170,14 +171,15 @@ class Simulation:
         for bid in self.built.floor:
             p.changeDynamics(bid, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=c)
         flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS
-        urdf = self.robot.urdf_path
         self.lean: LeanRobot | None = None
         if self.shortcuts.lean_robot:
-            lean = lean_robot(urdf)
+            lean = lean_robot(self.robot.urdf_path)
             if lean is not None and lean_is_safe(world, lean, self.robot):
                 self.lean = lean
-                urdf = lean.urdf_path
-        self.body = p.loadURDF(urdf, [0.0, 0.0, 0.0], flags=flags, physicsClientId=c)
+        if self.lean is not None:
+            self.body = load_lean_robot(self.lean, flags, c)
+        else:
+            self.body = p.loadURDF(self.robot.urdf_path, [0, 0, 0], flags=flags, physicsClientId=c)
         joints = {
             p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j
             for j in range(p.getNumJoints(self.body, physicsClientId=c))
