@@ -30,6 +30,7 @@ import signal
 import socket
 import sys
 import tempfile
+import time
 import traceback
 import uuid
 from collections.abc import Callable, Iterable
@@ -60,6 +61,7 @@ SWEEP_FILE = "sweep.json"
 _STAGING = ".tmp-"  # staging folders: runs/.RUN_ID.tmp-XXXX
 _OLD = ".old-"  # a replaced run folder on its way out: runs/.RUN_ID.old-XXXX
 MAX_CRASHES = 2  # a run whose worker process dies this often is recorded as failed
+DEATH_WAIT = 5.0  # [s, wall] how long a broken pool is given to report how its worker died
 RAY_PROBE_TIMEOUT = 10.0  # [s] wait for a TCP connection to a Ray address before ray.init
 
 
@@ -201,17 +203,25 @@ def write_failure(folder: Path, run: SweepRun, error: str) -> None:
         raise OutputError(f"cannot write to '{folder}': {exc.strerror}") from None
 
 
-def _death(pool: ProcessPoolExecutor) -> str:
-    """How a broken pool's workers died: ' (SIGSEGV)', ' (exit code 3)', or ''."""
-    causes = []
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        code = getattr(proc, "exitcode", None)
-        if code is None or code == 0:
-            continue
-        try:
-            causes.append(signal.Signals(-code).name if code < 0 else f"exit code {code}")
-        except ValueError:
-            causes.append(f"signal {-code}")
+def _death(pool: ProcessPoolExecutor, wait_s: float = DEATH_WAIT) -> str:
+    """How a broken pool's workers died: ' (SIGSEGV)', ' (exit code 3)', or ''. A worker
+    killed by a signal may not be reaped yet when the pool reports the break (the kernel
+    is still writing its core dump): wait up to ``wait_s`` [s, wall] for one exit code."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    causes: list[str] = []
+    deadline = time.monotonic() + wait_s
+    while True:
+        for proc in processes:
+            code = getattr(proc, "exitcode", None)
+            if code is None or code == 0:
+                continue
+            try:
+                causes.append(signal.Signals(-code).name if code < 0 else f"exit code {code}")
+            except ValueError:
+                causes.append(f"signal {-code}")
+        if causes or not processes or time.monotonic() >= deadline:
+            break
+        time.sleep(0.05)
     return f" ({', '.join(sorted(set(causes)))})" if causes else ""
 
 
