@@ -448,6 +448,11 @@ class ExploreConfig:
     # ... and obstacles make at least this share of the known cells around that space (0: the
     # share is not required)
     interior_share: float = bounded(0.0, SHARE)
+    # [s] interior frontiers are given up (until a sound frontier is reached again) when
+    # chasing them grew the known map by less than interior_min_growth over this long
+    # (0: never)
+    interior_patience: float = bounded(120.0, NON_NEGATIVE)
+    interior_min_growth: float = bounded(0.0005, SHARE)  # share of the known map's cells
 
 
 @dataclass(frozen=True)

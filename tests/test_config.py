@@ -157,6 +157,8 @@ EXPECTED_BOUNDS = {
     "random_walk.deflection_weight": FINITE,
     "explore.commit_ratio": FRACTION,
     "explore.interior_share": SHARE,
+    "explore.interior_patience": NON_NEGATIVE,  # 0: never given up
+    "explore.interior_min_growth": SHARE,
     "depth_layer.rate_hz": DEPTH_RATE,
     "depth_image.rate_hz": DEPTH_RATE,
     "depth_layer.floor_margin": FLOOR_MARGIN,

@@ -151,6 +151,61 @@ def test_interior_of_a_box_seen_through_a_hole_is_flagged() -> None:
     assert dict(zip(where, flags, strict=True)) == {"hole": True, "gap": False}
 
 
+def boxed_room() -> np.ndarray:
+    """The room with a box whose inside shows through a hole (an interior frontier) and
+    no other frontier."""
+    data = room()
+    data[30:38, 30:50] = -1
+    data[30, 30:50] = data[37, 30:50] = 100
+    data[30:38, 30] = data[30:38, 49] = 100
+    data[37, 43:47] = 0  # the hole
+    return data
+
+
+def test_interior_frontiers_given_up_are_not_chosen_until_new_ground_is_reached() -> None:
+    """With only an interior frontier left it is the goal; once interior frontiers are
+    given up the choice finds none; reaching a sound goal takes them back."""
+    goals, cm = chooser(boxed_room())
+    pose = Pose2D(2.2, 2.2, 0.0)
+    assert choose(goals, cm, pose) == OK
+    assert goals.goal is not None and goals.goal.interior
+    goals.interior_given_up = True
+    assert choose(goals, cm, pose) == NONE
+    data = boxed_room()
+    gap(data, slice(20, 28), 69)  # a sound frontier appears
+    cm.update(OccupancyGrid(Header(), MapMetaData(RES, *data.shape[::-1], Pose2D()), data))
+    assert choose(goals, cm, pose) == OK
+    assert goals.goal is not None and not goals.goal.interior
+    goals.arrived(10.0)
+    assert not goals.interior_given_up
+
+
+def test_interior_patience_gives_up_a_chase_that_stopped_paying() -> None:
+    """exhausted() only after ``patience`` seconds of chase, and only while the known map
+    grew by less than ``min_growth`` of itself over the last ``patience`` seconds; reset
+    restarts the watch; patience 0 never gives up."""
+    from tb_explore.control.explore.patience import InteriorPatience
+
+    watch = InteriorPatience(patience=10.0, min_growth=0.01)  # 1 %: 100 of 10,000 cells
+    known = 10_000
+    for t in range(10):  # 10 cells a second: 90 in the first 9 s, too early anyway
+        assert not watch.exhausted(float(t), known + 10 * t)
+    assert watch.exhausted(10.0, known + 99)  # 99 cells in 10 s: under 1 % of 10,099
+    watch.reset()
+    for t in range(11):  # 20 cells a second pays
+        assert not watch.exhausted(float(t), known + 20 * t)
+    watch.reset()
+    assert not watch.exhausted(0.0, known)
+    assert not watch.exhausted(5.0, known + 500)  # a burst, then nothing
+    assert not watch.exhausted(12.0, known + 500)  # the burst is within the last 10 s
+    assert watch.exhausted(16.0, known + 500)
+    big = InteriorPatience(patience=10.0, min_growth=0.01)  # the same gain on a map 10x as big
+    assert not big.exhausted(0.0, 10 * known)
+    assert big.exhausted(10.0, 10 * known + 200)
+    never = InteriorPatience(patience=0.0, min_growth=0.01)
+    assert not any(never.exhausted(float(t), known) for t in range(100))
+
+
 def test_blacklist_radius_refresh_and_retry() -> None:
     """contains() within the radius; refresh lifts entries whose signature changed by at
     least change_cells; retry_oldest skips exhausted entries."""

@@ -72,3 +72,25 @@ def test_key_or_shape_change_recomputes_and_outputs_are_read_only() -> None:
     b[15, 15] = True
     new = cache(lambda m: distance_transform(m, max_dist=2.0), b, key=2)
     assert new.shape == (20, 20) and out[15, 15] == 2.0  # the earlier output is unchanged
+
+
+def test_each_key_keeps_its_slot_and_the_least_recently_used_is_dropped() -> None:
+    """Crops of two places taken in turn update their own windows (no full recompute) and
+    stay exact; a key beyond ``slots`` drops the one used longest ago."""
+    rng = np.random.default_rng(2)
+
+    def func(m: np.ndarray) -> np.ndarray:
+        return distance_transform(m, max_dist=3.0)
+
+    cache = LocalGridCache(4, slots=2)
+    masks = {key: list(_changes(rng, (60, 60), 10)) for key in ("window", "whole")}
+    for step in range(10):
+        for key in ("window", "whole"):
+            got = cache(func, masks[key][step], key=key)
+            assert np.array_equal(got, func(masks[key][step]))
+    assert cache.full_updates == 2 and cache.window_updates > 0
+    cache(func, masks["window"][-1], key="third")  # "window" was used longest ago: dropped
+    cache(func, masks["whole"][-1], key="whole")
+    assert cache.full_updates == 3
+    cache(func, masks["window"][-1], key="window")
+    assert cache.full_updates == 4

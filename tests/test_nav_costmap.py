@@ -208,9 +208,10 @@ def test_the_escape_leads_away_from_the_obstacle_never_further_in() -> None:
 
 
 def test_a_crop_with_a_radius_is_a_window_around_the_robot() -> None:
-    """A 30 m known floor: a 5 m radius gives a window of 2 x 100 cells (plus the pad)
-    around the robot, marked clipped; a radius holding the whole known area gives the
-    plain crop, not clipped."""
+    """A 30 m known floor: a 5 m radius gives a window of 100 cells or a tile more either
+    side of the robot (plus the pad), marked clipped, that stays put while the robot moves
+    within a tile; a radius holding the whole known area gives the plain crop, not
+    clipped."""
     data = np.zeros((600, 600), np.int8)  # 30 x 30 m known free at 0.05 m
     cm = Costmap()
     cm.update(grid_of(data))
@@ -220,7 +221,15 @@ def test_a_crop_with_a_radius_is_a_window_around_the_robot() -> None:
     big = cm.crop(robot, radius=40.0)
     assert whole is not None and window is not None and big is not None
     assert not whole.clipped and window.clipped and not big.clipped
-    assert window.shape[0] <= 2 * 100 + 1 + 2 * 12 and window.shape[1] <= 2 * 100 + 1 + 2 * 12
+    tile, pad = 100 // 8, 12  # [cells]
+    for side in (window.robot[0], window.robot[1]):
+        assert 100 + pad <= side <= 100 + tile + pad
+    for side in (window.shape[0] - window.robot[0], window.shape[1] - window.robot[1]):
+        assert 100 + pad < side <= 100 + tile + pad + 1
+    here = cm.crop(Pose2D(10.1, 12.1, 0.0), radius=5.0)  # cells 202, 242: within a tile
+    moved = cm.crop(Pose2D(10.15, 12.15, 0.0), radius=5.0)
+    assert here is not None and moved is not None
+    assert (moved.r0, moved.c0, moved.shape) == (here.r0, here.c0, here.shape)
     assert big.shape == whole.shape and (big.r0, big.c0) == (whole.r0, whole.c0)
     np.testing.assert_array_equal(big.cost, whole.cost)
     assert window.to_world(*window.robot) == pytest.approx(whole.to_world(*whole.robot))

@@ -24,31 +24,35 @@ FULL_SHARE = 0.5  # a window larger than this share of the grid: recompute all o
 
 class LocalGridCache:
     """The output of a local grid function (radius ``radius`` [cells], see the module
-    docstring) for the latest input, updated where the input changed.
+    docstring) for the latest input of each of up to ``slots`` keys, updated where the
+    input changed.
 
     Call it with the bool input and a ``key`` naming everything else the output depends
-    on (the function's parameters, the grid's place): a different key, or a different
-    shape, recomputes all. Returned arrays are read-only and stay valid after later calls.
+    on (the function's parameters, the grid's place): a key not among the ``slots`` most
+    recently used, or a different shape, recomputes all (several crops of one map, a
+    window around the robot and the whole map, each keep their own slot). Returned
+    arrays are read-only and stay valid after later calls.
     """
 
-    def __init__(self, radius: int) -> None:
+    def __init__(self, radius: int, slots: int = 4) -> None:
         self.radius = int(radius)
-        self._key: Hashable = None
-        self._mask: np.ndarray | None = None
-        self._out: np.ndarray | None = None
+        self.slots = max(int(slots), 1)
+        self._entries: dict[Hashable, tuple[np.ndarray, np.ndarray]] = {}  # key -> mask, out
         self.full_updates = 0  # calls that recomputed the whole grid
         self.window_updates = 0  # calls that recomputed a window
 
     def __call__(self, func: GridFunction, mask: np.ndarray, key: Hashable = ()) -> np.ndarray:
         """``func(mask)``, from the cache where the input did not change."""
         m = np.asarray(mask, bool)
-        old = self._mask
-        if old is None or self._out is None or self._key != key or old.shape != m.shape:
+        entry = self._entries.pop(key, None)
+        if entry is None or entry[0].shape != m.shape:
             return self._store(key, m, func(m))
+        old, previous = entry
         diff = m != old
         rows = np.flatnonzero(diff.any(axis=1))
         if rows.size == 0:
-            return self._out
+            self._entries[key] = entry  # the most recently used, last
+            return previous
         cols = np.flatnonzero(diff.any(axis=0))
         h, w = m.shape
         k = self.radius
@@ -60,7 +64,7 @@ class LocalGridCache:
         part = func(m[wr0:wr1, wc0:wc1])
         r0, r1 = max(lo_r - k, 0), min(hi_r + k, h)
         c0, c1 = max(lo_c - k, 0), min(hi_c + k, w)
-        out = self._out.copy()
+        out = previous.copy()
         out[r0:r1, c0:c1] = part[r0 - wr0 : r1 - wr0, c0 - wc0 : c1 - wc0]
         self.window_updates += 1
         return self._store(key, m, out, full=False)
@@ -73,7 +77,7 @@ class LocalGridCache:
             if out.base is not None or not out.flags.writeable:
                 out = out.copy()  # the cache owns what it hands out read-only
         out.flags.writeable = False
-        self._key = key
-        self._mask = mask.copy()
-        self._out = out
+        self._entries[key] = (mask.copy(), out)
+        while len(self._entries) > self.slots:
+            del self._entries[next(iter(self._entries))]  # the least recently used
         return out

@@ -97,6 +97,7 @@ class FrontierGoals:
         self._tight = False  # the choice under way is on a tight view
         self._normal_reach: tuple[int, int, np.ndarray] | None = None  # r0, c0, reached
         self._retried = False  # the last choice retried a blacklisted frontier
+        self.interior_given_up = False  # interior frontiers are not chosen (patience.py)
         self.goal: FrontierGoal | None = None
         self.arrivals: list[tuple[float, float]] = []  # [m] frontier centroids reached
         self.last_frontiers: list[Frontier] = []  # the latest search's (for inspection)
@@ -127,6 +128,8 @@ class FrontierGoals:
         to see from where the robot can go) until the map around it changes."""
         goal = self.goal
         assert goal is not None
+        if not goal.interior:
+            self.interior_given_up = False  # new ground: its interiors are worth a look
         self.arrivals.append(goal.centroid)
         near = [
             a
@@ -288,7 +291,8 @@ class FrontierGoals:
         self, view: CostmapView, pose: Pose2D, frontiers: list[Frontier], interior: list[bool]
     ) -> tuple[list[Candidate], int]:
         """The frontiers not blacklisted, with their straight-line costs; and how many were
-        skipped. On a tight view only goals the last normal view did not reach count."""
+        skipped. On a tight view only goals the last normal view did not reach count;
+        interior frontiers do not once they were given up."""
         cands: list[Candidate] = []
         skipped = 0
         normal = self._normal_reach if self._tight else None
@@ -302,6 +306,8 @@ class FrontierGoals:
             tr, tc = f.middle_cell
             if normal is not None and normal[2][tr, tc]:
                 continue  # the normal choice had it
+            if inside and self.interior_given_up:
+                continue
             tx, ty = view.to_world(tr, tc)
             cx, cy = view.to_world(f.centroid[0], f.centroid[1])
             if self._blacklist.contains(tx, ty) or self._blacklist.contains(cx, cy):

@@ -92,13 +92,18 @@ class CostmapView:
         return distance_transform(self.obstacles, max_dist=max_dist)
 
 
+WINDOW_TILES = 8  # a search window's sides snap to tiles of 1/8 of its half-side
+
+
 def crop_box(
     known: np.ndarray, robot: Cell, include: list[Cell], half: int | None
 ) -> tuple[tuple[int, int, int, int], bool] | None:
     """The cell box (first row, last row, first col, last col) a crop covers: the ``known``
     cells' bounding box, the ``robot`` cell and the ``include`` cells, cut to the square of
-    ``half`` cells either side of the robot when given; with whether that cut left known
-    cells out. None when nothing is known."""
+    at least ``half`` cells either side of the robot when given; with whether that cut left
+    known cells out. None when nothing is known. The cut's sides are snapped outwards to
+    whole tiles of ``half / WINDOW_TILES`` cells, so it stays in place while the robot
+    moves within a tile and the crop's caches are reused."""
     rows = np.flatnonzero(known.any(axis=1))
     cols = np.flatnonzero(known.any(axis=0))
     if rows.size == 0:
@@ -111,5 +116,8 @@ def crop_box(
     box = (lo_r, hi_r, lo_c, hi_c)
     if half is None:
         return box, False
-    cut = (max(lo_r, rr - half), min(hi_r, rr + half), max(lo_c, cc - half), min(hi_c, cc + half))
+    tile = max(half // WINDOW_TILES, 1)  # [cells]
+    r_lo, c_lo = (rr - half) // tile * tile, (cc - half) // tile * tile
+    r_hi, c_hi = -(-(rr + half) // tile) * tile, -(-(cc + half) // tile) * tile
+    cut = (max(lo_r, r_lo), min(hi_r, r_hi), max(lo_c, c_lo), min(hi_c, c_hi))
     return cut, cut != box

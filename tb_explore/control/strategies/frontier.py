@@ -16,6 +16,10 @@ move_base:
   seen in two replans in a row, be ``done`` when a whole turn found none. ``stop_reason`` is
   then ``explored``, or ``explored_unreachable_left`` when frontiers remain that the robot
   cannot get to (``unreachable``: their centroids and lengths);
+- interior frontiers (leading only inside obstacles) are chased last, and given up
+  (``explore.interior_patience``, :mod:`~tb_explore.control.explore.patience`) once the
+  chase grew the map by less than ``explore.interior_min_growth`` in that time, until a sound
+  frontier is reached again;
 - bumps and being stuck are the navigator's (``backoff``, ``recover`` and the ``turn`` after
   them); after each the goal is chosen afresh.
 
@@ -42,7 +46,9 @@ from tb_explore.control.explore import (
     Leftover,
     unreachable_frontiers,
 )
+from tb_explore.control.explore.patience import InteriorPatience
 from tb_explore.control.nav import FULL_TURN, Navigator
+from tb_explore.control.nav.view import CostmapView
 from tb_explore.core.frontier import Frontier
 from tb_explore.msgs import Pose2D, Twist
 
@@ -69,6 +75,9 @@ class FrontierExplorer:
         self.limits = ctx.limits
         self.nav = Navigator.from_context(ctx)
         self.goals = FrontierGoals(ctx.config, self.nav.costmap)
+        self.patience = InteriorPatience(
+            self.explore.interior_patience, self.explore.interior_min_growth
+        )
         self._state = "start"
         self._done = False
         self.done_time: float | None = None
@@ -143,11 +152,34 @@ class FrontierExplorer:
         view = self.nav.costmap.crop(pose, radius=radius)
         if view is None:
             return NOMAP
-        status = self.goals.choose(view, pose, obs.stamp, force, radius)
+        status = self._choose(view, pose, obs.stamp, force, radius)
+        goal = self.goals.goal
+        if status != OK or goal is None or not goal.interior:
+            self.patience.reset()
+        elif self.patience.exhausted(obs.stamp, self.nav.costmap.known_cells()):
+            log.info(
+                "t=%.1f s: interior frontiers given up (the map grew by less than %.2f%% in "
+                "%.0f s)",
+                obs.stamp,
+                100.0 * self.explore.interior_min_growth,
+                self.explore.interior_patience,
+            )
+            self.goals.interior_given_up = True
+            self.goals.goal = None
+            self.patience.reset()
+            status = self._choose(view, pose, obs.stamp, True, radius)
+        return status
+
+    def _choose(
+        self, view: CostmapView, pose: Pose2D, stamp: float, force: bool, radius: float | None
+    ) -> str:
+        """The goal choice on ``view``, then on the whole map when ``view`` was cut to the
+        search window and left no reachable frontier."""
+        status = self.goals.choose(view, pose, stamp, force, radius)
         if status in (NONE, UNPLANNABLE) and view.clipped:
             whole = self.nav.costmap.crop(pose)
             if whole is not None:
-                status = self.goals.choose(whole, pose, obs.stamp, force)
+                status = self.goals.choose(whole, pose, stamp, force)
         return status
 
     def _replan_and_go(self, obs: Observation, pose: Pose2D) -> tuple[float, float]:
