@@ -118,16 +118,15 @@ def test_wavefront_does_not_squeeze_past_corners_like_astar() -> None:
     assert cut[4, 4] == pytest.approx(4 * math.sqrt(2))
 
 
-def test_wavefront_blocked_start_and_tolerance() -> None:
-    """An impassable start reaches nothing; a tolerance stays close to exact."""
+def test_wavefront_blocked_start_and_several_starts() -> None:
+    """An impassable start reaches nothing; several starts give each cell the distance of
+    the nearest (the minimum of their single-start wavefronts)."""
     p = maze()
     assert np.isinf(wavefront_distance(p, (10, 5))).all()
-    exact = wavefront_distance(p, (0, 0))
-    approx = wavefront_distance(p, (0, 0), tolerance=2.0)
-    fin = np.isfinite(exact)
-    assert (np.isfinite(approx) == fin).all()
-    assert (approx[fin] >= exact[fin] - 1e-9).all()
-    assert (approx[fin] - exact[fin]).max() < 4.0
+    a, b = (0, 0), (39, 0)
+    both = wavefront_distance(p, [a, b])
+    want = np.minimum(wavefront_distance(p, a), wavefront_distance(p, b))
+    np.testing.assert_array_equal(both, want)
 
 
 def test_astar_around_wall_and_blocked() -> None:
@@ -304,3 +303,18 @@ def test_grow4_adds_the_four_axis_neighbours_only():
     grown = grow4(m)
     assert grown.sum() == 5 and grown[1, 2] and grown[3, 2] and grown[2, 1] and grown[2, 3]
     assert not grown[1, 1]
+
+
+def test_wavefront_on_an_open_floor_is_the_octile_distance() -> None:
+    """300 x 300 free cells (a queue of thousands of cells): every distance is the octile
+    distance from the start, and the cells beyond a wall are reached around it."""
+    p = np.ones((300, 300), bool)
+    d = wavefront_distance(p, (150, 40))
+    rr, cc = np.mgrid[0:300, 0:300]
+    dr, dc = np.abs(rr - 150), np.abs(cc - 40)
+    octile = np.maximum(dr, dc) + (math.sqrt(2) - 1) * np.minimum(dr, dc)
+    assert np.abs(d - octile).max() < 1e-9
+    p[:290, 100] = False  # a wall with a gap at the bottom
+    around = wavefront_distance(p, (0, 99))
+    # down 290 to the gap's row, 2 across it (no diagonal past the wall's end), up 290
+    assert around[0, 101] == 582.0

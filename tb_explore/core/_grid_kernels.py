@@ -1,13 +1,9 @@
-"""Compiled (numba) grid loops: wavefront sweeps, component labels, distances, segments.
+"""Compiled (numba) grid loops: the wavefront, component labels, distances, segments.
 
 Each gives the same values, bit for bit, as the numpy formulation its docstring states:
 
-- :func:`wavefront_rounds` runs the directional sweeps of
-  :func:`tb_explore.core.planning.wavefront_distance`: along each line a running minimum
-  of ``d - off`` plus ``off`` (forward), then a running minimum of that plus ``off_r``,
-  less ``off_r`` (backward), round after round (the same IEEE operations on the same
-  operands, so the same value on every passable cell); the sentinel index (outside the
-  grid) reads as inf and is never written.
+- :func:`grid_dijkstra` is the search of :func:`tb_explore.core.planning.wavefront_distance`
+  (8-connected shortest path lengths, Dijkstra with a bucket queue).
 - :func:`label_rowmajor` numbers the components of a mask in row-major order of their
   first cell, the numbering :func:`tb_explore.core.frontier.label_components` documents.
 - :func:`squared_distances` is the distance transform of
@@ -35,101 +31,74 @@ from numba import njit
 
 
 @njit(cache=True)
-def _family_offsets(  # type: ignore[no-untyped-def]
-    passable, link, idx, step, big, sentinel, off, off_r
-) -> None:
-    """The offsets of one family's lines (the same every round), into ``off`` and ``off_r``.
-
-    As the numpy formulation builds them: ``off = step*pos + run*big`` with ``run`` the
-    blocked cells up to and including ``pos``, ``off_r = off - big`` on blocked cells
-    (``off`` elsewhere). ``link[k]`` False: the move from the line's previous cell into
-    cell ``k`` is closed (a diagonal past a blocked corner), which splits the run there
-    like a blocked cell would, without blocking ``k`` itself.
-    """
-    nlines, npos = idx.shape
-    for li in range(nlines):
-        run = 0.0
-        for p in range(npos):
-            k = idx[li, p]
-            blocked = k == sentinel or not passable[k]
-            if blocked or (p > 0 and not link[k]):
-                run += 1.0
-            o = step * p + run * big
-            off[li, p] = o
-            off_r[li, p] = o - big if blocked else o
+def _append(buckets, sizes, b, node):  # type: ignore[no-untyped-def]
+    """Append ``node`` to bucket ``b`` (rows of ``buckets``, lengths ``sizes``); returns
+    the bucket array, grown when full."""
+    cap = buckets.shape[1]
+    if sizes[b] == cap:
+        grown = np.empty((buckets.shape[0], 2 * cap), np.int64)
+        grown[:, :cap] = buckets
+        buckets = grown
+    buckets[b, sizes[b]] = node
+    sizes[b] += 1
+    return buckets
 
 
 @njit(cache=True)
-def _relax_family(d, idx, sentinel, off, off_r, fwd) -> None:  # type: ignore[no-untyped-def]
-    """One family of a wavefront round: every line ``idx[line, :]`` relaxed both ways
-    with the offsets of :func:`_family_offsets`."""
-    nlines, npos = idx.shape
-    inf = np.inf
-    for li in range(nlines):
-        m = inf
-        for p in range(npos):
-            k = idx[li, p]
-            v = inf if k == sentinel else d[k]
-            o = off[li, p]
-            x = v - o
-            if x < m:
-                m = x
-            fwd[p] = m + o
-        m = inf
-        for p in range(npos - 1, -1, -1):
-            o = off_r[li, p]
-            x = fwd[p] + o
-            if x < m:
-                m = x
-            k = idx[li, p]
-            if k != sentinel:
-                d[k] = m - o
+def grid_dijkstra(passable, wp, starts, corner_cutting):  # type: ignore[no-untyped-def]
+    """Shortest 8-connected path lengths [cells] from the ``starts`` (flat indices, distance
+    0) over ``passable``, a flat bool grid of row length ``wp`` whose border cells are all
+    False (so no move leaves it); inf where unreachable.
 
-
-@njit(cache=True)
-def wavefront_rounds(  # type: ignore[no-untyped-def]
-    d, passable, links, families, steps, big, max_rounds, tolerance
-) -> None:
-    """Sweep rounds over ``d`` (flat, one sentinel slot at the end) until converged.
-
-    A round relaxes the families in order (rows, columns, diagonals, anti-diagonals);
-    ``links[f]`` (flat, like ``passable``) opens or closes each move of family ``f``.
-    Stops after a round that reaches no new cell and shortens no reached distance by
-    more than ``tolerance`` (+1e-9), or after ``max_rounds``. Values >= ``big`` are
-    leaks across blocked cells, not distances.
+    Straight moves cost 1, diagonal ones sqrt 2 and need both orthogonal neighbours
+    passable unless ``corner_cutting``. Dijkstra's search with buckets of width 1 (Dial's
+    queue): no move is shorter than 1, so every cell of the bucket [k, k + 1) is final
+    when the bucket's turn comes, and a move lands in bucket k + 1 or k + 2 (moves are
+    shorter than 2), so three buckets in a ring hold the whole queue. Every reachable
+    cell is settled once: the work grows with the cells reached.
     """
-    n = d.shape[0]
-    sentinel = n - 1
-    longest = 0
-    for idx in families:
-        longest = max(longest, idx.shape[1])
-    fwd = np.empty(longest)
-    offsets = []
-    for f in range(len(families)):
-        off = np.empty(families[f].shape)
-        off_r = np.empty(families[f].shape)
-        _family_offsets(passable, links[f], families[f], steps[f], big, sentinel, off, off_r)
-        offsets.append((off, off_r))
-    before = np.empty(n)
-    for _ in range(max_rounds):
-        before[:] = d
-        for f in range(len(families)):
-            off, off_r = offsets[f]
-            _relax_family(d, families[f], sentinel, off, off_r, fwd)
-        newly = False
-        gain = -np.inf
-        any_real = False
-        for i in range(n):
-            if d[i] < big:
-                any_real = True
-                if before[i] >= big:
-                    newly = True
-                    break
-                g = before[i] - d[i]
-                if g > gain:
-                    gain = g
-        if not newly and (not any_real or gain <= tolerance + 1e-9):
-            break
+    n = passable.shape[0]
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
+    diag = math.sqrt(2.0)
+    offs = np.array([1, -1, wp, -wp, wp + 1, wp - 1, -wp + 1, -wp - 1], np.int64)
+    side_a = np.array([0, 0, 0, 0, wp, wp, -wp, -wp], np.int64)  # a diagonal's corners
+    side_b = np.array([0, 0, 0, 0, 1, -1, 1, -1], np.int64)
+    buckets = np.empty((3, 1024), np.int64)
+    sizes = np.zeros(3, np.int64)
+    for s in starts:
+        if passable[s] and dist[s] != 0.0:
+            dist[s] = 0.0
+            buckets = _append(buckets, sizes, 0, s)
+    k = 0  # the bucket being settled
+    while sizes[0] + sizes[1] + sizes[2] > 0:
+        cur = k % 3
+        i = 0
+        while i < sizes[cur]:
+            node = buckets[cur, i]
+            i += 1
+            if done[node]:
+                continue  # queued twice: settled at its first turn
+            done[node] = True
+            d = dist[node]
+            for j in range(8):
+                nb = node + offs[j]
+                if done[nb] or not passable[nb]:
+                    continue
+                if j >= 4:
+                    if not corner_cutting and not (
+                        passable[node + side_a[j]] and passable[node + side_b[j]]
+                    ):
+                        continue
+                    nd = d + diag
+                else:
+                    nd = d + 1.0
+                if nd < dist[nb]:
+                    dist[nb] = nd
+                    buckets = _append(buckets, sizes, int(nd) % 3, nb)
+        sizes[cur] = 0
+        k += 1
+    return dist
 
 
 @njit(cache=True)

@@ -98,7 +98,6 @@ def frontier_search(
     passable: np.ndarray | None = None,
     start_radius: int = 8,
     goal_radius: int = 6,
-    tolerance: float = 2.0,
 ) -> FrontierSearch:
     """Frontiers reachable from ``robot_cell`` (see the module docstring).
 
@@ -106,7 +105,7 @@ def frontier_search(
     robot's footprint fits. When the robot's own cell is not passable (it stands in an
     inflated zone or on unknown cells) the wavefront starts from the nearest passable
     cell within ``start_radius`` cells. ``goal_radius`` [cells]: how far from a frontier
-    its goal cell may be. ``tolerance`` [cells]: see :func:`wavefront_distance`.
+    its goal cell may be.
     """
     free = np.asarray(free, bool)
     unknown = np.asarray(unknown, bool) & ~free
@@ -120,7 +119,7 @@ def frontier_search(
         start = nearest_passable(pas, (r, c), start_radius)
     if start is None:
         return FrontierSearch([], np.full((h, w), np.inf), None)
-    dist = wavefront_distance(pas, start, tolerance=tolerance)
+    dist = wavefront_distance(pas, start)
     cells, bounds, cen, goal, mid, goal_d, mid_d = frontier_groups(
         np.ascontiguousarray(free),
         np.ascontiguousarray(unknown),

@@ -8,7 +8,6 @@ its length (1 or sqrt 2) times the cost of the cell it enters.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from itertools import pairwise
 
 import numpy as np
@@ -18,12 +17,12 @@ from tb_explore.core._frontier_kernel import frontier_groups
 from tb_explore.core._grid_kernels import (
     any_within,
     flood_behind,
+    grid_dijkstra,
     label_rowmajor,
     probe_moves,
     run_clearances,
     segment_clear,
     squared_distances,
-    wavefront_rounds,
 )
 
 SQRT2 = math.sqrt(2.0)
@@ -101,53 +100,9 @@ def costmap(
 
 
 # --------------------------------------------------------------------------- wavefront
-@lru_cache(maxsize=8)
-def _line_families(h: int, w: int) -> tuple[tuple[np.ndarray, float], ...]:
-    """Rows, columns, diagonals and anti-diagonals of an (h, w) grid as index arrays.
-
-    Each family is (idx, step): ``idx[line, pos]`` are flat cell indices along parallel
-    lines, padded with the sentinel index ``h * w``; ``step`` is the move length.
-    """
-    sentinel = h * w
-    flat = np.arange(h * w).reshape(h, w)
-    line = np.arange(h + w - 1)[:, None]
-    pos = np.arange(h)[None, :]
-    fams = []
-    fams.append((flat, 1.0))  # rows
-    fams.append((np.ascontiguousarray(flat.T), 1.0))  # columns
-    for col in ((line + pos) - (h - 1), line - pos):  # diagonals, anti-diagonals
-        valid = (col >= 0) & (col < w)
-        fams.append((np.ascontiguousarray(np.where(valid, pos * w + col, sentinel)), SQRT2))
-    return tuple(fams)
-
-
-def _family_links(
-    p: np.ndarray, corner_cutting: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per family of :func:`_line_families`, a flat bool (cells + sentinel) telling whether
-    the move from the line's previous cell into each cell is open: straight moves always
-    are; the diagonal one into (r, c) from (r-1, c-1), and the anti-diagonal one from
-    (r-1, c+1), only past passable corners unless ``corner_cutting``."""
-    n = p.size + 1
-    always = np.ones(n, bool)
-    if corner_cutting:
-        return always, always, always, always
-    up = np.zeros_like(p)  # (r-1, c) passable
-    up[1:, :] = p[:-1, :]
-    left = np.zeros_like(p)  # (r, c-1) passable
-    left[:, 1:] = p[:, :-1]
-    right = np.zeros_like(p)  # (r, c+1) passable
-    right[:, :-1] = p[:, 1:]
-    diag = np.append((up & left).ravel(), False)
-    anti = np.append((up & right).ravel(), False)
-    return always, always, diag, anti
-
-
 def wavefront_distance(
     passable: np.ndarray,
     start: Cell | list[Cell] | np.ndarray,
-    max_rounds: int = 200,
-    tolerance: float = 0.0,
     corner_cutting: bool = False,
 ) -> np.ndarray:
     """8-connected shortest path length [cells] from ``start`` over ``passable`` cells.
@@ -155,14 +110,10 @@ def wavefront_distance(
     Moves cost 1 (straight) or sqrt 2 (diagonal). A diagonal move needs both orthogonal
     neighbours passable, as in :func:`astar` (``corner_cutting=True``: it may pass
     between two blocked cells, like a plain wavefront). Unreachable or impassable cells
-    are inf.
-    ``start`` is one (row, col) or a list/array of them (sources at distance 0);
-    impassable starts are ignored. Computed by repeated directional sweeps (every
-    sweep relaxes whole straight runs at once), so the number of numpy passes grows
-    with the number of turns of the longest shortest path, not with its length.
-    ``tolerance`` [cells] > 0 stops early once every reachable cell is reached and a
-    round shortens no distance by more than that (the last refinements around corners
-    only shave fractions of a cell off long paths); 0 iterates to the exact result.
+    are inf. ``start`` is one (row, col) or a list/array of them (sources at distance 0);
+    impassable starts are ignored. Exact: a compiled Dijkstra search with a bucket queue
+    (:func:`~tb_explore.core._grid_kernels.grid_dijkstra`) whose work grows with the
+    cells reached.
     """
     pas = np.asarray(passable, bool)
     h, w = pas.shape
@@ -175,34 +126,17 @@ def wavefront_distance(
     starts = starts[pas[starts[:, 0], starts[:, 1]]]
     if starts.size == 0:
         return dist
-    # Work on the bounding box of the passable cells (everything else stays inf).
+    # Work on the bounding box of the passable cells (everything else stays inf), with a
+    # blocked border so that no move leaves it.
     rows = np.flatnonzero(pas.any(axis=1))
     cols = np.flatnonzero(pas.any(axis=0))
     r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-    p = np.ascontiguousarray(pas[r0:r1, c0:c1])
-    ph, pw = p.shape
-    # Along a line, off = step*pos + run*big with run the number of blocked cells up to
-    # and including each cell: a prefix minimum of d - off, plus off, gives the minimum
-    # over earlier cells j of the same passable run of d[j] + step*(i - j); the reverse
-    # pass uses off less big on blocked cells (a blocked cell passes nothing back).
-    # Values leaking across a blocked cell come out >= big and are dropped at the end.
-    big = SQRT2 * (float(p.sum()) + ph + pw) + 1.0
-    d = np.full(ph * pw + 1, np.inf)  # + sentinel
-    d[(starts[:, 0] - r0) * pw + (starts[:, 1] - c0)] = 0.0
-    fams = _line_families(ph, pw)
-    wavefront_rounds(
-        d,
-        p.ravel(),
-        _family_links(p, corner_cutting),
-        tuple(idx for idx, _ in fams),
-        np.array([step for _, step in fams]),
-        big,
-        int(max_rounds),
-        float(tolerance),
-    )
-    d = d[:-1].reshape(ph, pw)
-    d[(d >= big) | ~p] = np.inf
-    dist[r0:r1, c0:c1] = d
+    padded = np.zeros((r1 - r0 + 2, c1 - c0 + 2), bool)
+    padded[1:-1, 1:-1] = pas[r0:r1, c0:c1]
+    wp = padded.shape[1]
+    flat_starts = np.unique((starts[:, 0] - r0 + 1) * wp + (starts[:, 1] - c0 + 1))
+    d = grid_dijkstra(padded.ravel(), wp, flat_starts, bool(corner_cutting))
+    dist[r0:r1, c0:c1] = d.reshape(padded.shape)[1:-1, 1:-1]
     return dist
 
 
