@@ -317,9 +317,10 @@ class Costmap:
         nothing known yet, or with the robot outside the map. ``tight``: the faces are
         taken on the obstacle cells' centres (the radius kept is half a cell less) and
         unknown cells are blocked (a tight way is tried only where the map shows it).
-        ``radius`` [m]: at most the square window of this half-side around the robot
-        (``clipped`` when that leaves known cells out), so the work does not grow with
-        the map."""
+        ``radius`` [m]: at most a square window around the robot, of this half-side
+        snapped outwards to tiles of an eighth of it (``view.crop_box``: the window stays
+        put while the robot crosses a tile, so the caches are reused); ``clipped`` when it
+        leaves known cells out. The work then does not grow with the map."""
         grid = self.grid
         if grid is None or self.memory is None:
             return None
