@@ -209,6 +209,9 @@ class DepthLayerConfig:
     # scan's to map (the foot of a wall), not the layer's
     scan_margin: float = 0.1
     l_mark: float = 2.0  # log-odds a depth-marked cell is raised to (at least)
+    # free the cells whose floor the image sees (within max_range), as a beam crossing
+    # them would (decisions.md D-151)
+    free_floor: bool = True
 
 
 @dataclass(frozen=True)

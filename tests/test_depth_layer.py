@@ -230,6 +230,55 @@ def test_scans_do_not_clear_depth_marks(make_sim):
     np.testing.assert_array_equal(_occupied_xy(mapper), before)
 
 
+def _floor_seen(mapper: OccupancyMapper) -> tuple[np.ndarray, np.ndarray]:
+    """World centres x, y [m] of the cells the depth image's floor freed (observed, leaning
+    free: no scan has touched this mapper)."""
+    return mapper.cell_to_world(*np.nonzero(mapper.observed & (mapper.log_odds < 0)))
+
+
+def test_the_floor_the_image_sees_is_freed_as_far_as_it_reaches(make_sim):
+    """From the arena's centre one image frees floor cells ahead of the robot, from where
+    the lowest row meets the floor (about 0.7 m) out to ``max_range`` (3 m from the camera),
+    within the 60 deg view, and nothing behind the robot; with ``free_floor`` off it frees
+    none."""
+    sim = make_sim(arena_world(3.5), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    _integrate(sim, mapper, Pose2D())
+    x, y = _floor_seen(mapper)
+    assert x.size > 500
+    camera_x = sim.camera_offset().x
+    reach = np.hypot(x - camera_x, y)
+    assert x.min() > 0.5 and reach.max() <= LAYER.max_range + mapper.resolution
+    assert (np.abs(np.arctan2(y, x - camera_x)) <= math.radians(30.0) + 0.04 / reach).all()
+    ahead = (np.abs(y) < 0.05) & (x > 1.0) & (x < 2.8)
+    assert ahead.sum() >= 30  # the straight-ahead wedge, two cells wide
+    assert (mapper.log_odds[mapper.observed] == np.float32(ON.mapper.l_free)).all()  # once
+    off = dataclasses.replace(LAYER, free_floor=False)
+    mapper = OccupancyMapper(ON.mapper)
+    image = sim.depth_source().render(sim.time)
+    mapper.update_depth(image, *_camera(sim, Pose2D()), off, sim.scan_now()[0])
+    assert not mapper.observed.any()
+
+
+def test_the_floor_behind_a_wall_or_a_low_box_is_not_freed_through_it(make_sim):
+    """A wall across the view at 1.5 m: no cell at or behind its face is freed. A low box
+    at 1.0 m: its own cells are marked, not freed; the floor beyond it, seen over it, is."""
+    wall = box_model("wall", 1.6, 0.0, BOX_DEPTH, 3.0, 1.0)
+    sim = make_sim(arena_world(3.5, (wall,)), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    _integrate(sim, mapper, Pose2D())
+    x, _ = _floor_seen(mapper)
+    assert x.size > 50 and x.max() < 1.5
+    box = box_model("brick", 1.0 + BOX_DEPTH / 2, 0.0, BOX_DEPTH, BOX_WIDTH, BOX_HEIGHT)
+    sim = make_sim(arena_world(3.5, (box,)), start=Pose2D(), config=ON)
+    mapper = OccupancyMapper(ON.mapper)
+    _integrate(sim, mapper, Pose2D())
+    x, y = _floor_seen(mapper)
+    footprint = (x > 1.0) & (x < 1.0 + BOX_DEPTH) & (np.abs(y) < BOX_WIDTH / 2)
+    assert not footprint.any() and mapper.depth.any()
+    assert ((x > 1.6) & (np.abs(y) < 0.2)).sum() > 10
+
+
 def _practice_run(cfg: Config, strategy: str, time_limit: float):
     world = load_world("practice")
     start = world.start or Pose2D()

@@ -564,27 +564,45 @@ class OccupancyMapper:
         pts = project_depth(
             image, position, rotation, layer.floor_margin, layer.max_height, layer.max_range
         )
+        yaw = math.atan2(float(rotation[1][0]), float(rotation[0][0]))
         hit = pts.points[pts.obstacle]
         if scan is not None and hit.shape[0]:
-            yaw = math.atan2(float(rotation[1][0]), float(rotation[0][0]))
             hit = hit[~scan_explains(hit, pts.origin, yaw, scan, layer.scan_margin)]
+        marked = self._mark_depth(hit, pts.origin, image, position, rotation, layer)
+        if layer.free_floor:
+            floor = pts.points[pts.floor]
+            self._free_floor(floor, marked, pts.origin, layer, yaw, scan)
+        return int(marked.size), cleared
+
+    def _mark_depth(
+        self,
+        hit: np.ndarray,
+        origin: np.ndarray,
+        image: DepthImage,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        layer: DepthLayerConfig,
+    ) -> np.ndarray:
+        """Mark the cells of the obstacle points ``hit`` (N, 3) [m] that the image does not
+        see through (see :meth:`update_depth`); the flat cells marked."""
+        none = np.zeros(0, np.intp)
         if hit.shape[0] == 0:
-            return 0, cleared
-        d = hit[:, :2] - pts.origin[:2]
+            return none
+        d = hit[:, :2] - origin[:2]
         d *= (self.cfg.hit_push / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9))[:, None]
         d += hit[:, :2]
         r, c = self.world_to_cell(d[:, 0], d[:, 1])
         ok = self.in_bounds(r, c)
         flat = r[ok] * self.width + c[ok]
         if flat.size == 0:
-            return 0, cleared
+            return none
         idx, where = np.unique(flat, return_inverse=True)
         lowest = np.full(idx.size, np.inf, np.float32)
         np.minimum.at(lowest, where, hit[ok, 2].astype(np.float32))
         keep = ~self._centre_seen_through(idx, lowest, image, position, rotation, layer)
         idx, lowest = idx[keep], lowest[keep]
         if idx.size == 0:
-            return 0, cleared
+            return none
         lo = self.log_odds.ravel()
         lo[idx] = np.maximum(lo[idx], np.float32(min(layer.l_mark, self.cfg.l_max)))
         heights = self.depth_height.ravel()
@@ -593,7 +611,61 @@ class OccupancyMapper:
         self.depth.ravel()[idx] = True
         self._depth_cells = np.union1d(self._depth_cells, idx)  # (sorted, as flatnonzero)
         self._refresh(idx)
-        return int(idx.size), cleared
+        return idx
+
+    def _free_floor(
+        self,
+        floor: np.ndarray,
+        marked: np.ndarray,
+        origin: np.ndarray,
+        layer: DepthLayerConfig,
+        yaw: float,
+        scan: LaserScan | None,
+    ) -> None:
+        """Free the floor the image's rays reached (``floor``: (N, 3) world points [m] seen
+        from the camera at ``origin``), one ``l_free`` per cell, as a scan beam crossing a
+        cell does. A ray that met the floor passed over every cell of its ground track,
+        and over the track's last stretch it ran below the floor margin, so anything
+        standing there would have stopped it: the cells of that stretch (up to half a cell
+        before the floor point) are free. Left out: cells where the scan (if given) has a
+        return nearer than the cell (something at the scan's height stands in front of or
+        over it), cells this image marks (``marked``, flat indices), cells a bump or a depth
+        mark holds, and cells that lean occupied. Depth beyond the sensor's range is NaN, so
+        down a long corridor the centre line is freed only this way."""
+        if floor.shape[0] == 0:
+            return
+        res = self.resolution
+        drop = origin[2] - floor[:, 2]  # [m] the ray's fall from the camera to the floor
+        below = np.clip((origin[2] - layer.floor_margin) / np.maximum(drop, 1e-9), 0.0, 1.0)
+        ground = floor[:, :2] - origin[:2]
+        reach = np.hypot(ground[:, 0], ground[:, 1])  # [m] along the floor
+        near = below * reach  # [m] where the ray drops under the floor margin
+        far = reach - self.cfg.hit_push
+        steps = np.maximum(np.ceil((far - near) / (0.5 * res)), 0.0).astype(np.int64) + 1
+        keep = far >= near
+        if not keep.any():
+            return
+        steps, near, far = steps[keep], near[keep], far[keep]
+        unit = ground[keep] / np.maximum(reach[keep], 1e-9)[:, None]
+        ray = np.repeat(np.arange(steps.size), steps)
+        k = np.arange(ray.size) - np.repeat(np.cumsum(steps) - steps, steps)
+        span = np.where(steps > 1, (far - near) / np.maximum(steps - 1, 1), 0.0)
+        dist = near[ray] + k * span[ray]  # [m] along each ray's ground track
+        samples = origin[:2] + unit[ray] * dist[:, None]
+        if scan is not None:
+            samples = samples[~scan_explains(samples, origin, yaw, scan, 0.0)]
+        r, c = self.world_to_cell(samples[:, 0], samples[:, 1])
+        ok = self.in_bounds(r, c)
+        idx = np.unique(r[ok] * self.width + c[ok])
+        lo = self.log_odds.ravel()
+        idx = idx[(lo[idx] <= 0.0) & ~self.depth.ravel()[idx] & ~self.bumped.ravel()[idx]]
+        if marked.size:
+            idx = idx[~np.isin(idx, marked, assume_unique=True)]
+        if idx.size == 0:
+            return
+        lo[idx] = np.maximum(lo[idx] + np.float32(self.cfg.l_free), np.float32(self.cfg.l_min))
+        self.observed.ravel()[idx] = True
+        self._refresh(idx)
 
     def _centre_seen_through(
         self,
