@@ -17,6 +17,8 @@ Each gives the same values, bit for bit, as the numpy formulation its docstring 
   point to its cell half to even, as Python's ``round``; the first largest clearance).
 - :func:`flood_behind` is the level-by-level 4-connected growth (and the ring around it) of
   :func:`tb_explore.core.interior.unknown_behind`.
+- :func:`track_cells` is the cells of the floor rays' ground tracks of
+  :meth:`tb_explore.core.grid.OccupancyMapper.update_depth` (half-cell samples).
 - :func:`any_within` is the occupied-cell test of
   :meth:`tb_explore.control.nav.costmap.Costmap.path_blocked` (the cells as ``cell()``
   finds them, integer offsets).
@@ -406,3 +408,41 @@ def flood_behind(  # type: ignore[no-untyped-def]
                     if known_free[rr + r0, cc + c0]:
                         n_free += 1
     return False, n_obst, n_free
+
+
+@njit(cache=True)
+def track_cells(  # type: ignore[no-untyped-def]
+    sx, sy, unit, near, far, ox, oy, res, h, w, seen
+) -> np.ndarray:
+    """The flat cells (each once, in the order first met) of the ground tracks from ``sx,
+    sy`` [m] along the unit directions ``unit`` (N, 2), from ``near`` to ``far`` [m] (N,)
+    each, sampled every half cell with both ends included; a track with ``far < near`` has
+    none. A cell's index is ``floor((y - oy) / res) * w + floor((x - ox) / res)`` in an
+    ``h`` x ``w`` grid; ``seen`` (h * w bool, all False) is the scratch that dedupes, left
+    all False again."""
+    step = 0.5 * res
+    total = 0
+    for i in range(near.shape[0]):
+        if far[i] >= near[i]:
+            total += int(math.ceil((far[i] - near[i]) / step)) + 1
+    out = np.empty(total, np.int64)
+    n = 0
+    for i in range(near.shape[0]):
+        if far[i] < near[i]:
+            continue
+        k = int(math.ceil((far[i] - near[i]) / step))
+        span = (far[i] - near[i]) / k if k > 0 else 0.0
+        for j in range(k + 1):
+            d = near[i] + j * span
+            r = int(math.floor((sy + unit[i, 1] * d - oy) / res))
+            c = int(math.floor((sx + unit[i, 0] * d - ox) / res))
+            if r < 0 or r >= h or c < 0 or c >= w:
+                continue
+            flat = r * w + c
+            if not seen[flat]:
+                seen[flat] = True
+                out[n] = flat
+                n += 1
+    for j in range(n):
+        seen[out[j]] = False
+    return out[:n]

@@ -133,26 +133,37 @@ def scan_explains(
     """Per world point (N, 2 or 3) [m], whether ``scan`` (taken from the camera at
     ``position``, heading ``yaw`` [rad]) has a return at most ``margin`` [m] beyond the
     point's distance on the floor plane, in one of the beams within ``spread`` of its
-    bearing: something the scan sees stands there or in front (a wall whose foot the depth
-    image sees). NaN and out-of-range beams explain nothing."""
+    bearing (:func:`scan_return`): something the scan sees stands there or in front (a
+    wall whose foot the depth image sees)."""
     pts = np.asarray(points, dtype=np.float64)
-    dx = pts[:, 0] - position[0]
-    dy = pts[:, 1] - position[1]
-    reach = np.hypot(dx, dy)
-    bearing = np.arctan2(dy, dx) - yaw
-    bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi
+    reach = np.hypot(pts[:, 0] - position[0], pts[:, 1] - position[1])
+    return scan_return(pts, position, yaw, scan, spread) <= reach + margin
+
+
+def scan_return(
+    points: np.ndarray,
+    position: np.ndarray,
+    yaw: float,
+    scan: LaserScan,
+    spread: int = 2,
+) -> np.ndarray:
+    """Per world point (N, 2 or 3) [m], the nearest return [m] of ``scan`` (taken from the
+    camera at ``position``, heading ``yaw`` [rad]) among the beams within ``spread`` of the
+    point's bearing; inf where none (NaN and out-of-range beams return nothing)."""
+    pts = np.asarray(points, dtype=np.float64)
     ranges = np.asarray(scan.ranges, dtype=np.float64)
     nb = ranges.size
+    nearest = np.full(pts.shape[0], np.inf)
     if nb == 0 or pts.shape[0] == 0:
-        return np.zeros(pts.shape[0], bool)
+        return nearest
+    bearing = np.arctan2(pts[:, 1] - position[1], pts[:, 0] - position[0]) - yaw
+    bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi
     # the beam a pixel at this bearing feeds (depthimage_to_laserscan truncates)
     beam = np.floor((bearing - scan.angle_min) / scan.angle_increment).astype(np.int64)
     usable = (ranges >= scan.range_min) & (ranges <= scan.range_max)  # NaN: False
     ranged = np.where(usable, ranges, np.inf)
-    explained = np.zeros(pts.shape[0], bool)
     for k in range(-spread, spread + 1):
         b = beam + k
         ok = (b >= 0) & (b < nb)
-        r = np.where(ok, ranged[np.clip(b, 0, nb - 1)], np.inf)
-        explained |= r <= reach + margin
-    return explained
+        np.minimum(nearest, np.where(ok, ranged[np.clip(b, 0, nb - 1)], np.inf), out=nearest)
+    return nearest

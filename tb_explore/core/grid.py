@@ -28,7 +28,8 @@ flag it in ``depth``, unless the same image saw through the cell's centre; scans
 clear such cells (they pass over what is under them). A depth mark is cleared, and its
 cell set back to unknown for the scans to decide, when a later depth image's rays pass
 through the cell's centre (at the floor margin and at the lowest point that marked it)
-and end beyond.
+and end beyond. The same images free floor: a ray that met the floor frees the cells of
+its ground track where it ran below the floor margin (``free_floor``), one ``l_free`` each.
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ import numpy as np
 from tb_explore.config import DepthLayerConfig, MapperConfig
 from tb_explore.core import announce_kernel_compile
 from tb_explore.core._endpoint_kernel import cell_max_weights, center_push, push_and_weight
-from tb_explore.core.depth_points import project_depth, scan_explains, seen_through
+from tb_explore.core._grid_kernels import track_cells
+from tb_explore.core.depth_points import project_depth, scan_explains, scan_return, seen_through
 from tb_explore.core.geometry import to_world_array
 from tb_explore.msgs import DepthImage, Header, LaserScan, MapMetaData, OccupancyGrid, Pose2D
 
@@ -634,29 +636,19 @@ class OccupancyMapper:
         down a long corridor the centre line is freed only this way."""
         if floor.shape[0] == 0:
             return
-        res = self.resolution
         drop = origin[2] - floor[:, 2]  # [m] the ray's fall from the camera to the floor
         below = np.clip((origin[2] - layer.floor_margin) / np.maximum(drop, 1e-9), 0.0, 1.0)
         ground = floor[:, :2] - origin[:2]
         reach = np.hypot(ground[:, 0], ground[:, 1])  # [m] along the floor
-        near = below * reach  # [m] where the ray drops under the floor margin
         far = reach - self.cfg.hit_push
-        steps = np.maximum(np.ceil((far - near) / (0.5 * res)), 0.0).astype(np.int64) + 1
-        keep = far >= near
-        if not keep.any():
-            return
-        steps, near, far = steps[keep], near[keep], far[keep]
-        unit = ground[keep] / np.maximum(reach[keep], 1e-9)[:, None]
-        ray = np.repeat(np.arange(steps.size), steps)
-        k = np.arange(ray.size) - np.repeat(np.cumsum(steps) - steps, steps)
-        span = np.where(steps > 1, (far - near) / np.maximum(steps - 1, 1), 0.0)
-        dist = near[ray] + k * span[ray]  # [m] along each ray's ground track
-        samples = origin[:2] + unit[ray] * dist[:, None]
-        if scan is not None:
-            samples = samples[~scan_explains(samples, origin, yaw, scan, 0.0)]
-        r, c = self.world_to_cell(samples[:, 0], samples[:, 1])
-        ok = self.in_bounds(r, c)
-        idx = np.unique(r[ok] * self.width + c[ok])
+        if scan is not None:  # (the track is radial: the floor point's bearing throughout)
+            np.minimum(far, scan_return(floor, origin, yaw, scan), out=far)
+        unit = ground / np.maximum(reach, 1e-9)[:, None]
+        h, w = self.shape
+        idx = track_cells(
+            float(origin[0]), float(origin[1]), unit, below * reach, far,
+            self.origin[0], self.origin[1], self.resolution, h, w, self._touched,
+        )  # fmt: skip
         lo = self.log_odds.ravel()
         idx = idx[(lo[idx] <= 0.0) & ~self.depth.ravel()[idx] & ~self.bumped.ravel()[idx]]
         if marked.size:
