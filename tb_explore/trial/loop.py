@@ -33,6 +33,7 @@ from tb_explore.core.depth_points import camera_pose
 from tb_explore.core.geometry import pose2d_compose, pose2d_inverse, to_world
 from tb_explore.core.grid import BUMPER_DIRECTIONS, OccupancyMapper, bump_point
 from tb_explore.core.noise import NoiseParams
+from tb_explore.core.scan_bias import range_bias
 from tb_explore.core.scanmatch import ScanMatcher
 from tb_explore.errors import StartPoseError, StrategyError, WorldError
 from tb_explore.msgs import (
@@ -242,6 +243,8 @@ class ContestSession:
             mapper.shape,
             estimate_yaw=NoiseParams.from_config(cfg.noise).gyro_on or self.closer is not None,
         )
+        # the SLAM's scans carry the least-of-rows bias added back (None: exact depth)
+        self._range_bias = range_bias(NoiseParams.from_config(cfg.noise), cfg.scan.scan_height)
         self.scorer = Scorer(
             self.truth, (start.x, start.y), mapper.origin, mapper.resolution, mapper.shape
         )
@@ -283,6 +286,7 @@ class ContestSession:
         self._wall0 = time.perf_counter()
         self._last_true = sim.true_pose()
         self.last_scan = None
+        self._slam_scan: LaserScan | None = None  # the latest scan as the SLAM takes it
         self.grid_msg = mapper.to_msg(0.0)
         self.tick = 0
         self._held: set[int] = set()  # bumpers pressed now
@@ -339,13 +343,16 @@ class ContestSession:
         )
         if frame.scan is not None or frame.bumper_events or depth_due:
             self.referee.before_map_update(stamp)
-        if frame.scan is not None:
-            self.matcher.update(frame.scan, pose2d_compose(raw, self.camera))
+        scan = frame.scan
+        if scan is not None and self._range_bias is not None:
+            scan = self._range_bias.debias(scan)
+        if scan is not None:
+            self.matcher.update(scan, pose2d_compose(raw, self.camera))
         odom = odom_in_world(frame.odom, self.start, self.matcher.correction)
         pose = odom.pose2d
-        if frame.scan is not None:
-            self.last_scan = frame.scan
-            mapper.update(frame.scan, pose2d_compose(pose, self.camera))
+        if scan is not None:
+            self.last_scan, self._slam_scan = frame.scan, scan
+            mapper.update(scan, pose2d_compose(pose, self.camera))
         closer = self.closer
         self._depth_frame = None
         if depth_due:
@@ -366,8 +373,8 @@ class ContestSession:
                 base_xy = bump_point(event.contact, event.bumper, cfg.limits.robot_radius)
                 bx, by = to_world(pose, *base_xy)
                 record.bumps.append((stamp, bx, by, int(event.bumper)))
-        if closer is not None and frame.scan is not None:
-            if closer.add_scan(stamp, frame.scan, pose, raw, self.matcher.settled):
+        if closer is not None and scan is not None:
+            if closer.add_scan(stamp, scan, pose, raw, self.matcher.settled):
                 # the closures moved the keyframes: redraw the map, jump the correction
                 moved = closer.rebuild(stamp, pose, mapper, self.matcher)
                 self.matcher.set_correction(pose2d_compose(moved, pose2d_inverse(raw)))
@@ -435,7 +442,7 @@ class ContestSession:
         height, pitch = self._camera_mount
         position, rotation = camera_pose(pose2d_compose(pose, self.camera), height, pitch)
         layer = self.cfg.depth_layer
-        self.mapper.update_depth(image, position, rotation, layer, self.last_scan)
+        self.mapper.update_depth(image, position, rotation, layer, self._slam_scan)
         self._depth_frame = DepthFrame(image, position, rotation)
 
     def _note_low_obstacles(self, stamp: float) -> None:
