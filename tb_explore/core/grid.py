@@ -254,15 +254,8 @@ class OccupancyMapper:
         return (r >= 0) & (r < self.height) & (c >= 0) & (c < self.width)
 
     # ----------------------------------------------------------------- updates
-    def update(
-        self, scan: LaserScan, sensor_pose: Pose2D, free_margin: np.ndarray | None = None
-    ) -> None:
+    def update(self, scan: LaserScan, sensor_pose: Pose2D) -> None:
         """Integrate one scan taken from ``sensor_pose`` (the camera's world pose).
-
-        ``free_margin`` [m] per beam (the returns' spread under depth noise,
-        ``core.scan_bias``): a return frees the cells along it only up to that much short of
-        its endpoint, so a surface's own cells are not cleared by the returns that overshoot
-        it. None: up to the endpoint.
 
         Free space is sampled at half-cell spacing. Near the sensor neighbouring beams are
         far closer than a cell, so groups of ``s`` adjacent beams (s = 16, 8, 4, 2) share
@@ -313,11 +306,6 @@ class OccupancyMapper:
             walk = cfg.center_walk / res  # [cells]
             center_push(ranges, tan_signed, dx, dy, sign, sx, sy, res, walk, push)
         lc = np.where(usable, np.where(hit, ranges + push, cfg.usable_range), 0.0) / res
-        if free_margin is not None:  # [cells] where each beam's free samples stop
-            margin = np.where(hit, np.asarray(free_margin, np.float64), 0.0) / res
-            free_end = np.maximum(lc - np.nan_to_num(margin, nan=0.0), 0.0)
-        else:
-            free_end = lc
         # Sensor farther than every beam from each border: no beam leaves the map and
         # clipping would be the identity (the margin covers rounding).
         interior = min(sx, sy, w - sx, h - sy) > float(lc.max()) + 2.0
@@ -336,14 +324,14 @@ class OccupancyMapper:
             hit_weight = weight[hit]
             # [cells] free up to here: lc itself when no usable beam can be negative
             nonneg = scan.range_min >= 0.0 and cfg.hit_push >= 0.0
-            end = free_end if nonneg else np.where(free_end > 0.0, free_end, 0.0)
+            end = lc if nonneg else np.where(lc > 0.0, lc, 0.0)
             t0 = None
         else:
             t0, t1 = self._clip(sx, sy, dx, dy, lc)
             end_inside = hit & (t1 >= lc)  # the endpoint lies inside the map
             hits = flat[end_inside & ok]
             hit_weight = weight[end_inside & ok]
-            end = np.where(usable & (t1 > t0), np.minimum(t1, free_end), 0.0)
+            end = np.where(usable & (t1 > t0), t1, 0.0)
         if 0.0 <= sx < w and 0.0 <= sy < h:
             starts, stops = self._virtual_beams(fan, end)
         else:  # sensor outside the map: plain beams entering the map at t0, no groups

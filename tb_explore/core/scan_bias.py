@@ -29,24 +29,15 @@ from tb_explore.core.noise import NoiseParams
 from tb_explore.msgs import LaserScan
 
 
-def largest_normal_moments(n: int) -> tuple[float, float]:
-    """The mean and the standard deviation of the largest of ``n`` standard normal draws
-    (0 and 1 for one draw; 1.5388 and 0.5868 for ten): the moments of n phi(x)
-    Phi(x)^(n - 1) over a fine grid of [-10, 10]."""
+def expected_largest_normal(n: int) -> float:
+    """The expected largest of ``n`` standard normal draws (0 for one draw; 1.5388 for
+    ten): the integral of x n phi(x) Phi(x)^(n - 1) over a fine grid of [-10, 10]."""
     if n <= 1:
-        return 0.0, 1.0
+        return 0.0
     x = np.linspace(-10.0, 10.0, 20001)
     cdf = 0.5 * (1.0 + np.array([math.erf(v / math.sqrt(2.0)) for v in x]))
-    density = n * np.exp(-0.5 * x * x) / math.sqrt(2.0 * math.pi) * cdf ** (n - 1)
-    dx = x[1] - x[0]
-    mean = float(np.sum(x * density) * dx)
-    second = float(np.sum(x * x * density) * dx)
-    return mean, math.sqrt(max(second - mean * mean, 0.0))
-
-
-def expected_largest_normal(n: int) -> float:
-    """The expected largest of ``n`` standard normal draws (0 for one; 1.5388 for ten)."""
-    return largest_normal_moments(n)[0]
+    pdf = np.exp(-0.5 * x * x) / math.sqrt(2.0 * math.pi)
+    return float(np.sum(x * n * pdf * cdf ** (n - 1)) * (x[1] - x[0]))
 
 
 @dataclass(frozen=True)
@@ -56,34 +47,19 @@ class RangeBias:
     sigma_base: float  # [m] axial sigma at NGUYEN_Z0
     sigma_quadratic: float  # [1/m] its growth with (z - NGUYEN_Z0)^2
     rows: int  # image rows per beam (the scan's scan_height)
-    disparity_step: float = 0.0  # [px] depth's rounding step in disparity (0: none)
-    disparity_fb: float = 1.0  # [px m] the IR camera's focal length times its baseline
 
     @property
     def factor(self) -> float:
         """Sigmas short: the expected largest of ``rows`` standard normals."""
-        return _moments(self.rows)[0]
-
-    def _sigma(self, ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(axial sigma [m] at each beam's z-depth, cos of its angle)."""
-        cos = np.cos(angles)
-        z = ranges * cos
-        return self.sigma_base + self.sigma_quadratic * (z - NGUYEN_Z0) ** 2, cos
+        return _largest(self.rows)
 
     def bias(self, ranges: np.ndarray, angles: np.ndarray) -> np.ndarray:
         """[m] per beam of ``ranges`` [m] at ``angles`` [rad] from the optical axis: the
         bias in z-depth, ``factor`` x sigma(z), along the beam (z = r cos(angle))."""
-        sigma, cos = self._sigma(ranges, angles)
-        return self.factor * sigma / cos
-
-    def spread(self, ranges: np.ndarray, angles: np.ndarray) -> np.ndarray:
-        """[m] per beam, the standard deviation of a debiased return about the surface,
-        along the beam: the least of ``rows`` draws spreads by 0.59 sigma for ten, and the
-        disparity rounding adds its step / sqrt(12)."""
-        sigma, cos = self._sigma(ranges, angles)
+        cos = np.cos(angles)
         z = ranges * cos
-        step = self.disparity_step * z * z / self.disparity_fb  # [m]
-        return np.sqrt((_moments(self.rows)[1] * sigma) ** 2 + step * step / 12.0) / cos
+        sigma = self.sigma_base + self.sigma_quadratic * (z - NGUYEN_Z0) ** 2
+        return self.factor * sigma / cos
 
     def debias(self, scan: LaserScan) -> LaserScan:
         """``scan`` with each finite range lengthened by its bias (float32, NaN kept)."""
@@ -93,8 +69,8 @@ class RangeBias:
 
 
 @functools.lru_cache(maxsize=8)
-def _moments(n: int) -> tuple[float, float]:
-    return largest_normal_moments(n)
+def _largest(n: int) -> float:
+    return expected_largest_normal(n)
 
 
 def range_bias(noise: NoiseParams, rows: int) -> RangeBias | None:
@@ -104,10 +80,4 @@ def range_bias(noise: NoiseParams, rows: int) -> RangeBias | None:
         return None
     if not (math.isfinite(noise.depth_sigma_base) and math.isfinite(noise.depth_sigma_quadratic)):
         return None
-    return RangeBias(
-        noise.depth_sigma_base,
-        noise.depth_sigma_quadratic,
-        int(rows),
-        noise.disparity_step,
-        noise.disparity_focal * noise.disparity_baseline,
-    )
+    return RangeBias(noise.depth_sigma_base, noise.depth_sigma_quadratic, int(rows))

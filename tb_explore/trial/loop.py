@@ -343,17 +343,16 @@ class ContestSession:
         )
         if frame.scan is not None or frame.bumper_events or depth_due:
             self.referee.before_map_update(stamp)
-        scan, margin = frame.scan, None
+        scan = frame.scan
         if scan is not None and self._range_bias is not None:
             scan = self._range_bias.debias(scan)
-            margin = self._range_bias.spread(np.asarray(scan.ranges, np.float64), scan.angles)
         if scan is not None:
             self.matcher.update(scan, pose2d_compose(raw, self.camera))
         odom = odom_in_world(frame.odom, self.start, self.matcher.correction)
         pose = odom.pose2d
         if scan is not None:
             self.last_scan, self._slam_scan = frame.scan, scan
-            mapper.update(scan, pose2d_compose(pose, self.camera), margin)
+            mapper.update(scan, pose2d_compose(pose, self.camera))
         closer = self.closer
         self._depth_frame = None
         if depth_due:
