@@ -547,7 +547,8 @@ class OccupancyMapper:
     ) -> tuple[int, int]:
         """Integrate one depth image seen from the camera's world ``position`` [m] and
         ``rotation`` (columns forward, left, up): clear the depth marks its rays pass
-        through, then mark the cells of its obstacle points. Returns (cells marked, marks
+        through, mark the cells of its obstacle points, then (``layer.free_floor``) free
+        the floor its rays reached (:meth:`_free_floor`). Returns (cells marked, marks
         cleared).
 
         With ``scan`` (taken from the same pose), points the scan explains (a return in
