@@ -574,7 +574,7 @@ class OccupancyMapper:
         marked = self._mark_depth(hit, pts.origin, image, position, rotation, layer)
         if layer.free_floor:
             floor = pts.points[pts.floor]
-            self._free_floor(floor, marked, pts.origin, layer, yaw, scan)
+            self._free_floor(floor, pts.origin, layer, yaw, scan)
         return int(marked.size), cleared
 
     def _mark_depth(
@@ -619,7 +619,6 @@ class OccupancyMapper:
     def _free_floor(
         self,
         floor: np.ndarray,
-        marked: np.ndarray,
         origin: np.ndarray,
         layer: DepthLayerConfig,
         yaw: float,
@@ -632,8 +631,8 @@ class OccupancyMapper:
         standing there would have stopped it: the cells of that stretch (up to half a cell
         before the floor point) are free. Left out: cells where the scan (if given) has a
         return nearer than the cell (something at the scan's height stands in front of or
-        over it), cells this image marks (``marked``, flat indices), cells a bump or a depth
-        mark holds, and cells that lean occupied. Depth beyond the sensor's range is NaN, so
+        over it), cells a bump or a depth mark holds (this image's marks included: they
+        are made first), and cells that lean occupied. Depth beyond the sensor's range is NaN, so
         down a long corridor the centre line is freed only this way."""
         if floor.shape[0] == 0:
             return
@@ -652,8 +651,6 @@ class OccupancyMapper:
         )  # fmt: skip
         lo = self.log_odds.ravel()
         idx = idx[(lo[idx] <= 0.0) & ~self.depth.ravel()[idx] & ~self.bumped.ravel()[idx]]
-        if marked.size:
-            idx = idx[~np.isin(idx, marked, assume_unique=True)]
         if idx.size == 0:
             return
         lo[idx] = np.maximum(lo[idx] + np.float32(self.cfg.l_free), np.float32(self.cfg.l_min))

@@ -234,6 +234,7 @@ class ContestSession:
         mapper = self.mapper
         # loop closures on a pose graph (the slam extra), when asked or when they can help
         self.closer = make_loop_closer(cfg, sim.camera_offset())
+        noise = NoiseParams.from_config(cfg.noise)
         # the heading is matched too where the gyro drifts (a perfect one is the best estimate)
         # or where closures may turn the map
         self.matcher = ScanMatcher(
@@ -241,10 +242,10 @@ class ContestSession:
             mapper.origin,
             mapper.resolution,
             mapper.shape,
-            estimate_yaw=NoiseParams.from_config(cfg.noise).gyro_on or self.closer is not None,
+            estimate_yaw=noise.gyro_on or self.closer is not None,
         )
         # the SLAM's scans carry the least-of-rows bias added back (None: exact depth)
-        self._range_bias = range_bias(NoiseParams.from_config(cfg.noise), cfg.scan.scan_height)
+        self._range_bias = range_bias(noise, cfg.scan.scan_height)
         self.scorer = Scorer(
             self.truth, (start.x, start.y), mapper.origin, mapper.resolution, mapper.shape
         )
